@@ -1,0 +1,175 @@
+"""Robot models: the only module that loads robot assets.
+
+A :class:`RobotModel` wraps a Pinocchio model loaded from example-robot-data together with what the
+centroidal planner needs: the total mass, the foot frames (ordered front-left, front-right,
+hind-left, hind-right), a nominal standing configuration with its CoM and foot positions, and the
+leg length used for the CoM reachability constraint (5e).
+"""
+
+from __future__ import annotations
+
+import functools
+import re
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .errors import RobotError
+
+GRAVITY = np.array([0.0, 0.0, -9.81])
+
+#: Quadrupeds of example-robot-data that this code has been used with (others may load too).
+KNOWN_QUADRUPEDS = ("solo12", "solo8", "anymal", "hyq", "a1", "go1", "go2", "b1")
+
+
+@dataclass(frozen=True, eq=False)
+class RobotModel:
+    """A legged robot: Pinocchio model plus the quantities the planners use.
+
+    Attributes:
+        name: example-robot-data name, e.g. ``"solo12"``.
+        model: the Pinocchio model (free-flyer root joint).
+        feet: foot frame names, ordered FL, FR, HL, HR (quadrupeds).
+        mass: total mass in kg, from the model.
+        q0: nominal standing configuration [nq].
+        com0: CoM at ``q0`` [3].
+        feet0: foot frame positions at ``q0`` [n_f, 3] (world frame, ground at the feet).
+        leg_length: hip-to-foot length of a straight leg in m.
+        foot_radius: radius of the foot collision sphere in m (0 if none is found).
+        urdf_path: the URDF file, for the physics simulator.
+    """
+
+    name: str
+    model: Any
+    feet: tuple[str, ...]
+    mass: float
+    q0: np.ndarray
+    com0: np.ndarray
+    feet0: np.ndarray
+    leg_length: float
+    foot_radius: float
+    urdf_path: str
+    gravity: np.ndarray = field(default_factory=lambda: GRAVITY.copy())
+
+    @property
+    def n_feet(self) -> int:
+        return len(self.feet)
+
+    @property
+    def foot_ids(self) -> list[int]:
+        return [self.model.getFrameId(f) for f in self.feet]
+
+    @property
+    def n_joints(self) -> int:
+        return self.model.nv - 6
+
+    def create_data(self) -> Any:
+        return self.model.createData()
+
+
+def _foot_frames(model: Any, q0: np.ndarray) -> tuple[str, ...]:
+    """Frames named ``*foot`` ordered FL, FR, HL, HR from their position at ``q0``."""
+    import pinocchio as pin
+
+    data = model.createData()
+    pin.framesForwardKinematics(model, data, q0)
+    names: list[str] = []
+    for frame in model.frames:
+        if frame.name.lower().endswith("foot") and frame.name not in names:
+            names.append(frame.name)
+    if len(names) > 4:  # e.g. ANYmal also has '*_ADAPTER_TO_FOOT' frames: keep the plain ones
+        names = [n for n in names if re.fullmatch(r"[A-Za-z]{2}_foot", n, flags=re.IGNORECASE)]
+    if len(names) != 4:
+        raise RobotError(f"expected 4 foot frames named '*foot', found {len(names)}: {names}")
+    pos = {n: data.oMf[model.getFrameId(n)].translation - data.oMf[1].translation for n in names}
+
+    def key(n: str) -> tuple[int, int]:
+        x, y, _ = pos[n]
+        return (0 if x > 0 else 1, 0 if y > 0 else 1)
+
+    ordered = sorted(names, key=key)
+    if sorted(key(n) for n in ordered) != [(0, 0), (0, 1), (1, 0), (1, 1)]:
+        raise RobotError(f"foot frames {names} are not one per quadrant around the base")
+    return tuple(ordered)
+
+
+def _leg_length(model: Any, data: Any, foot: str) -> float:
+    """Length of the last two links of the foot's chain (thigh + shank)."""
+    fid = model.getFrameId(foot)
+    knee = model.frames[fid].parentJoint
+    hip = model.parents[knee]
+    p_foot = data.oMf[fid].translation
+    p_knee = data.oMi[knee].translation
+    p_hip = data.oMi[hip].translation
+    return float(np.linalg.norm(p_knee - p_hip) + np.linalg.norm(p_foot - p_knee))
+
+
+def _foot_radius(model_path: str, foot_link_names: list[str]) -> float:
+    """Radius of a sphere collision element on a foot link, read from the URDF (0 if none)."""
+    import xml.etree.ElementTree as ET
+
+    try:
+        root = ET.parse(model_path).getroot()
+    except (OSError, ET.ParseError):
+        return 0.0
+    for link in root.iter("link"):
+        if link.get("name") in foot_link_names:
+            for sphere in link.iter("sphere"):
+                return float(sphere.get("radius", 0.0))
+    return 0.0
+
+
+@functools.lru_cache(maxsize=8)
+def load_robot(name: str = "solo12") -> RobotModel:
+    """Load a quadruped from example-robot-data by name (config key ``robot``)."""
+    import example_robot_data as erd
+    import pinocchio as pin
+
+    try:
+        wrapper = erd.load(name)
+    except Exception as exc:  # erd raises a bare ValueError / KeyError with little context
+        raise RobotError(
+            f"robot '{name}' could not be loaded from example-robot-data ({exc}); "
+            f"known quadrupeds: {', '.join(KNOWN_QUADRUPEDS)}"
+        ) from None
+    model = wrapper.model
+    if model.joints[1].shortname() != "JointModelFreeFlyer":
+        raise RobotError(f"robot '{name}' has no free-flyer root joint: not a legged robot")
+    if "standing" in model.referenceConfigurations:
+        q0 = np.array(model.referenceConfigurations["standing"], dtype=float)
+    else:
+        q0 = np.array(wrapper.q0, dtype=float)
+    feet = _foot_frames(model, q0)
+    data = model.createData()
+    pin.forwardKinematics(model, data, q0)
+    pin.updateFramePlacements(model, data)
+    feet0 = np.array([data.oMf[model.getFrameId(f)].translation for f in feet])
+    links = [model.frames[model.frames[model.getFrameId(f)].parentFrame].name for f in feet]
+    urdf = str(getattr(wrapper, "urdf", ""))
+    radius = _foot_radius(urdf, links + list(feet))
+    # Put the ground under the feet: foot frames sit one foot radius above z = 0.
+    q0 = q0.copy()
+    q0[2] += -float(feet0[:, 2].min()) + radius
+    pin.forwardKinematics(model, data, q0)
+    pin.updateFramePlacements(model, data)
+    feet0 = np.array([data.oMf[model.getFrameId(f)].translation for f in feet])
+    com0 = np.array(pin.centerOfMass(model, data, q0), dtype=float)
+    return RobotModel(
+        name=name,
+        model=model,
+        feet=feet,
+        mass=float(pin.computeTotalMass(model)),
+        q0=q0,
+        com0=com0,
+        feet0=feet0,
+        leg_length=_leg_length(model, data, feet[0]),
+        foot_radius=radius,
+        urdf_path=urdf,
+    )
+
+
+def urdf_package_dir(robot: RobotModel) -> Path:
+    """Directory that contains the robot's description package (for mesh look-ups)."""
+    return Path(robot.urdf_path).parents[2]
