@@ -1,0 +1,261 @@
+"""Sparse convex QP solvers behind one small interface.
+
+A :class:`QpProblem` is
+
+    minimize    1/2 x' P x + q' x
+    subject to  A x = b,    g_lo <= G x <= g_hi,    x_lo <= x <= x_hi
+
+with ``P``, ``A``, ``G`` scipy CSC matrices (``P`` upper-triangular or full, symmetric). Backends:
+``piqp`` (default; proximal interior point) and ``clarabel`` (interior point, conic form). They are
+imported lazily. Every solve returns a :class:`QpResult` with a :class:`QpStatus`; nothing raises
+for an infeasible or unsolved problem.
+"""
+
+from __future__ import annotations
+
+import enum
+import time
+from dataclasses import dataclass
+from typing import Protocol
+
+import numpy as np
+import scipy.sparse as sp
+
+from .errors import ConfigError
+
+
+class QpStatus(enum.Enum):
+    SOLVED = "solved"
+    PRIMAL_INFEASIBLE = "primal_infeasible"
+    DUAL_INFEASIBLE = "dual_infeasible"
+    MAX_ITER = "max_iterations"
+    NUMERICAL_ERROR = "numerical_error"
+
+
+@dataclass
+class QpProblem:
+    P: sp.csc_matrix
+    q: np.ndarray
+    A: sp.csc_matrix
+    b: np.ndarray
+    G: sp.csc_matrix
+    g_lo: np.ndarray
+    g_hi: np.ndarray
+    x_lo: np.ndarray
+    x_hi: np.ndarray
+
+    @property
+    def n(self) -> int:
+        return int(self.q.shape[0])
+
+
+@dataclass
+class QpResult:
+    """Primal solution ``x``, multipliers of ``A x = b`` (``y``), of ``G x`` (``z``: positive on the
+    upper side, negative on the lower side) and of the variable bounds (``z_box``, same sign rule)."""
+
+    status: QpStatus
+    x: np.ndarray
+    y: np.ndarray
+    z: np.ndarray
+    z_box: np.ndarray
+    iterations: int
+    solve_time_s: float
+
+
+@dataclass(frozen=True)
+class QpSettings:
+    """Solver accuracy and limits (config section ``scp.qp``)."""
+
+    solver: str = "piqp"
+    eps_abs: float = 1e-9
+    eps_rel: float = 1e-10
+    max_iter: int = 200
+
+    def __post_init__(self) -> None:
+        if self.solver not in BACKENDS:
+            raise ConfigError(f"scp.qp.solver must be one of {sorted(BACKENDS)}, got {self.solver!r}")
+        for name in ("eps_abs", "eps_rel"):
+            v = getattr(self, name)
+            if not 0 < v < 1:
+                raise ConfigError(f"scp.qp.{name} must be in (0, 1), got {v}")
+        if self.max_iter < 1:
+            raise ConfigError(f"scp.qp.max_iter must be >= 1, got {self.max_iter}")
+
+
+class QpBackend(Protocol):
+    def solve(self, problem: QpProblem, settings: QpSettings) -> QpResult: ...
+
+
+def _failed(problem: QpProblem, status: QpStatus, iters: int, t: float) -> QpResult:
+    nan = np.full
+    return QpResult(
+        status,
+        nan(problem.n, np.nan),
+        nan(problem.A.shape[0], np.nan),
+        nan(problem.G.shape[0], np.nan),
+        nan(problem.n, np.nan),
+        iters,
+        t,
+    )
+
+
+class PiqpBackend:
+    """PIQP sparse solver (default)."""
+
+    def solve(self, problem: QpProblem, settings: QpSettings) -> QpResult:
+        import piqp
+
+        t0 = time.perf_counter()
+        solver = piqp.SparseSolver()
+        s = solver.settings
+        s.eps_abs = settings.eps_abs
+        s.eps_rel = settings.eps_rel
+        s.max_iter = settings.max_iter
+        s.verbose = False
+        s.compute_timings = False
+        solver.setup(
+            sp.triu(problem.P, format="csc"),
+            problem.q,
+            problem.A,
+            problem.b,
+            problem.G,
+            problem.g_lo,
+            problem.g_hi,
+            problem.x_lo,
+            problem.x_hi,
+        )
+        status = solver.solve()
+        elapsed = time.perf_counter() - t0
+        res = solver.result
+        iters = int(res.info.iter)
+        mapping = {
+            piqp.Status.PIQP_SOLVED: QpStatus.SOLVED,
+            piqp.Status.PIQP_PRIMAL_INFEASIBLE: QpStatus.PRIMAL_INFEASIBLE,
+            piqp.Status.PIQP_DUAL_INFEASIBLE: QpStatus.DUAL_INFEASIBLE,
+            piqp.Status.PIQP_MAX_ITER_REACHED: QpStatus.MAX_ITER,
+        }
+        qs = mapping.get(status, QpStatus.NUMERICAL_ERROR)
+        if qs is not QpStatus.SOLVED:
+            return _failed(problem, qs, iters, elapsed)
+        z = np.asarray(res.z_u) - np.asarray(res.z_l)
+        z_box = np.asarray(res.z_bu) - np.asarray(res.z_bl)
+        return QpResult(qs, np.array(res.x), np.array(res.y), z, z_box, iters, elapsed)
+
+
+class ClarabelBackend:
+    """Clarabel interior-point solver; the QP is written in conic form (zero + nonnegative cones)."""
+
+    def solve(self, problem: QpProblem, settings: QpSettings) -> QpResult:
+        import clarabel
+
+        t0 = time.perf_counter()
+        n = problem.n
+        eye = sp.identity(n, format="csc")
+        fin_hi = np.isfinite(problem.g_hi)
+        fin_lo = np.isfinite(problem.g_lo)
+        bfin_hi = np.isfinite(problem.x_hi)
+        bfin_lo = np.isfinite(problem.x_lo)
+        blocks = [
+            problem.A,
+            problem.G[fin_hi],
+            -problem.G[fin_lo],
+            eye[bfin_hi],
+            -eye[bfin_lo],
+        ]
+        rhs = [
+            problem.b,
+            problem.g_hi[fin_hi],
+            -problem.g_lo[fin_lo],
+            problem.x_hi[bfin_hi],
+            -problem.x_lo[bfin_lo],
+        ]
+        Ac = sp.vstack(blocks, format="csc")
+        bc = np.concatenate(rhs)
+        m_eq = problem.A.shape[0]
+        cones = [clarabel.ZeroConeT(m_eq), clarabel.NonnegativeConeT(Ac.shape[0] - m_eq)]
+        s = clarabel.DefaultSettings()
+        s.verbose = False
+        s.tol_gap_abs = settings.eps_abs
+        s.tol_gap_rel = settings.eps_rel
+        s.tol_feas = settings.eps_abs
+        s.max_iter = settings.max_iter
+        solver = clarabel.DefaultSolver(sp.triu(problem.P, format="csc"), problem.q, Ac, bc, cones, s)
+        sol = solver.solve()
+        elapsed = time.perf_counter() - t0
+        name = str(sol.status)
+        iters = int(sol.iterations)
+        if "Solved" not in name or "Almost" in name:
+            qs = {
+                "PrimalInfeasible": QpStatus.PRIMAL_INFEASIBLE,
+                "DualInfeasible": QpStatus.DUAL_INFEASIBLE,
+                "MaxIterations": QpStatus.MAX_ITER,
+            }.get(name, QpStatus.NUMERICAL_ERROR)
+            return _failed(problem, qs, iters, elapsed)
+        zc = np.asarray(sol.z)
+        # Clarabel's dual of A x + s = b is y with the Lagrangian x'(A'y); PIQP's sign: A'y too.
+        y = zc[:m_eq]
+        off = m_eq
+        z = np.zeros(problem.G.shape[0])
+        k = int(fin_hi.sum())
+        z[fin_hi] += zc[off : off + k]
+        off += k
+        k = int(fin_lo.sum())
+        z[fin_lo] -= zc[off : off + k]
+        off += k
+        z_box = np.zeros(n)
+        k = int(bfin_hi.sum())
+        z_box[bfin_hi] += zc[off : off + k]
+        off += k
+        k = int(bfin_lo.sum())
+        z_box[bfin_lo] -= zc[off : off + k]
+        return QpResult(QpStatus.SOLVED, np.array(sol.x), y, z, z_box, iters, elapsed)
+
+
+BACKENDS: dict[str, type] = {"piqp": PiqpBackend, "clarabel": ClarabelBackend}
+
+
+def solve_qp(problem: QpProblem, settings: QpSettings | None = None) -> QpResult:
+    """Solve ``problem`` with the backend named in ``settings``."""
+    settings = settings or QpSettings()
+    return BACKENDS[settings.solver]().solve(problem, settings)
+
+
+def kkt_residuals(problem: QpProblem, result: QpResult) -> dict[str, float]:
+    """Max-abs KKT residuals of a QP solution: stationarity, primal feasibility, complementarity.
+
+    Stationarity: P x + q + A' y + G' z + z_box = 0 with the sign rule of :class:`QpResult`.
+    """
+    x, y, z, zb = result.x, result.y, result.z, result.z_box
+    P = problem.P
+    Px = P @ x
+    stat = Px + problem.q + problem.A.T @ y + problem.G.T @ z + zb
+    Gx = problem.G @ x
+    prim = max(
+        float(np.max(np.abs(problem.A @ x - problem.b), initial=0.0)),
+        float(np.max(np.maximum(Gx - problem.g_hi, 0.0), initial=0.0)),
+        float(np.max(np.maximum(problem.g_lo - Gx, 0.0), initial=0.0)),
+        float(np.max(np.maximum(x - problem.x_hi, 0.0), initial=0.0)),
+        float(np.max(np.maximum(problem.x_lo - x, 0.0), initial=0.0)),
+    )
+    zp, zn = np.maximum(z, 0), np.maximum(-z, 0)
+    with np.errstate(invalid="ignore"):
+        comp_g = np.concatenate(
+            [
+                zp * np.where(np.isfinite(problem.g_hi), problem.g_hi - Gx, 0.0),
+                zn * np.where(np.isfinite(problem.g_lo), Gx - problem.g_lo, 0.0),
+            ]
+        )
+    bp, bn = np.maximum(zb, 0), np.maximum(-zb, 0)
+    comp_b = np.concatenate(
+        [
+            bp * np.where(np.isfinite(problem.x_hi), problem.x_hi - x, 0.0),
+            bn * np.where(np.isfinite(problem.x_lo), x - problem.x_lo, 0.0),
+        ]
+    )
+    comp = float(np.max(np.abs(np.concatenate([comp_g, comp_b])), initial=0.0))
+    return {
+        "stationarity": float(np.max(np.abs(stat), initial=0.0)),
+        "primal": prim,
+        "complementarity": comp,
+    }

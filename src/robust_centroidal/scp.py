@@ -1,0 +1,241 @@
+"""Sequential convex programming for the centroidal problem (paper §3.4, Problem 4).
+
+``solve_scp(ocp, guess, settings)`` iterates: linearize at the iterate, solve the sparse QP of
+:mod:`transcription`, and accept or reject the step by the ratio of the actual to the predicted
+decrease of the exact-penalty merit
+
+    phi(z) = cost(z) + lam * ||nonlinear dynamics defect(z)||_1 + lam_c * sum(chance violations)
+
+The linearized dynamics (and linearized back-offs) hold exactly at a QP solution, so the model's
+prediction is ``phi(z^j) - cost(z^j + d)``. Accepted steps update the iterate; the trust radius
+grows after good steps and shrinks (with a heavier trust penalty) after rejected ones. The result
+is ``converged`` only when the returned trajectory's nonlinear defect is below ``defect_tol`` and
+the predicted decrease is below ``cost_tol`` relative to the cost.
+"""
+
+from __future__ import annotations
+
+import enum
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from . import dynamics
+from .config import ScpSettings
+from .problem import CentroidalOCP, Trajectory, simple_guess
+from .qp import QpStatus, solve_qp
+from .transcription import Linearization, QpLayout, friction_faces
+
+
+class ScpStatus(enum.Enum):
+    CONVERGED = "converged"
+    MAX_ITERATIONS = "max_iterations"
+    INFEASIBLE = "infeasible"
+    QP_FAILED = "qp_failed"
+    TRUST_REGION_COLLAPSED = "trust_region_collapsed"
+
+
+@dataclass
+class IterationRecord:
+    iteration: int
+    cost: float
+    defect: float
+    violation: float
+    merit: float
+    predicted: float
+    actual: float
+    ratio: float
+    accepted: bool
+    radius: float
+    trust_weight: float
+    qp_status: str
+    qp_iterations: int
+    linearize_s: float
+    assemble_s: float
+    qp_s: float
+
+
+@dataclass
+class ScpResult:
+    """Outcome of :func:`solve_scp`. ``trajectory`` is the last accepted iterate."""
+
+    status: ScpStatus
+    trajectory: Trajectory
+    iterations: int
+    history: list[IterationRecord]
+    solve_time_s: float
+    message: str
+    linearization: Linearization | None = None
+    stochastic: dict[str, np.ndarray] = field(default_factory=dict)
+
+    @property
+    def converged(self) -> bool:
+        return self.status is ScpStatus.CONVERGED
+
+    @property
+    def max_defect(self) -> float:
+        return self.history[-1].defect if self.history else float("nan")
+
+    def timing_split(self) -> dict[str, float]:
+        """Total seconds spent linearizing, assembling and solving QPs."""
+        return {
+            "linearize_s": sum(h.linearize_s for h in self.history),
+            "assemble_s": sum(h.assemble_s for h in self.history),
+            "qp_s": sum(h.qp_s for h in self.history),
+        }
+
+
+Linearizer = Callable[[CentroidalOCP, Trajectory], tuple[Linearization, dict[str, np.ndarray]]]
+
+
+def linearize_nominal(
+    ocp: CentroidalOCP, traj: Trajectory
+) -> tuple[Linearization, dict[str, np.ndarray]]:
+    """Defects and Jacobians of (5b) at ``traj``; no back-offs."""
+    Xk = traj.X[:-1]
+    A, B, _ = dynamics.jacobians(Xk, traj.U, ocp.positions, ocp.mass, ocp.dt)
+    d = ocp.defects(traj)
+    N, n_f = ocp.n_knots, ocp.n_feet
+    lin = Linearization(d, A, B, np.zeros((N, n_f, 5)), np.zeros((N, 3)))
+    return lin, {}
+
+
+def constraint_violation(ocp: CentroidalOCP, traj: Trajectory, lin: Linearization) -> float:
+    """Sum of violations of the friction and reachability rows (with back-offs) at ``traj``."""
+    k, i = np.nonzero(ocp.active)
+    F = traj.forces[k, i]
+    R = ocp.orientations[k, i]
+    faces = friction_faces(ocp.mu)
+    g = np.einsum("fa,nba,nb->nf", faces, R, F) + lin.eta_f[k, i]
+    lever = np.abs(traj.X[k, :3] - ocp.positions[k, i]) + lin.eta_r[k]
+    reach = lever - ocp.reach
+    swing = np.abs(traj.forces[~ocp.active]).sum()
+    return float(np.maximum(g, 0).sum() + np.maximum(reach, 0).sum() + swing)
+
+
+def solve_scp(
+    ocp: CentroidalOCP,
+    guess: Trajectory | None = None,
+    settings: ScpSettings | None = None,
+    linearizer: Linearizer | None = None,
+    lifted: bool = False,
+    callback: Callable[[IterationRecord], None] | None = None,
+) -> ScpResult:
+    """Solve the centroidal OCP by SCP from ``guess`` (the simple guess if None).
+
+    ``linearizer`` computes the per-iteration workspace (defaults to the nominal problem);
+    ``lifted`` says it provides the exact back-off derivative (extra QP variables).
+    """
+    settings = settings or ScpSettings()
+    linearizer = linearizer or linearize_nominal
+    t_start = time.perf_counter()
+    traj = guess if guess is not None else simple_guess(ocp)
+    _check_guess(ocp, traj)
+    layout = QpLayout(ocp, lifted=lifted)
+    radius, weight = settings.trust_radius, settings.trust_weight
+    lam, lam_c = 1.0, 1.0
+    t0 = time.perf_counter()
+    lin, extra = linearizer(ocp, traj)
+    t_lin = time.perf_counter() - t0
+    history: list[IterationRecord] = []
+    status, message = ScpStatus.MAX_ITERATIONS, "maximum number of SCP iterations reached"
+
+    def merit(tr: Trajectory, ln: Linearization) -> tuple[float, float, float, float]:
+        c = ocp.cost(tr)
+        d = float(np.abs(ln.defects).sum())
+        v = constraint_violation(ocp, tr, ln)
+        return c + lam * d + lam_c * v, c, float(np.abs(ln.defects).max(initial=0.0)), v
+
+    for it in range(1, settings.max_iterations + 1):
+        t0 = time.perf_counter()
+        qp = layout.assemble(traj, lin, radius, weight)
+        t_asm = time.perf_counter() - t0
+        res = solve_qp(qp, settings.qp)
+        if res.status is not QpStatus.SOLVED:
+            phi, c, dmax, v = merit(traj, lin)
+            history.append(
+                IterationRecord(
+                    it, c, dmax, v, phi, np.nan, np.nan, np.nan, False, radius, weight,
+                    res.status.value, res.iterations, t_lin, t_asm, res.solve_time_s,
+                )
+            )
+            if res.status is QpStatus.PRIMAL_INFEASIBLE:
+                status = ScpStatus.INFEASIBLE
+                message = "the convexified subproblem is infeasible (constraints or back-offs)"
+            else:
+                status = ScpStatus.QP_FAILED
+                message = f"QP solver failed: {res.status.value}"
+            break
+        cand, _ = layout.unpack(traj, res.x)
+        # exact-penalty weights must dominate the multipliers of the linearized constraints
+        lam = max(lam, 2.0 * float(np.abs(layout.dynamics_duals(res.y)).max(initial=0.0)))
+        lam_c = max(lam_c, 2.0 * float(np.abs(res.z).max(initial=0.0)))
+        phi, c_now, dmax, viol = merit(traj, lin)
+        t0 = time.perf_counter()
+        lin_c, extra_c = linearizer(ocp, cand)
+        t_lin_c = time.perf_counter() - t0
+        phi_c, c_c, dmax_c, viol_c = merit(cand, lin_c)
+        predicted = phi - c_c
+        actual = phi - phi_c
+        ratio = actual / predicted if predicted > 0 else (1.0 if actual >= 0 else -np.inf)
+        small = abs(predicted) <= settings.cost_tol * max(1.0, abs(c_now))
+        accepted = ratio >= settings.ratio_accept or small
+        history.append(
+            IterationRecord(
+                it, c_c, dmax_c, viol_c, phi_c, predicted, actual, float(ratio), accepted,
+                radius, weight, res.status.value, res.iterations, t_lin, t_asm, res.solve_time_s,
+            )
+        )
+        if callback is not None:
+            callback(history[-1])
+        t_lin = t_lin_c
+        if accepted:
+            traj, lin, extra = cand, lin_c, extra_c
+            if ratio >= settings.ratio_good:
+                radius *= settings.radius_grow
+            if small and dmax_c <= settings.defect_tol and viol_c <= settings.defect_tol:
+                status, message = ScpStatus.CONVERGED, "converged"
+                break
+        else:
+            radius *= settings.radius_shrink
+            weight *= 1.0 / settings.radius_shrink
+            if radius < settings.min_radius:
+                status = ScpStatus.TRUST_REGION_COLLAPSED
+                message = "trust region collapsed: no step improves the merit"
+                break
+    return ScpResult(
+        status=status,
+        trajectory=traj,
+        iterations=len(history),
+        history=history,
+        solve_time_s=time.perf_counter() - t_start,
+        message=message,
+        linearization=lin,
+        stochastic=extra,
+    )
+
+
+def _check_guess(ocp: CentroidalOCP, traj: Trajectory) -> None:
+    N = ocp.n_knots
+    if traj.X.shape != (N + 1, 9) or traj.U.shape != (N, ocp.nu):
+        raise ValueError(
+            f"warm start must have X [{N + 1}, 9] and U [{N}, {ocp.nu}], "
+            f"got {traj.X.shape} and {traj.U.shape}"
+        )
+    if not (np.all(np.isfinite(traj.X)) and np.all(np.isfinite(traj.U))):
+        raise ValueError("warm start contains non-finite values")
+
+
+def result_summary(result: ScpResult) -> dict[str, Any]:
+    """JSON-friendly summary of a result (status, iterations, timings, last defect)."""
+    return {
+        "status": result.status.value,
+        "iterations": result.iterations,
+        "solve_time_s": result.solve_time_s,
+        "max_defect": result.max_defect,
+        "message": result.message,
+        **result.timing_split(),
+    }

@@ -1,0 +1,206 @@
+"""The PyBullet world of one trial: a fresh client, the floor, the debris and the robot.
+
+Ground height. The Solo12 URDF has no foot sphere: the foot collision is a mesh (a ball of radius
+0.016 m around the foot frame) and Bullet adds a collision margin, so the foot touches the floor
+about 0.017 m below the foot frame. The plan puts the foot frames at z = 0 when standing. Instead of
+shifting the robot (and every plan coordinate), the floor is lowered: :func:`ground_offset`
+measures, with Bullet's own closest-point query at the plan's first configuration, how far the
+lowest foot reaches below z = 0, and the floor plane is placed at that height, so that the
+robot standing at ``q[0]`` is exactly in contact. World x, y, z and all plan quantities are
+unchanged; only the floor (and debris on it) sits at ``z = ground_height`` < 0.
+
+Friction. Bullet combines the lateral friction of two touching bodies as their product. Every link
+of the robot gets lateral friction 1 and the floor and debris get ``mu``, so each contact has
+friction ``mu`` whatever the URDF says (it gives the feet 1.0 already).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from ..errors import SimulationError
+from .disturbance import DebrisPiece
+from .scenario import ScenarioConfig
+
+#: How far below a foot the closest-point query looks for the floor when measuring the offset [m].
+_PROBE_DISTANCE = 1.0
+#: Half extent of the (visual only) floor tile drawn for videos [m].
+FLOOR_VISUAL_HALF_EXTENT = 20.0
+
+
+def quat_to_matrix(quat: np.ndarray) -> np.ndarray:
+    """Rotation matrices [..., 3, 3] of unit quaternions [..., 4] ordered (x, y, z, w)."""
+    x, y, z, w = np.moveaxis(np.asarray(quat, dtype=float), -1, 0)
+    out = np.empty(np.shape(x) + (3, 3))
+    out[..., 0, 0] = 1 - 2 * (y * y + z * z)
+    out[..., 0, 1] = 2 * (x * y - z * w)
+    out[..., 0, 2] = 2 * (x * z + y * w)
+    out[..., 1, 0] = 2 * (x * y + z * w)
+    out[..., 1, 1] = 1 - 2 * (x * x + z * z)
+    out[..., 1, 2] = 2 * (y * z - x * w)
+    out[..., 2, 0] = 2 * (x * z - y * w)
+    out[..., 2, 1] = 2 * (y * z + x * w)
+    out[..., 2, 2] = 1 - 2 * (x * x + y * y)
+    return out
+
+
+def quat_multiply(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Hamilton products a * b of quaternions [..., 4] (x, y, z, w)."""
+    ax, ay, az, aw = np.moveaxis(np.asarray(a, dtype=float), -1, 0)
+    bx, by, bz, bw = np.moveaxis(np.asarray(b, dtype=float), -1, 0)
+    return np.stack(
+        [
+            aw * bx + ax * bw + ay * bz - az * by,
+            aw * by - ax * bz + ay * bw + az * bx,
+            aw * bz + ax * by - ay * bx + az * bw,
+            aw * bw - ax * bx - ay * by - az * bz,
+        ],
+        axis=-1,
+    )
+
+
+def quat_conjugate(q: np.ndarray) -> np.ndarray:
+    """Inverse rotations of unit quaternions [..., 4] (x, y, z, w)."""
+    out = np.array(q, dtype=float)
+    out[..., :3] *= -1.0
+    return out
+
+
+@dataclass(frozen=True)
+class RobotHandles:
+    """Indices of the robot in its PyBullet client.
+
+    Attributes:
+        body: body unique id.
+        joints: PyBullet joint index of each actuated joint, in Pinocchio's velocity order [nj].
+        feet: PyBullet link index of each foot, in the plan's foot order [n_f].
+        inertial_pos: position of the base inertial frame in the URDF base frame [3].
+        inertial_quat: its orientation (x, y, z, w) [4]. PyBullet reports and resets the base by
+            its inertial frame; Pinocchio uses the URDF base frame.
+    """
+
+    body: int
+    joints: tuple[int, ...]
+    feet: tuple[int, ...]
+    inertial_pos: np.ndarray
+    inertial_quat: np.ndarray
+
+
+def connect(gui: bool = False) -> Any:
+    """A fresh PyBullet client (DIRECT by default) with gravity -9.81 along z."""
+    import pybullet
+    from pybullet_utils import bullet_client
+
+    client = bullet_client.BulletClient(connection_mode=pybullet.GUI if gui else pybullet.DIRECT)
+    client.setGravity(0.0, 0.0, -9.81)
+    return client
+
+
+def load_robot_body(client: Any, urdf_path: str, joint_names: list[str], feet: list[str]) -> RobotHandles:
+    """Load the URDF, disable the default velocity motors, and map joints and feet by name.
+
+    Args:
+        joint_names: Pinocchio's actuated joint names in velocity order.
+        feet: foot frame names, which are the URDF's foot link names.
+    """
+    try:
+        body = client.loadURDF(urdf_path, useFixedBase=False, flags=client.URDF_USE_INERTIA_FROM_FILE)
+    except Exception as exc:  # pybullet raises a bare error without the path
+        raise SimulationError(f"PyBullet cannot load the URDF {urdf_path}: {exc}") from None
+    by_joint: dict[str, int] = {}
+    by_link: dict[str, int] = {}
+    for j in range(client.getNumJoints(body)):
+        info = client.getJointInfo(body, j)
+        by_joint[info[1].decode()] = j
+        by_link[info[12].decode()] = j
+    missing = [n for n in joint_names if n not in by_joint] + [f for f in feet if f not in by_link]
+    if missing:
+        raise SimulationError(f"URDF {urdf_path} lacks joints/links named {missing}")
+    joints = tuple(by_joint[n] for n in joint_names)
+    client.setJointMotorControlArray(
+        body, list(joints), client.VELOCITY_CONTROL, forces=[0.0] * len(joints)
+    )
+    for link in range(-1, client.getNumJoints(body)):
+        client.changeDynamics(body, link, lateralFriction=1.0)
+    dyn = client.getDynamicsInfo(body, -1)
+    return RobotHandles(
+        body=body,
+        joints=joints,
+        feet=tuple(by_link[f] for f in feet),
+        inertial_pos=np.array(dyn[3], dtype=float),
+        inertial_quat=np.array(dyn[4], dtype=float),
+    )
+
+
+def reset_robot(client: Any, robot: RobotHandles, q: np.ndarray, v: np.ndarray) -> None:
+    """Set the robot to a Pinocchio configuration q [nq] and velocity v [nv] (local base twist)."""
+    rot = quat_to_matrix(q[3:7])
+    com_offset = rot @ robot.inertial_pos
+    client.resetBasePositionAndOrientation(
+        robot.body, q[:3] + com_offset, quat_multiply(q[3:7], robot.inertial_quat)
+    )
+    omega = rot @ v[3:6]
+    lin = rot @ v[:3] + np.cross(omega, com_offset)
+    client.resetBaseVelocity(robot.body, lin, omega)
+    for k, j in enumerate(robot.joints):
+        client.resetJointState(robot.body, j, q[7 + k], v[6 + k])
+
+
+def ground_offset(client: Any, robot: RobotHandles) -> float:
+    """Height of the lowest foot collision point below z = 0 at the current configuration [m].
+
+    Uses a temporary floor at z = 0 and Bullet's closest points (margin included); returns the
+    (negative) height at which a floor touches the lowest foot.
+    """
+    shape = client.createCollisionShape(client.GEOM_PLANE)
+    probe = client.createMultiBody(0.0, shape)
+    client.performCollisionDetection()
+    distances = []
+    for link in robot.feet:
+        points = client.getClosestPoints(robot.body, probe, _PROBE_DISTANCE, link, -1)
+        if not points:
+            raise SimulationError("a foot is more than 1 m from the floor at the first knot")
+        distances.append(min(pt[8] for pt in points))
+    client.removeBody(probe)
+    return float(min(distances))
+
+
+def add_floor(client: Any, height: float, scenario: ScenarioConfig, visual: bool) -> int:
+    """Static floor plane at z = ``height`` with friction ``scenario.friction``."""
+    shape = client.createCollisionShape(client.GEOM_PLANE)
+    vis = -1
+    if visual:
+        half = FLOOR_VISUAL_HALF_EXTENT
+        vis = client.createVisualShape(
+            client.GEOM_BOX,
+            halfExtents=[half, half, 1e-3],
+            visualFramePosition=[0.0, 0.0, -1e-3],
+            rgbaColor=[0.55, 0.6, 0.65, 1.0],
+        )
+    floor = client.createMultiBody(0.0, shape, vis, basePosition=[0.0, 0.0, height])
+    client.changeDynamics(
+        floor, -1, lateralFriction=scenario.friction, restitution=scenario.restitution
+    )
+    return floor
+
+
+def add_debris(
+    client: Any, pieces: tuple[DebrisPiece, ...], height: float, scenario: ScenarioConfig
+) -> list[int]:
+    """Fixed (mass 0) tilted boxes on the floor at z = ``height``; returns their body ids."""
+    ids = []
+    for piece in pieces:
+        half = [0.5 * piece.size[0], 0.5 * piece.size[1], 0.5 * piece.thickness]
+        shape = client.createCollisionShape(client.GEOM_BOX, halfExtents=half)
+        vis = client.createVisualShape(client.GEOM_BOX, halfExtents=half, rgbaColor=[0.6, 0.4, 0.2, 1])
+        orn = client.getQuaternionFromEuler([np.radians(piece.tilt_deg[0]), np.radians(piece.tilt_deg[1]), piece.yaw])
+        pos = [piece.position[0], piece.position[1], height + half[2]]
+        body = client.createMultiBody(0.0, shape, vis, basePosition=pos, baseOrientation=orn)
+        client.changeDynamics(
+            body, -1, lateralFriction=scenario.friction, restitution=scenario.restitution
+        )
+        ids.append(body)
+    return ids

@@ -1,0 +1,285 @@
+"""The only code that knows flat QP indices: builds the SCP subproblem (paper Problem 4) and
+unpacks its solution.
+
+The QP is written in *delta form* around the current iterate ``(X^j, U^j)``: the decision vector
+is ``d = (dX, dF, t, ds)`` with
+
+* ``dX`` [N+1, 9]: state steps, knot-major;
+* ``dF``: force steps of the feet in contact only (3 per active (knot, foot); swing feet carry no
+  variable, so their force is exactly zero);
+* ``t`` [N+1, 3]: slacks of the L1 trust-region penalty on angular momentum (15, 16g);
+* ``ds`` [N, 45] (stochastic problem with exact back-off derivative only): the perturbation of the
+  state covariance ``symvec(Sigma_k)``, k = 1..N, with its own linear recursion (eq. 18 lifted into
+  the QP), so that every back-off is linearized exactly (16e-16f) while the QP stays sparse.
+
+Constraints: initial and final states (16h-16i), linearized dynamics (16b), the friction pyramid of
+every active foot with its back-off (5c-5d, 12b, 16f), CoM reachability boxes with back-offs (5e,
+12a, 16e), and the trust-region rows ``|dkappa_k| - Omega <= t_k`` with ``t >= 0``.
+The index arrays are built once per problem (:class:`QpLayout`); each SCP iteration only computes
+the numerical values, in vectorized form, and scatters them into fixed CSC patterns.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.sparse as sp
+
+from .problem import CentroidalOCP, Trajectory
+from .qp import QpProblem
+
+N_FACES = 5
+NSYM = 45
+
+
+def friction_faces(mu: float) -> np.ndarray:
+    """Rows g of the friction pyramid in the contact frame, ``g . f_local <= 0`` (5c-5d)."""
+    return np.array(
+        [
+            [1.0, 0.0, -mu],
+            [-1.0, 0.0, -mu],
+            [0.0, 1.0, -mu],
+            [0.0, -1.0, -mu],
+            [0.0, 0.0, -1.0],
+        ]
+    )
+
+
+@dataclass
+class Linearization:
+    """Per-iteration quantities at the iterate (the solver's workspace, never the OCP).
+
+    ``defects`` [N, 9]; ``A`` [N, 9, 9]; ``B`` [N, 9, 3 n_f]; friction back-offs ``eta_f``
+    [N, n_f, 5] and reachability back-offs ``eta_r`` [N, 3] (zeros for the nominal problem);
+    for the exact stochastic linearization also ``T`` [N, 45, 45], ``D`` [N, 45, 3 + 3 n_f],
+    ``E_f`` [N, n_f, 5, 45] and ``E_r`` [N, 3, 45] (d eta / d symvec(Sigma_k)).
+    """
+
+    defects: np.ndarray
+    A: np.ndarray
+    B: np.ndarray
+    eta_f: np.ndarray
+    eta_r: np.ndarray
+    T: np.ndarray | None = None
+    D: np.ndarray | None = None
+    E_f: np.ndarray | None = None
+    E_r: np.ndarray | None = None
+
+
+class _Pattern:
+    """A sparse matrix with a fixed pattern: COO triplets collected once, values scattered fast."""
+
+    def __init__(self, shape: tuple[int, int]):
+        self.shape = shape
+        self._rows: list[np.ndarray] = []
+        self._cols: list[np.ndarray] = []
+        self._sizes: list[int] = []
+
+    def add(self, rows: np.ndarray, cols: np.ndarray) -> int:
+        """Register a block of entries (broadcast shapes); returns its slot."""
+        rows, cols = np.broadcast_arrays(np.asarray(rows), np.asarray(cols))
+        self._rows.append(rows.ravel())
+        self._cols.append(cols.ravel())
+        self._sizes.append(rows.size)
+        return len(self._sizes) - 1
+
+    def finalize(self) -> None:
+        rows = np.concatenate(self._rows) if self._rows else np.zeros(0, int)
+        cols = np.concatenate(self._cols) if self._cols else np.zeros(0, int)
+        nnz = rows.size
+        probe = sp.csc_matrix(
+            (np.arange(1, nnz + 1, dtype=float), (rows, cols)), shape=self.shape
+        )
+        if probe.nnz != nnz:
+            raise RuntimeError("duplicate entries in a QP sparsity pattern")
+        probe.sort_indices()
+        self._perm = probe.data.astype(np.int64) - 1
+        self._indices = probe.indices.copy()
+        self._indptr = probe.indptr.copy()
+        self._offsets = np.concatenate([[0], np.cumsum(self._sizes)])
+
+    def build(self, values: list[np.ndarray]) -> sp.csc_matrix:
+        flat = np.concatenate([np.ravel(v) for v in values]) if values else np.zeros(0)
+        data = flat[self._perm]
+        return sp.csc_matrix((data, self._indices, self._indptr), shape=self.shape)
+
+
+class QpLayout:
+    """Index bookkeeping of the SCP subproblem for one CentroidalOCP (built once)."""
+
+    def __init__(self, ocp: CentroidalOCP, lifted: bool = False):
+        self.ocp = ocp
+        self.lifted = lifted
+        N, n_f = ocp.n_knots, ocp.n_feet
+        self.N, self.n_f = N, n_f
+        act = ocp.active
+        self.act_k, self.act_i = np.nonzero(act)  # active (knot, foot) pairs, knot-major
+        n_act = self.act_k.size
+        self.n_act = n_act
+        # ---- variables
+        self.ix = np.arange(9 * (N + 1)).reshape(N + 1, 9)
+        off = self.ix.size
+        self.force_index = -np.ones((N, n_f), dtype=int)
+        self.force_index[self.act_k, self.act_i] = off + 3 * np.arange(n_act)
+        self.iF = off + np.arange(3 * n_act).reshape(n_act, 3)
+        off += 3 * n_act
+        self.it = off + np.arange(3 * (N + 1)).reshape(N + 1, 3)
+        off += 3 * (N + 1)
+        if lifted:
+            self.isig = off + np.arange(NSYM * N).reshape(N, NSYM)  # ds_k for k = 1..N
+            off += NSYM * N
+        self.n = off
+        # ---- equality rows
+        self._build_equalities()
+        self._build_inequalities()
+
+    # -- equalities: x0 (9), dynamics (9N), xN (9), covariance recursion (45N, lifted) --
+    def _build_equalities(self) -> None:
+        N = self.N
+        ix = self.ix
+        n_eq = 9 + 9 * N + 9 + (NSYM * N if self.lifted else 0)
+        pat = _Pattern((n_eq, self.n))
+        r = np.arange(9)
+        pat.add(r, ix[0])  # slot 0: dx_0 = x_init - X_0
+        rows_dyn = 9 + np.arange(9 * N).reshape(N, 9)
+        pat.add(rows_dyn, ix[1:])  # slot 1: + dx_{k+1}
+        self.A_rows, self.A_cols = _state_jacobian_pattern()
+        pat.add(rows_dyn[:, self.A_rows], ix[:-1][:, self.A_cols])  # slot 2: - A_k dx_k
+        # slot 3: - B_k df_k, per active (k, i): rows l (3 diag) and kappa (3x3)
+        bk = self.act_k
+        br = np.concatenate([np.arange(3, 6), np.repeat(np.arange(6, 9), 3)])
+        bc = np.concatenate([np.arange(3), np.tile(np.arange(3), 3)])
+        self.B_rows, self.B_cols = br, bc
+        pat.add(rows_dyn[bk][:, br], self.iF[:, bc])
+        rows_fin = 9 + 9 * N + np.arange(9)
+        pat.add(rows_fin, ix[N])  # slot 4
+        if self.lifted:
+            base = 18 + 9 * N
+            rows_sig = base + np.arange(NSYM * N).reshape(N, NSYM)
+            self.rows_sig = rows_sig
+            pat.add(rows_sig, self.isig)  # slot 5: + ds_{k+1} (row block k+1 -> index k)
+            # slot 6: - T_k ds_k for k = 1..N-1 (ds_1 .. ds_{N-1} drive ds_2 .. ds_N)
+            pat.add(rows_sig[1:, :, None], self.isig[:-1, None, :])
+            # slot 7: - D_k [dc_k] for k = 0..N-1
+            pat.add(rows_sig[:, :, None], ix[:-1, None, :3])
+            # slot 8: - D_k [df_k] for the active feet of knot k
+            pat.add(rows_sig[bk][:, :, None], self.iF[:, None, :])
+        pat.finalize()
+        self.eq = pat
+        self.n_eq = n_eq
+
+    # -- inequalities: friction (5 per active), reachability (3 per active), trust region (6 per k)
+    def _build_inequalities(self) -> None:
+        N, n_act = self.N, self.n_act
+        n_fric = N_FACES * n_act
+        n_reach = 6 * n_act
+        n_tr = 6 * (N + 1)
+        m = n_fric + n_reach + n_tr
+        self.row_fric = np.arange(n_fric).reshape(n_act, N_FACES)
+        self.row_reach = n_fric + np.arange(n_reach).reshape(n_act, 2, 3)  # upper, lower side
+        self.row_tr = n_fric + n_reach + np.arange(n_tr).reshape(N + 1, 2, 3)
+        pat = _Pattern((m, self.n))
+        pat.add(self.row_fric[:, :, None], self.iF[:, None, :])  # slot 0: g R' df
+        pat.add(self.row_reach, self.ix[self.act_k][:, None, :3])  # slot 1: dc (both sides)
+        kap = self.ix[:, 6:9]
+        pat.add(self.row_tr[:, 0], kap)  # slot 2: dkappa - t <= Omega
+        pat.add(self.row_tr[:, 0], self.it)  # slot 3
+        pat.add(self.row_tr[:, 1], kap)  # slot 4: dkappa + t >= -Omega
+        pat.add(self.row_tr[:, 1], self.it)  # slot 5
+        if self.lifted:
+            # back-off gradients act on ds_k; knot 0 has Sigma_0 = 0 (no variable)
+            sel = self.act_k >= 1
+            self.lift_sel = sel
+            ks = self.act_k[sel] - 1
+            pat.add(self.row_fric[sel][:, :, None], self.isig[ks][:, None, :])  # slot 6
+            pat.add(self.row_reach[sel][..., None], self.isig[ks][:, None, None, :])  # slot 7
+        pat.finalize()
+        self.ineq = pat
+        self.m = m
+        self.n_fric, self.n_reach = n_fric, n_reach
+
+    # ---------------------------------------------------------------------------------------
+    def assemble(
+        self, traj: Trajectory, lin: Linearization, radius: float, weight: float
+    ) -> QpProblem:
+        """The QP of one SCP iteration at ``traj`` with trust radius ``radius``, penalty ``weight``."""
+        ocp, N = self.ocp, self.N
+        X, F = traj.X, traj.forces
+        k, i = self.act_k, self.act_i
+        # ---- cost: diagonal Hessian
+        wx = np.broadcast_to(ocp.state_weights, (N + 1, 9))
+        wf = np.broadcast_to(ocp.force_weights, (self.n_act, 3))
+        diag = np.zeros(self.n)
+        diag[self.ix] = 2 * wx
+        diag[self.iF] = 2 * wf
+        q = np.zeros(self.n)
+        q[self.ix] = 2 * wx * (X - ocp.X_ref)
+        q[self.iF] = 2 * wf * F[k, i]
+        q[self.it] = weight
+        P = sp.diags(diag, format="csc")
+        # ---- equalities
+        Am = lin.A[:, self.A_rows, self.A_cols]
+        Bm = lin.B.reshape(N, 9, self.n_f, 3)[k, :, i, :][:, self.B_rows, self.B_cols]
+        vals = [np.ones(9), np.ones(9 * N), -Am, -Bm, np.ones(9)]
+        b = np.concatenate([ocp.x_init - X[0], -lin.defects.ravel(), ocp.x_final - X[N]])
+        if self.lifted:
+            Dc = lin.D[:, :, :3]
+            Df = lin.D[:, :, 3:].reshape(N, NSYM, self.n_f, 3)[k, :, i, :]
+            vals += [np.ones(NSYM * N), -lin.T[1:], -Dc, -Df]
+            b = np.concatenate([b, np.zeros(NSYM * N)])
+        Aeq = self.eq.build(vals)
+        # ---- inequalities
+        faces = friction_faces(ocp.mu)
+        R = ocp.orientations[k, i]  # [n_act, 3, 3]
+        GR = np.einsum("fa,nba->nfb", faces, R)  # g R^T  -> [n_act, 5, 3]
+        fric_hi = -np.einsum("nfb,nb->nf", GR, F[k, i]) - lin.eta_f[k, i]
+        lever = X[k, :3] - ocp.positions[k, i]
+        reach = ocp.reach
+        reach_lo = -reach + lin.eta_r[k] - lever
+        reach_hi = reach - lin.eta_r[k] - lever
+        ones = np.ones((N + 1, 3))
+        gvals = [GR, np.ones(self.n_reach), ones, -ones, ones, ones]
+        if self.lifted:
+            sel = self.lift_sel
+            ks = k[sel]
+            Er = lin.E_r[ks]  # [n_sel, 3, 45]
+            gvals += [lin.E_f[ks, i[sel]], np.stack([Er, -Er], axis=1)]
+        G = self.ineq.build(gvals)
+        inf = np.full((N + 1) * 3, np.inf)
+        om = np.full((N + 1) * 3, radius)
+        n_act = self.n_act
+        r_lo = np.stack([np.full((n_act, 3), -np.inf), reach_lo], axis=1)
+        r_hi = np.stack([reach_hi, np.full((n_act, 3), np.inf)], axis=1)
+        g_lo = np.concatenate([np.full(self.n_fric, -np.inf), r_lo.ravel(), -inf, -om])
+        g_hi = np.concatenate([fric_hi.ravel(), r_hi.ravel(), om, inf])
+        x_lo = np.full(self.n, -np.inf)
+        x_hi = np.full(self.n, np.inf)
+        x_lo[self.it] = 0.0
+        return QpProblem(P, q, Aeq, b, G, g_lo, g_hi, x_lo, x_hi)
+
+    def unpack(self, traj: Trajectory, d: np.ndarray) -> tuple[Trajectory, np.ndarray]:
+        """New trajectory ``(X^j + dX, U^j + dU)`` and the trust-region slacks [N+1, 3]."""
+        X = traj.X + d[self.ix]
+        F = traj.forces.copy()
+        F[self.act_k, self.act_i] += d[self.iF]
+        return Trajectory(X=X, U=F.reshape(self.N, -1)), d[self.it]
+
+    def dynamics_duals(self, y: np.ndarray) -> np.ndarray:
+        """Multipliers of the linearized dynamics rows [N, 9]."""
+        return y[9 : 9 + 9 * self.N].reshape(self.N, 9)
+
+    def friction_rows(self) -> np.ndarray:
+        """Row indices [n_act, 5] of the friction constraints, with ``act_k``/``act_i``."""
+        return self.row_fric
+
+
+def _state_jacobian_pattern() -> tuple[np.ndarray, np.ndarray]:
+    """Structural nonzeros of A_k = d x+ / d x: identity, c-l block, kappa-c block."""
+    rows = list(range(9)) + [0, 1, 2]
+    cols = list(range(9)) + [3, 4, 5]
+    for r in range(6, 9):
+        for c in range(3):
+            rows.append(r)
+            cols.append(c)
+    return np.array(rows), np.array(cols)
