@@ -33,7 +33,12 @@ def check_range(
     lo_open: bool = False,
     hi_open: bool = False,
 ) -> float:
-    """Return ``value`` as float if it is a finite number in the range, else raise ConfigError."""
+    """Return ``value`` as float if it is a finite number in the range, else raise ConfigError.
+
+    Strings such as ``"1e4"`` are accepted: YAML 1.1 (PyYAML) reads exponent literals without a
+    sign or a dot as strings.
+    """
+    value = coerce_number(value)
     if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
         raise ConfigError(f"{name} must be a finite number, got {value!r}")
     bad = (
@@ -49,6 +54,16 @@ def check_range(
             rng = f"in {'(' if lo_open else '['}{lo:g}, {hi:g}{')' if hi_open else ']'}"
         raise ConfigError(f"{name} must be {rng}, got {value!r}")
     return float(value)
+
+
+def coerce_number(value: Any) -> Any:
+    """``"1e4"`` -> 10000.0; anything else unchanged."""
+    if isinstance(value, str):
+        try:
+            return float(value)
+        except ValueError:
+            return value
+    return value
 
 
 def check_int(name: str, value: Any, lo: int, hi: int | None = None) -> int:
@@ -80,7 +95,9 @@ def build_section(cls: type, data: Any, section: str) -> Any:
         if f.name in data:
             value = data[f.name]
             if isinstance(value, list):
-                value = tuple(value)
+                value = tuple(coerce_number(v) for v in value)
+            elif isinstance(f.default, float):
+                value = coerce_number(value)
             kwargs[f.name] = value
     try:
         return cls(**kwargs)

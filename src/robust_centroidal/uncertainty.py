@@ -28,6 +28,7 @@ from dataclasses import dataclass, fields, replace
 from typing import Any
 
 import numpy as np
+from scipy.linalg.lapack import dposv as _posv
 
 from .dynamics import NX, SLICE_C, SLICE_K
 from .errors import ConfigError
@@ -314,19 +315,21 @@ def lqr_gains(
     Qm = _as_square(Q, nx, "Q")
     Rm = _as_square(R, nu, "R")
     mask = force_mask(active)
-    Bm = B * mask[:, None, :]
-    # Dropped inputs: decoupled identity rows, so their gains solve to zero.
+    # Dropped inputs get decoupled identity rows in R and zero columns in B: their gains are 0.
     Rk = Rm * (mask[:, :, None] * mask[:, None, :]) + (1.0 - mask)[:, :, None] * np.eye(nu)
+    AB = np.concatenate([A, B * mask[:, None, :]], axis=2)  # [N, 9, 9 + 3 n_f]
+    ABt = np.ascontiguousarray(np.swapaxes(AB, 1, 2))
     P = _as_square(Qm if Qf is None else Qf, nx, "Qf")
     K = np.empty((N, nu, nx))
-    At = np.swapaxes(A, 1, 2)
     for k in range(N - 1, -1, -1):
-        PB = P @ Bm[k]
-        H = PB.T @ A[k]  # B' P A
-        Kk = np.linalg.solve(Rk[k] + Bm[k].T @ PB, H)
-        np.negative(Kk, out=K[k])
-        P = Qm + At[k] @ (P @ A[k]) - H.T @ Kk
-        P = 0.5 * (P + P.T)
+        W = ABt[k] @ (P @ AB[k])  # [[A'PA, A'PB], [B'PA, B'PB]]
+        H = W[nx:, :nx]
+        _, Kk, info = _posv(Rk[k] + W[nx:, nx:], H)
+        if info != 0:
+            raise np.linalg.LinAlgError(f"LQR Riccati step {k}: R + B'PB is not positive definite")
+        K[k] = Kk
+        P = Qm + W[:nx, :nx] - H.T @ Kk
+    np.negative(K, out=K)
     K *= mask[:, :, None]
     return K
 

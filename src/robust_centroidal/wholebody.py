@@ -51,6 +51,7 @@ from .robot import RobotModel
 
 SOLVERS = ("fddp", "csqp")
 COM_PROFILES = ("linear", "smooth")
+ENABLE_FORCE = True
 
 
 # ----------------------------------------------------------------------------------------------
@@ -431,7 +432,7 @@ def _impact(
     """Touchdown: foot linear velocity to zero (impact weight), foot position to the landing point
     (swing-foot weight)."""
     velocity = crocoddyl.ResidualModelFrameVelocity(
-        ctx.state, fid, pin.Motion.Zero(), pin.LOCAL_WORLD_ALIGNED, ctx.nu
+        ctx.state, fid, pin.Motion.Zero(), pin.LOCAL, ctx.nu
     )
     linear = crocoddyl.ActivationModelWeightedQuad(np.array([1.0, 1.0, 1.0, 0.0, 0.0, 0.0]))
     _add(costs, f"{name}_impact_velocity", velocity, w.contact_impact, linear)
@@ -451,7 +452,7 @@ def _action_model(
     contacts = ctx.contacts(active, points)
     if constraints is None:
         dam = crocoddyl.DifferentialActionModelContactFwdDynamics(
-            ctx.state, ctx.actuation, contacts, costs, 0.0, True
+            ctx.state, ctx.actuation, contacts, costs, 0.0, ENABLE_FORCE
         )
     else:
         dam = crocoddyl.DifferentialActionModelContactFwdDynamics(

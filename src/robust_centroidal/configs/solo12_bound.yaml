@@ -1,0 +1,31 @@
+# Solo12 bound, paper values (Gazar et al. 2022: Table 2 weights, mu = 0.5, dt = 10 ms, N = 165).
+name: solo12_bound
+robot: solo12
+gait:
+  type: bound           # trot | pace | bound | stand
+  step_length: 0.2      # m, forward displacement of every swing
+  step_height: 0.1      # m, apex of the swing-foot curve
+  step_knots: 15        # knots per swing
+  support_knots: 5      # knots of four-foot support before and after each swing
+  n_steps: 4            # gait cycles (each swings every foot once)
+  dt: 0.01              # s
+cost:                   # Table 2, quadratic weights per knot
+  com: 1.0e4
+  linear_momentum: 1.0e3
+  angular_momentum: 1.0e5
+  force_x: 1.0e2
+  force_y: 1.0e2
+  force_z: 1.0e1
+constraints:
+  mu: 0.5               # friction coefficient of the plan's pyramid
+  reach: [1.0, 1.0, 1.0]  # CoM box around each stance foot, in leg lengths per axis
+scp:
+  max_iterations: 30
+  defect_tol: 1.0e-9    # max-abs nonlinear dynamics defect of a converged plan
+  cost_tol: 1.0e-6      # relative predicted merit decrease at convergence
+  trust_radius: 0.05    # initial L1 trust radius on angular momentum
+  trust_weight: 1.0e2   # Table 2, initial trust-region penalty weight
+  qp:
+    solver: piqp        # piqp | clarabel
+    eps_abs: 1.0e-9
+    eps_rel: 1.0e-10

@@ -1,0 +1,32 @@
+"""PyBullet trials of whole-body plans (paper §4.1): world, PD law (19), disturbances, rollout.
+
+PyBullet is imported only when a trial runs.
+"""
+
+from .controller import JointReference, pd_torques, resample_plan
+from .disturbance import DebrisPiece, Push, draw_debris, draw_push, trial_streams
+from .plan import SimPlan, load_plan_for_sim
+from .rollout import TrialResult, centroidal_states, run_trial, save_trial
+from .scenario import SCENARIO_NAMES, ScenarioConfig, scenario_for
+from .video import VideoConfig
+
+__all__ = [
+    "SCENARIO_NAMES",
+    "DebrisPiece",
+    "JointReference",
+    "Push",
+    "ScenarioConfig",
+    "SimPlan",
+    "TrialResult",
+    "VideoConfig",
+    "centroidal_states",
+    "draw_debris",
+    "draw_push",
+    "load_plan_for_sim",
+    "pd_torques",
+    "resample_plan",
+    "run_trial",
+    "save_trial",
+    "scenario_for",
+    "trial_streams",
+]

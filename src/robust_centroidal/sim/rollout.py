@@ -1,0 +1,426 @@
+"""One PyBullet trial: track a whole-body plan with the PD law (19) under a push and debris (§4.1).
+
+``run_trial`` builds a fresh world, rolls the robot out at 1 kHz, stops early when it falls, and
+computes the metrics after the rollout (vectorized, Pinocchio only at the plan's 10 ms knots).
+
+Sampling conventions of :attr:`TrialResult.series` (``S`` control steps, ``dt = sim_dt``):
+
+* state series [S+1, ...], row s is the state at ``t_s = s * dt`` (row 0 the initial state):
+  ``t``, ``base_position`` (URDF base frame origin, world), ``base_orientation`` (x, y, z, w),
+  ``base_linear_velocity`` (of the base origin, world), ``base_angular_velocity`` (world),
+  ``joint_positions``, ``joint_velocities`` [S+1, nj] (Pinocchio joint order),
+  ``feet_positions`` [S+1, n_f, 3] (foot frames, plan foot order);
+* step series [S, ...], row s is the step from t_s to t_{s+1}: ``joint_torques`` [S, nj] (the
+  applied eq. (19) torques), ``push_force`` [S, 3], ``contact_forces`` [S, n_f, 3] (total force of
+  the ground on each foot, world), ``contact_normals`` [S, n_f, 3] (force-weighted unit normal),
+  ``in_contact`` [S, n_f] (normal force > ``contact_force_min``), ``non_foot_contact`` [S] (any
+  other link pressing on the ground), ``slip_increments`` and ``slip_displacements`` [S, n_f]
+  (metrics on the foot positions at the end of each step), ``slip_ncs`` [S] (normalized cumulative
+  sum of the slip displacements summed over the feet);
+* knot series [K, ...] at the plan's knots reached (K <= N+1): ``knot_times``, ``q_knots``,
+  ``v_knots`` (Pinocchio convention, measured), ``centroidal`` (measured (c, l, kappa)) and
+  ``plan_centroidal`` [K, 9], ``tracking_errors`` and ``tracking_ncs`` [K].
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .. import metrics as M
+from ..errors import PlanFileError, SimulationError
+from .controller import JointReference, resample_plan
+from .disturbance import DebrisPiece, Push, draw_debris, draw_push, trial_streams
+from .plan import SimPlan
+from .scenario import ScenarioConfig
+from .video import VideoConfig, VideoRecorder
+from .world import (
+    RobotHandles,
+    add_debris,
+    add_floor,
+    connect,
+    ground_offset,
+    load_robot_body,
+    quat_conjugate,
+    quat_multiply,
+    quat_to_matrix,
+    reset_robot,
+)
+
+
+@dataclass(frozen=True, eq=False)
+class TrialResult:
+    """Outcome of one trial.
+
+    Attributes:
+        seed: the trial seed.
+        scenario: the scenario simulated.
+        push: the push drawn.
+        debris: the debris drawn (empty for ``flat``).
+        ground_height: z of the floor [m] (see :mod:`robust_centroidal.sim.world`).
+        plan_dt: knot period of the plan [s].
+        series: time series (see the module docstring for keys and shapes).
+        metrics: ``fell``, ``fall_time``, ``slippage``, ``slip_deviation_integral``,
+            ``slip_ncs_final``, ``tracking_cost``, ``tracking_ncs_final``,
+            ``max_tangential_ratio``, ``slip_time``, ``non_foot_contact``, ``n_steps``,
+            ``knots_tracked``.
+    """
+
+    seed: int
+    scenario: ScenarioConfig
+    push: Push
+    debris: tuple[DebrisPiece, ...]
+    ground_height: float
+    plan_dt: float
+    series: dict[str, np.ndarray] = field(repr=False)
+    metrics: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def fell(self) -> bool:
+        return bool(self.metrics["fell"])
+
+    def meta(self) -> dict[str, Any]:
+        """JSON-serializable description: seed, scenario, draws, metrics, package version."""
+        from .. import __version__
+
+        return {
+            "seed": self.seed,
+            "scenario": self.scenario.to_dict(),
+            "disturbance": {
+                "push": self.push.to_dict(),
+                "debris": [d.to_dict() for d in self.debris],
+            },
+            "ground_height": self.ground_height,
+            "plan_dt": self.plan_dt,
+            "metrics": self.metrics,
+            "version": __version__,
+        }
+
+
+@dataclass
+class _Log:
+    """Preallocated raw rollout arrays (PyBullet conventions: base by its inertial frame)."""
+
+    com_pos: np.ndarray
+    com_orn: np.ndarray
+    com_lin: np.ndarray
+    ang: np.ndarray
+    jq: np.ndarray
+    jv: np.ndarray
+    feet: np.ndarray
+    tau: np.ndarray
+    push: np.ndarray
+    force: np.ndarray
+    normal: np.ndarray
+    fn: np.ndarray
+    non_foot: np.ndarray
+    n_states: int = 0
+
+    @classmethod
+    def empty(cls, n_steps: int, nj: int, nf: int) -> _Log:
+        s1 = n_steps + 1
+        return cls(
+            com_pos=np.zeros((s1, 3)),
+            com_orn=np.zeros((s1, 4)),
+            com_lin=np.zeros((s1, 3)),
+            ang=np.zeros((s1, 3)),
+            jq=np.zeros((s1, nj)),
+            jv=np.zeros((s1, nj)),
+            feet=np.zeros((s1, nf, 3)),
+            tau=np.zeros((n_steps, nj)),
+            push=np.zeros((n_steps, 3)),
+            force=np.zeros((n_steps, nf, 3)),
+            normal=np.zeros((n_steps, nf, 3)),
+            fn=np.zeros((n_steps, nf)),
+            non_foot=np.zeros(n_steps, dtype=bool),
+        )
+
+
+def _as_plan(plan: Mapping[str, Any] | SimPlan) -> SimPlan:
+    return plan if isinstance(plan, SimPlan) else SimPlan.from_mapping(plan)
+
+
+def _pin_joint_names(model: Any) -> list[str]:
+    """Actuated joint names in Pinocchio velocity order (all must be 1-DoF)."""
+    joints = sorted(range(2, model.njoints), key=lambda j: model.joints[j].idx_v)
+    if any(model.joints[j].nv != 1 for j in joints):
+        raise SimulationError("only robots with 1-DoF actuated joints are supported")
+    return [model.names[j] for j in joints]
+
+
+def _feet_extent(plan: SimPlan, robot_feet0: np.ndarray) -> tuple[tuple[float, float], tuple[float, float]]:
+    """x and y ranges of the plan's foot positions (or the nominal stance) for the debris field."""
+    pts = plan.contact_positions.reshape(-1, 3) if plan.contact_positions is not None else robot_feet0
+    return (float(pts[:, 0].min()), float(pts[:, 0].max())), (float(pts[:, 1].min()), float(pts[:, 1].max()))
+
+
+def _read_contacts(
+    client: Any, body: int, foot_slot: dict[int, int], log: _Log, row: int, fn_min: float
+) -> None:
+    """Sum the contact forces of the last step per foot into ``log`` row ``row``.
+
+    The force of contact point j on the robot (body A) is
+    ``f_n n + f_1 d_1 + f_2 d_2`` (Bullet's normal on B and lateral friction directions).
+    """
+    force, normal, fn = log.force[row], log.normal[row], log.fn[row]
+    for pt in client.getContactPoints(bodyA=body):
+        slot = foot_slot.get(pt[3], -1) if pt[1] == body else -1
+        f_n = pt[9]
+        if slot < 0:
+            if f_n > fn_min:
+                log.non_foot[row] = True
+            continue
+        n, d1, d2 = pt[7], pt[11], pt[13]
+        f1, f2 = pt[10], pt[12]
+        for a in range(3):
+            force[slot, a] += f_n * n[a] + f1 * d1[a] + f2 * d2[a]
+            normal[slot, a] += f_n * n[a]
+        fn[slot] += f_n
+
+
+def _rollout(
+    client: Any,
+    robot: RobotHandles,
+    ref: JointReference,
+    scenario: ScenarioConfig,
+    push: Push,
+    ground_z: float,
+    recorder: VideoRecorder | None,
+) -> tuple[_Log, int | None]:
+    """Step the simulation; returns the log and the step at which the robot fell (or None)."""
+    n_steps, nj, nf = ref.n_steps, len(robot.joints), len(robot.feet)
+    log = _Log.empty(n_steps, nj, nf)
+    dt = scenario.sim_dt
+    body, joints, feet = robot.body, list(robot.joints), list(robot.feet)
+    foot_slot = {link: i for i, link in enumerate(feet)}
+    t = np.arange(n_steps) * dt
+    push_on = (t >= push.start) & (t < push.start + push.duration)
+    log.push[push_on] = push.force
+    push_force = list(push.force)
+    kp, kd = scenario.kp, scenario.kd
+    max_tilt = np.radians(scenario.fall_tilt_deg)
+    fn_min = scenario.contact_force_min
+    get_joints, get_base = client.getJointStates, client.getBasePositionAndOrientation
+    get_vel, get_links = client.getBaseVelocity, client.getLinkStates
+    set_torques, step = client.setJointMotorControlArray, client.stepSimulation
+    apply_force, torque_mode, world = client.applyExternalForce, client.TORQUE_CONTROL, client.WORLD_FRAME
+
+    def read_state(s: int) -> tuple[np.ndarray, np.ndarray, tuple[float, ...], tuple[float, ...]]:
+        states = get_joints(body, joints)
+        q = np.array([st[0] for st in states])
+        v = np.array([st[1] for st in states])
+        pos, orn = get_base(body)
+        lin, ang = get_vel(body)
+        log.jq[s], log.jv[s] = q, v
+        log.com_pos[s], log.com_orn[s], log.com_lin[s], log.ang[s] = pos, orn, lin, ang
+        log.feet[s] = [ls[4] for ls in get_links(body, feet, computeForwardKinematics=1)]
+        log.n_states = s + 1
+        return q, v, pos, orn
+
+    for s in range(n_steps):
+        q, v, pos, orn = read_state(s)
+        if s > 0:
+            _read_contacts(client, body, foot_slot, log, s - 1, fn_min)
+        if M.is_fallen(pos[2] - ground_z, orn, scenario.fall_height, max_tilt):
+            return log, s
+        if recorder is not None and s % recorder.every == 0:
+            recorder.capture(np.asarray(pos))
+        tau = ref.tau[s] + kp * (ref.q[s] - q) + kd * (ref.v[s] - v)
+        log.tau[s] = tau
+        set_torques(body, joints, torque_mode, forces=tau.tolist())
+        if push_on[s]:
+            apply_force(body, -1, push_force, pos, world)
+        step()
+    _, _, pos, orn = read_state(n_steps)
+    _read_contacts(client, body, foot_slot, log, n_steps - 1, fn_min)
+    if M.is_fallen(pos[2] - ground_z, orn, scenario.fall_height, max_tilt):
+        return log, n_steps
+    return log, None
+
+
+def _base_frames(log: _Log, robot: RobotHandles) -> dict[str, np.ndarray]:
+    """URDF base frame pose and base-origin velocity (world) from PyBullet's inertial frame."""
+    n = log.n_states
+    quat = quat_multiply(log.com_orn[:n], quat_conjugate(robot.inertial_quat))
+    offset = np.einsum("tij,j->ti", quat_to_matrix(quat), robot.inertial_pos)
+    ang = log.ang[:n]
+    return {
+        "base_position": log.com_pos[:n] - offset,
+        "base_orientation": quat,
+        "base_linear_velocity": log.com_lin[:n] - np.cross(ang, offset),
+        "base_angular_velocity": ang.copy(),
+    }
+
+
+def _knot_states(
+    base: dict[str, np.ndarray], log: _Log, ratio: int, n_knots: int
+) -> tuple[np.ndarray, np.ndarray]:
+    """Pinocchio q [K, nq] and v [K, nv] (local base twist) at the knots reached."""
+    idx = np.arange(n_knots) * ratio
+    quat = base["base_orientation"][idx]
+    rot_t = np.swapaxes(quat_to_matrix(quat), -1, -2)
+    q = np.hstack([base["base_position"][idx], quat, log.jq[idx]])
+    v_lin = np.einsum("tij,tj->ti", rot_t, base["base_linear_velocity"][idx])
+    v_ang = np.einsum("tij,tj->ti", rot_t, base["base_angular_velocity"][idx])
+    v = np.hstack([v_lin, v_ang, log.jv[idx]])
+    return q, v
+
+
+def centroidal_states(model: Any, q: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """Centroidal states (c, l, kappa) [K, 9] of configurations q [K, nq], velocities v [K, nv]."""
+    import pinocchio as pin
+
+    data = model.createData()
+    out = np.empty((q.shape[0], 9))
+    for k in range(q.shape[0]):
+        qk = q[k].copy()
+        qk[3:7] /= np.linalg.norm(qk[3:7])
+        pin.computeCentroidalMomentum(model, data, qk, v[k])
+        out[k, :3] = data.com[0]
+        out[k, 3:6] = data.hg.linear
+        out[k, 6:] = data.hg.angular
+    return out
+
+
+def _metrics(
+    series: dict[str, np.ndarray], scenario: ScenarioConfig, fell_step: int | None, plan: SimPlan
+) -> dict[str, Any]:
+    dt = scenario.sim_dt
+    feet_end = series["feet_positions"][1:]
+    contact = series["in_contact"]
+    normals = series["contact_normals"]
+    slip_vel = np.diff(series["feet_positions"], axis=0) / dt
+    ncs = series["slip_ncs"]
+    tracking = series["tracking_errors"]
+    return {
+        "fell": fell_step is not None,
+        "fall_time": float(fell_step * dt) if fell_step is not None else None,
+        "slippage": float(series["slip_increments"].sum()),
+        "slip_deviation_integral": float(series["slip_displacements"].sum() * dt),
+        "slip_ncs_final": float(ncs[-1]) if ncs.size else 0.0,
+        "tracking_cost": float(tracking.sum()),
+        "tracking_ncs_final": float(series["tracking_ncs"][-1]) if tracking.size else 0.0,
+        "max_tangential_ratio": M.max_tangential_ratio(
+            series["contact_forces"], normals, scenario.contact_force_min
+        ),
+        "slip_time": M.slip_time(slip_vel, contact, dt, scenario.slip_speed, normals),
+        "non_foot_contact": bool(series["non_foot_contact"].any()),
+        "n_steps": int(feet_end.shape[0]),
+        "knots_tracked": int(series["knot_times"].size),
+        "knots_planned": plan.n_intervals + 1,
+    }
+
+
+def _series(
+    log: _Log, robot: RobotHandles, model: Any, plan: SimPlan, ref: JointReference, scenario: ScenarioConfig
+) -> dict[str, np.ndarray]:
+    """Time series in the documented conventions, with the slip and tracking metrics."""
+    n = log.n_states
+    dt = scenario.sim_dt
+    series = _base_frames(log, robot)
+    series["t"] = np.arange(n) * dt
+    series["joint_positions"] = log.jq[:n]
+    series["joint_velocities"] = log.jv[:n]
+    series["feet_positions"] = log.feet[:n]
+    steps = n - 1
+    fn = log.fn[:steps]
+    normals = log.normal[:steps]
+    norm = np.linalg.norm(normals, axis=-1, keepdims=True)
+    series["joint_torques"] = log.tau[:steps]
+    series["push_force"] = log.push[:steps]
+    series["contact_forces"] = log.force[:steps]
+    series["contact_normals"] = np.divide(normals, norm, out=np.zeros_like(normals), where=norm > 0)
+    series["in_contact"] = fn > scenario.contact_force_min
+    series["non_foot_contact"] = log.non_foot[:steps]
+    feet_end = series["feet_positions"][1:]
+    series["slip_increments"] = M.slip_increments(feet_end, series["in_contact"])
+    series["slip_displacements"] = M.slip_displacements(feet_end, series["in_contact"])
+    series["slip_ncs"] = M.normalized_cumulative_sum(series["slip_displacements"].sum(axis=1), dt)
+    n_knots = min(steps // ref.ratio + 1, plan.n_intervals + 1)
+    q_k, v_k = _knot_states(series, log, ref.ratio, n_knots)
+    series["knot_times"] = np.arange(n_knots) * plan.dt
+    series["q_knots"], series["v_knots"] = q_k, v_k
+    series["centroidal"] = centroidal_states(model, q_k, v_k)
+    series["plan_centroidal"] = plan.centroidal[:n_knots]
+    series["tracking_errors"] = M.tracking_errors(
+        series["centroidal"], series["plan_centroidal"], scenario.tracking_weights
+    )
+    series["tracking_ncs"] = M.normalized_cumulative_sum(series["tracking_errors"], plan.dt)
+    return series
+
+
+def run_trial(
+    plan: Mapping[str, Any] | SimPlan,
+    scenario: ScenarioConfig,
+    seed: int,
+    video_path: str | Path | None = None,
+    gui: bool = False,
+    video: VideoConfig | None = None,
+) -> TrialResult:
+    """Simulate one trial of ``plan`` in ``scenario`` with the push and debris drawn from ``seed``.
+
+    A fresh PyBullet client is created (DIRECT unless ``gui``) and disconnected at the end. The
+    robot starts at ``q[0]``, ``v[0]``; the joints follow eq. (19) at ``scenario.sim_dt``; a fall
+    (:func:`robust_centroidal.metrics.is_fallen`) stops the trial and is reported as
+    ``metrics['fell']``, never raised.
+
+    Raises:
+        PlanFileError: the plan's shapes do not fit the robot.
+        SimulationError: PyBullet cannot build the world or write the video.
+    """
+    from ..robot import load_robot
+
+    plan = _as_plan(plan)
+    model_robot = load_robot(plan.robot)
+    model = model_robot.model
+    if plan.q.shape[1] != model.nq:
+        raise PlanFileError(f"plan q has {plan.q.shape[1]} columns, robot {plan.robot} has nq={model.nq}")
+    feet = list(plan.feet) if plan.feet else list(model_robot.feet)
+    push_rng, debris_rng = trial_streams(seed)
+    push = draw_push(push_rng, scenario, plan.duration)
+    x_range, y_range = _feet_extent(plan, model_robot.feet0)
+    debris = draw_debris(debris_rng, scenario, x_range, y_range)
+    extra = int(round(scenario.extra_time / scenario.sim_dt))
+    ref = resample_plan(plan, scenario.sim_dt, extra)
+
+    client = connect(gui)
+    try:
+        client.setTimeStep(scenario.sim_dt)
+        robot = load_robot_body(client, model_robot.urdf_path, _pin_joint_names(model), feet)
+        reset_robot(client, robot, plan.q[0], plan.v[0])
+        ground_z = ground_offset(client, robot)
+        render = video_path is not None
+        add_floor(client, ground_z, scenario, visual=render or gui)
+        add_debris(client, debris, ground_z, scenario)
+        recorder = (
+            VideoRecorder(client, video_path, video or VideoConfig(), scenario.sim_dt) if render else None
+        )
+        log, fell_step = _rollout(client, robot, ref, scenario, push, ground_z, recorder)
+    finally:
+        client.disconnect()
+    if recorder is not None:
+        recorder.close()
+    series = _series(log, robot, model, plan, ref, scenario)
+    return TrialResult(
+        seed=int(seed),
+        scenario=scenario,
+        push=push,
+        debris=debris,
+        ground_height=ground_z,
+        plan_dt=plan.dt,
+        series=series,
+        metrics=_metrics(series, scenario, fell_step, plan),
+    )
+
+
+def save_trial(result: TrialResult, path: str | Path) -> Path:
+    """Write the time series and ``meta`` (JSON: seed, scenario, draws, metrics, version) to npz."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    np.savez_compressed(path, meta=np.array(json.dumps(result.meta())), **result.series)
+    return path

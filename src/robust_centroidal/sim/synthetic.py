@@ -1,0 +1,75 @@
+"""Synthetic whole-body plans for tests and benchmarks (no planner needed)."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+
+from ..robot import RobotModel
+from .plan import SimPlan
+
+
+def gravity_compensation(robot: RobotModel, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Joint torques [nj] holding ``q`` still with equal vertical foot forces m g / n_f.
+
+    Solves the joint rows of ``rnea(q, 0, 0) = sum_i J_i^T f_i + S^T tau`` with
+    ``f_i = (0, 0, m g / n_f)`` (foot linear Jacobians in LOCAL_WORLD_ALIGNED). Returns the
+    torques and the foot forces [n_f, 3] (world).
+    """
+    import pinocchio as pin
+
+    model, data = robot.model, robot.create_data()
+    weight = -robot.mass * float(robot.gravity[2])
+    forces = np.tile([0.0, 0.0, weight / robot.n_feet], (robot.n_feet, 1))
+    gen = pin.rnea(model, data, q, np.zeros(model.nv), np.zeros(model.nv)).copy()
+    pin.computeJointJacobians(model, data, q)
+    pin.updateFramePlacements(model, data)
+    for fid, f in zip(robot.foot_ids, forces, strict=True):
+        jac = pin.getFrameJacobian(model, data, fid, pin.LOCAL_WORLD_ALIGNED)[:3]
+        gen -= jac.T @ f
+    return gen[6:], forces
+
+
+def standing_plan(robot: RobotModel, n_intervals: int = 165, dt: float = 0.01) -> SimPlan:
+    """A plan that stands still at ``robot.q0`` for ``n_intervals`` knots of ``dt``.
+
+    q = q0 repeated, v = 0, tau = :func:`gravity_compensation`, forces m g / 4 per foot, the CoM
+    and zero momenta from Pinocchio.
+    """
+    tau, forces = gravity_compensation(robot, robot.q0)
+    n_f = robot.n_feet
+    zeros3 = np.zeros((n_intervals + 1, 3))
+    meta = {"config": {"robot": robot.name, "gait": {"type": "stand"}}, "mode": "synthetic"}
+    return SimPlan(
+        dt=dt,
+        q=np.tile(robot.q0, (n_intervals + 1, 1)),
+        v=np.zeros((n_intervals + 1, robot.model.nv)),
+        tau=np.tile(tau, (n_intervals, 1)),
+        com=np.tile(robot.com0, (n_intervals + 1, 1)),
+        linear_momentum=zeros3.copy(),
+        angular_momentum=zeros3.copy(),
+        robot=robot.name,
+        feet=tuple(robot.feet),
+        mass=robot.mass,
+        forces=np.tile(forces, (n_intervals, 1, 1)),
+        contact_active=np.ones((n_intervals, n_f), dtype=bool),
+        contact_positions=np.tile(robot.feet0, (n_intervals, 1, 1)),
+        meta=meta,
+    )
+
+
+def plan_arrays(plan: SimPlan) -> dict[str, np.ndarray]:
+    """The plan as the arrays of a plan file (for ``np.savez``)."""
+    out = {
+        "dt": np.array(plan.dt),
+        "mass": np.array(plan.mass),
+        "feet": np.array(plan.feet),
+        "meta": np.array(json.dumps(plan.meta)),
+    }
+    for key in ("com", "linear_momentum", "angular_momentum", "q", "v", "tau"):
+        out[key] = getattr(plan, key)
+    for key in ("forces", "contact_active", "contact_positions"):
+        if getattr(plan, key) is not None:
+            out[key] = getattr(plan, key)
+    return out
