@@ -40,6 +40,15 @@ _SYM_INDEX = np.empty((NX, NX), dtype=np.intp)
 _SYM_INDEX[_IU] = np.arange(NSYM)
 _SYM_INDEX[_IU[1], _IU[0]] = np.arange(NSYM)
 _OFFDIAG = _IU[0] != _IU[1]
+# Flat indices (into a row-major 9x9) of entry (i, j) = _IU and its transpose (j, i).
+_FLAT_UP = _IU[0] * NX + _IU[1]
+_FLAT_LOW = _IU[1] * NX + _IU[0]
+# Gathers of the congruence operator: T[r, c] = A[i_r, a_c] A[j_r, b_c] + A[i_r, b_c] A[j_r, a_c]
+# (second term only off the diagonal, pointed at a padded zero entry otherwise).
+_CONG_IA = _IU[0][:, None] * NX + _IU[0][None, :]
+_CONG_JB = _IU[1][:, None] * NX + _IU[1][None, :]
+_CONG_IB = np.where(_OFFDIAG[None, :], _IU[0][:, None] * NX + _IU[1][None, :], NX * NX)
+_CONG_JA = _IU[1][:, None] * NX + _IU[0][None, :]
 
 #: Paper §4 additive-noise standard deviations (trot), per state component (c, l, kappa).
 PAPER_SIGMA_W_TROT_STD = (0.85, 0.4, 0.01, 0.75, 0.4, 0.01, 0.85, 0.4, 0.01)
@@ -411,13 +420,18 @@ def jacobian_directions(K: np.ndarray, n_f: int, dt: float) -> tuple[np.ndarray,
 
 def _congruence_operator(Acl: np.ndarray) -> np.ndarray:
     """Matrices [N, 45, 45] of ``s -> symvec(Acl unsymvec(s) Acl^T)``."""
-    Ai = Acl[:, _IU[0], :]  # [N, 45, 9] rows i of every output entry (i, j)
-    Aj = Acl[:, _IU[1], :]
-    a, b = _IU
-    T = Ai[:, :, a] * Aj[:, :, b]
-    off = _OFFDIAG
-    T[:, :, off] += Ai[:, :, b[off]] * Aj[:, :, a[off]]
+    N = Acl.shape[0]
+    Af = np.zeros((N, NX * NX + 1))
+    Af[:, :-1] = Acl.reshape(N, NX * NX)
+    T = Af[:, _CONG_IA] * Af[:, _CONG_JB]
+    T += Af[:, _CONG_IB] * Af[:, _CONG_JA]
     return T
+
+
+def _sym_fold(M: np.ndarray) -> np.ndarray:
+    """``symvec(M + M^T)`` [..., 45] of square matrices M [..., 9, 9]."""
+    Mf = M.reshape(M.shape[:-2] + (NX * NX,))
+    return Mf[..., _FLAT_UP] + Mf[..., _FLAT_LOW]
 
 
 def covariance_tangent(
@@ -454,19 +468,22 @@ def covariance_tangent(
     """
     N, _, nu = B.shape
     n_f = nu // 3
+    m = 3 + 3 * n_f
     Acl = closed_loop(A, B, K)
     T = _congruence_operator(Acl)
-    dAcl, dC = jacobian_directions(K, n_f, dt)
-    # Y = dAcl Sigma Acl' (only kappa rows of dAcl nonzero) -> [N, m, 3, 9]
+    Ea = _unit_skews(dt)
+    # kappa rows of dM = dAcl Sigma Acl' + dC St C' for every direction [N, m, 3, 9]
     SAt = Sigma[:N] @ np.swapaxes(Acl, 1, 2)  # [N, 9, 9]
-    Y = np.einsum("kmab,kbc->kmac", dAcl, SAt)
-    # Z = dC St C' (kappa rows) -> [N, m, 3, 9]
-    StCt = sigma_theta_stacked @ np.swapaxes(C, 1, 2)  # [N, 3 n_f, 9]
-    Y += np.einsum("mab,kbc->kmac", dC, StCt)
-    dS = np.zeros((N, dAcl.shape[1], NX, NX))
-    dS[:, :, SLICE_K, :] = Y
-    dS += np.swapaxes(dS, -1, -2)
-    D = np.swapaxes(symvec(dS), 1, 2)  # [N, 45, m]
+    Ksum = K.reshape(N, n_f, 3, NX).sum(axis=1)  # [N, 3, 9]
+    dM = np.zeros((N, m, NX, NX))
+    # d/dc_a: dAcl = -E_a Ksum (kappa rows)
+    dM[:, :3, SLICE_K] = -(Ea[None] @ (Ksum @ SAt)[:, None])
+    # d/df_ia: dAcl = E_a on (kappa, c); dC = -E_a on (kappa, p_i)
+    dAf = Ea[None] @ SAt[:, None, SLICE_C]  # [N, 3, 3, 9], the same for every foot
+    StCt = (sigma_theta_stacked @ np.swapaxes(C, 1, 2)).reshape(N, n_f, 1, 3, NX)
+    dCf = -(Ea[None, None] @ StCt)  # [N, n_f, 3, 3, 9]
+    dM[:, 3:, SLICE_K] = (dAf[:, None] + dCf).reshape(N, 3 * n_f, 3, NX)
+    D = np.swapaxes(_sym_fold(dM), 1, 2)  # [N, 45, m]
     return T, D
 
 
