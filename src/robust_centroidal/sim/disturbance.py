@@ -83,7 +83,9 @@ def draw_push(rng: np.random.Generator, scenario: ScenarioConfig, plan_end: floa
     f_xy = rng.standard_normal(2) * scenario.push_sigma
     latest = max(plan_end - scenario.push_duration, scenario.push_start_min)
     start = scenario.push_start_min + u_start * (latest - scenario.push_start_min)
-    return Push(start=start, duration=scenario.push_duration, force=(float(f_xy[0]), float(f_xy[1]), 0.0))
+    return Push(
+        start=start, duration=scenario.push_duration, force=(float(f_xy[0]), float(f_xy[1]), 0.0)
+    )
 
 
 def draw_debris(
@@ -119,3 +121,21 @@ def draw_debris(
             )
         )
     return tuple(pieces)
+
+
+def clear_of(
+    pieces: tuple[DebrisPiece, ...], points: np.ndarray, clearance: float
+) -> tuple[DebrisPiece, ...]:
+    """The pieces whose footprint circle stays ``clearance`` away from every point [P, >=2] (xy).
+
+    The footprint circle has the box's half diagonal as radius. The draws themselves do not
+    change, so two plans with the same first stance keep the same debris.
+    """
+    pts = np.asarray(points, dtype=float)[:, :2]
+    kept = []
+    for piece in pieces:
+        radius = 0.5 * float(np.hypot(*piece.size))
+        dist = np.linalg.norm(pts - np.asarray(piece.position), axis=1)
+        if np.all(dist > radius + clearance):
+            kept.append(piece)
+    return tuple(kept)

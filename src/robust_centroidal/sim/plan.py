@@ -113,7 +113,9 @@ class SimPlan:
         """Raise PlanFileError if the array shapes disagree."""
         n = self.tau.shape[0] if self.tau.ndim == 2 else -1
         if n < 1:
-            raise PlanFileError(f"{source}: tau must be [N, n_joints] with N >= 1, got {self.tau.shape}")
+            raise PlanFileError(
+                f"{source}: tau must be [N, n_joints] with N >= 1, got {self.tau.shape}"
+            )
         if self.q.ndim != 2 or self.q.shape[0] != n + 1:
             raise PlanFileError(f"{source}: q must be [N+1={n + 1}, nq], got {self.q.shape}")
         if self.v.ndim != 2 or self.v.shape != (n + 1, self.tau.shape[1] + 6):
@@ -121,10 +123,14 @@ class SimPlan:
                 f"{source}: v must be [N+1={n + 1}, {self.tau.shape[1] + 6}], got {self.v.shape}"
             )
         if self.q.shape[1] != self.v.shape[1] + 1:
-            raise PlanFileError(f"{source}: q {self.q.shape} and v {self.v.shape} disagree (nq != nv+1)")
+            raise PlanFileError(
+                f"{source}: q {self.q.shape} and v {self.v.shape} disagree (nq != nv+1)"
+            )
         for k in CENTROIDAL_KEYS:
             if getattr(self, k).shape != (n + 1, 3):
-                raise PlanFileError(f"{source}: {k} must be [N+1={n + 1}, 3], got {getattr(self, k).shape}")
+                raise PlanFileError(
+                    f"{source}: {k} must be [N+1={n + 1}, 3], got {getattr(self, k).shape}"
+                )
         if not (np.isfinite(self.dt) and self.dt > 0):
             raise PlanFileError(f"{source}: dt must be > 0, got {self.dt}")
         for k in ("q", "v", "tau"):

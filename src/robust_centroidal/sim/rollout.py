@@ -35,7 +35,7 @@ import numpy as np
 from .. import metrics as M
 from ..errors import PlanFileError, SimulationError
 from .controller import JointReference, resample_plan
-from .disturbance import DebrisPiece, Push, draw_debris, draw_push, trial_streams
+from .disturbance import DebrisPiece, Push, clear_of, draw_debris, draw_push, trial_streams
 from .plan import SimPlan
 from .scenario import ScenarioConfig
 from .video import VideoConfig, VideoRecorder
@@ -153,10 +153,27 @@ def _pin_joint_names(model: Any) -> list[str]:
     return [model.names[j] for j in joints]
 
 
-def _feet_extent(plan: SimPlan, robot_feet0: np.ndarray) -> tuple[tuple[float, float], tuple[float, float]]:
+def _feet_extent(
+    plan: SimPlan, robot_feet0: np.ndarray
+) -> tuple[tuple[float, float], tuple[float, float]]:
     """x and y ranges of the plan's foot positions (or the nominal stance) for the debris field."""
-    pts = plan.contact_positions.reshape(-1, 3) if plan.contact_positions is not None else robot_feet0
-    return (float(pts[:, 0].min()), float(pts[:, 0].max())), (float(pts[:, 1].min()), float(pts[:, 1].max()))
+    pts = (
+        plan.contact_positions.reshape(-1, 3) if plan.contact_positions is not None else robot_feet0
+    )
+    return (float(pts[:, 0].min()), float(pts[:, 0].max())), (
+        float(pts[:, 1].min()),
+        float(pts[:, 1].max()),
+    )
+
+
+def _initial_feet(robot: Any, plan: SimPlan) -> np.ndarray:
+    """Foot frame positions [n_f, 3] at the plan's first configuration (Pinocchio)."""
+    import pinocchio as pin
+
+    data = robot.model.createData()
+    pin.framesForwardKinematics(robot.model, data, plan.q[0])
+    names = plan.feet or robot.feet
+    return np.array([data.oMf[robot.model.getFrameId(f)].translation for f in names])
 
 
 def _read_contacts(
@@ -164,10 +181,11 @@ def _read_contacts(
 ) -> None:
     """Sum the contact forces of the last step per foot into ``log`` row ``row``.
 
-    The force of contact point j on the robot (body A) is
-    ``f_n n + f_1 d_1 + f_2 d_2`` (Bullet's normal on B and lateral friction directions).
+    The force of contact point j on the robot (body A) is ``f_n n + f_1 d_1 + f_2 d_2`` (Bullet's
+    normal on B, pointing to A, and its two lateral friction directions). Plain Python floats:
+    this runs at every step.
     """
-    force, normal, fn = log.force[row], log.normal[row], log.fn[row]
+    sums: dict[int, list[float]] = {}
     for pt in client.getContactPoints(bodyA=body):
         slot = foot_slot.get(pt[3], -1) if pt[1] == body else -1
         f_n = pt[9]
@@ -175,12 +193,20 @@ def _read_contacts(
             if f_n > fn_min:
                 log.non_foot[row] = True
             continue
-        n, d1, d2 = pt[7], pt[11], pt[13]
+        (nx, ny, nz), (ax, ay, az), (bx, by, bz) = pt[7], pt[11], pt[13]
         f1, f2 = pt[10], pt[12]
-        for a in range(3):
-            force[slot, a] += f_n * n[a] + f1 * d1[a] + f2 * d2[a]
-            normal[slot, a] += f_n * n[a]
-        fn[slot] += f_n
+        acc = sums.setdefault(slot, [0.0] * 7)
+        acc[0] += f_n * nx + f1 * ax + f2 * bx
+        acc[1] += f_n * ny + f1 * ay + f2 * by
+        acc[2] += f_n * nz + f1 * az + f2 * bz
+        acc[3] += f_n * nx
+        acc[4] += f_n * ny
+        acc[5] += f_n * nz
+        acc[6] += f_n
+    for slot, acc in sums.items():
+        log.force[row, slot] = acc[:3]
+        log.normal[row, slot] = acc[3:6]
+        log.fn[row, slot] = acc[6]
 
 
 def _rollout(
@@ -208,7 +234,11 @@ def _rollout(
     get_joints, get_base = client.getJointStates, client.getBasePositionAndOrientation
     get_vel, get_links = client.getBaseVelocity, client.getLinkStates
     set_torques, step = client.setJointMotorControlArray, client.stepSimulation
-    apply_force, torque_mode, world = client.applyExternalForce, client.TORQUE_CONTROL, client.WORLD_FRAME
+    apply_force, torque_mode, world = (
+        client.applyExternalForce,
+        client.TORQUE_CONTROL,
+        client.WORLD_FRAME,
+    )
 
     def read_state(s: int) -> tuple[np.ndarray, np.ndarray, tuple[float, ...], tuple[float, ...]]:
         states = get_joints(body, joints)
@@ -317,7 +347,12 @@ def _metrics(
 
 
 def _series(
-    log: _Log, robot: RobotHandles, model: Any, plan: SimPlan, ref: JointReference, scenario: ScenarioConfig
+    log: _Log,
+    robot: RobotHandles,
+    model: Any,
+    plan: SimPlan,
+    ref: JointReference,
+    scenario: ScenarioConfig,
 ) -> dict[str, np.ndarray]:
     """Time series in the documented conventions, with the slip and tracking metrics."""
     n = log.n_states
@@ -379,26 +414,33 @@ def run_trial(
     model_robot = load_robot(plan.robot)
     model = model_robot.model
     if plan.q.shape[1] != model.nq:
-        raise PlanFileError(f"plan q has {plan.q.shape[1]} columns, robot {plan.robot} has nq={model.nq}")
+        raise PlanFileError(
+            f"plan q has {plan.q.shape[1]} columns, robot {plan.robot} has nq={model.nq}"
+        )
     feet = list(plan.feet) if plan.feet else list(model_robot.feet)
     push_rng, debris_rng = trial_streams(seed)
     push = draw_push(push_rng, scenario, plan.duration)
     x_range, y_range = _feet_extent(plan, model_robot.feet0)
     debris = draw_debris(debris_rng, scenario, x_range, y_range)
+    debris = clear_of(debris, _initial_feet(model_robot, plan), scenario.debris_clearance)
     extra = int(round(scenario.extra_time / scenario.sim_dt))
     ref = resample_plan(plan, scenario.sim_dt, extra)
 
     client = connect(gui)
     try:
         client.setTimeStep(scenario.sim_dt)
-        robot = load_robot_body(client, model_robot.urdf_path, _pin_joint_names(model), feet)
+        render = video_path is not None
+        robot = load_robot_body(
+            client, model_robot.urdf_path, _pin_joint_names(model), feet, visual=render or gui
+        )
         reset_robot(client, robot, plan.q[0], plan.v[0])
         ground_z = ground_offset(client, robot)
-        render = video_path is not None
         add_floor(client, ground_z, scenario, visual=render or gui)
         add_debris(client, debris, ground_z, scenario)
         recorder = (
-            VideoRecorder(client, video_path, video or VideoConfig(), scenario.sim_dt) if render else None
+            VideoRecorder(client, video_path, video or VideoConfig(), scenario.sim_dt)
+            if render
+            else None
         )
         log, fell_step = _rollout(client, robot, ref, scenario, push, ground_z, recorder)
     finally:

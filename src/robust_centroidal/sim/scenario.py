@@ -70,6 +70,8 @@ class ScenarioConfig:
         debris_tilt_deg: (min, max) absolute tilt about x and about y [deg] (paper 0-17).
         debris_size: (min, max) side length of a box in x and y [m].
         debris_margin: how far beyond the first and last foot positions debris is spread [m].
+        debris_clearance: a box whose footprint comes closer than this to a foot of the first
+            knot is left out, so that the robot does not start inside debris [m].
         extra_time: time simulated after the plan ends, holding its last knot [s].
         fall_height: the robot has fallen when its base is lower than this above the floor [m].
         fall_tilt_deg: ... or when its base z axis tilts more than this from the vertical [deg].
@@ -95,6 +97,7 @@ class ScenarioConfig:
     debris_tilt_deg: tuple[float, float] = (0.0, 17.0)
     debris_size: tuple[float, float] = (0.04, 0.08)
     debris_margin: float = 0.05
+    debris_clearance: float = 0.02
     extra_time: float = 0.0
     fall_height: float = 0.08
     fall_tilt_deg: float = 60.0
@@ -116,12 +119,15 @@ class ScenarioConfig:
         _check_range("push_duration", self.push_duration, 0.0, 10.0)
         _check_range("push_start_min", self.push_start_min, 0.0, 1e3)
         if not isinstance(self.debris_count, int) or isinstance(self.debris_count, bool):
-            raise ConfigError(f"scenario.debris_count must be an integer, got {self.debris_count!r}")
+            raise ConfigError(
+                f"scenario.debris_count must be an integer, got {self.debris_count!r}"
+            )
         _check_range("debris_count", self.debris_count, 0, 10_000)
         _check_interval("debris_height", self.debris_height, 1e-3, 0.5)
         _check_interval("debris_tilt_deg", self.debris_tilt_deg, 0.0, 45.0)
         _check_interval("debris_size", self.debris_size, 1e-3, 1.0)
         _check_range("debris_margin", self.debris_margin, 0.0, 10.0)
+        _check_range("debris_clearance", self.debris_clearance, 0.0, 1.0)
         _check_range("extra_time", self.extra_time, 0.0, 60.0)
         _check_range("fall_height", self.fall_height, 0.0, 10.0)
         _check_range("fall_tilt_deg", self.fall_tilt_deg, 0.0, 180.0)
@@ -153,12 +159,12 @@ def scenario_for(gait_type: str, name: str) -> ScenarioConfig:
         ConfigError: unknown scenario name or gait type, listing the valid ones.
     """
     if name not in SCENARIO_NAMES:
-        raise ConfigError(f"unknown scenario {name!r}; valid scenarios: {', '.join(SCENARIO_NAMES)}")
+        raise ConfigError(
+            f"unknown scenario {name!r}; valid scenarios: {', '.join(SCENARIO_NAMES)}"
+        )
     if gait_type not in PAPER_KP:
         raise ConfigError(
             f"no paper gains for gait {gait_type!r}; valid gait types: {', '.join(PAPER_KP)}"
         )
     debris = PAPER_DEBRIS_COUNT if name == "debris" else 0
-    return ScenarioConfig(
-        name=name, kp=PAPER_KP[gait_type][name], kd=PAPER_KD, debris_count=debris
-    )
+    return ScenarioConfig(name=name, kp=PAPER_KP[gait_type][name], kd=PAPER_KD, debris_count=debris)

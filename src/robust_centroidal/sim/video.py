@@ -57,7 +57,9 @@ class VideoRecorder:
         _, _, rgba, _, _ = self.client.getCameraImage(
             c.width, c.height, view, self._proj, renderer=self.client.ER_TINY_RENDERER
         )
-        self.frames.append(np.reshape(np.asarray(rgba, dtype=np.uint8), (c.height, c.width, 4))[..., :3])
+        self.frames.append(
+            np.reshape(np.asarray(rgba, dtype=np.uint8), (c.height, c.width, 4))[..., :3]
+        )
 
     def close(self) -> None:
         """Encode the frames (mp4 via the ffmpeg plugin, or any format imageio knows)."""

@@ -99,15 +99,21 @@ def connect(gui: bool = False) -> Any:
     return client
 
 
-def load_robot_body(client: Any, urdf_path: str, joint_names: list[str], feet: list[str]) -> RobotHandles:
+def load_robot_body(
+    client: Any, urdf_path: str, joint_names: list[str], feet: list[str], visual: bool = False
+) -> RobotHandles:
     """Load the URDF, disable the default velocity motors, and map joints and feet by name.
 
     Args:
         joint_names: Pinocchio's actuated joint names in velocity order.
         feet: foot frame names, which are the URDF's foot link names.
+        visual: load the visual meshes too (only needed to render).
     """
+    flags = client.URDF_USE_INERTIA_FROM_FILE
+    if not visual:
+        flags |= client.URDF_IGNORE_VISUAL_SHAPES
     try:
-        body = client.loadURDF(urdf_path, useFixedBase=False, flags=client.URDF_USE_INERTIA_FROM_FILE)
+        body = client.loadURDF(urdf_path, useFixedBase=False, flags=flags)
     except Exception as exc:  # pybullet raises a bare error without the path
         raise SimulationError(f"PyBullet cannot load the URDF {urdf_path}: {exc}") from None
     by_joint: dict[str, int] = {}
@@ -195,8 +201,12 @@ def add_debris(
     for piece in pieces:
         half = [0.5 * piece.size[0], 0.5 * piece.size[1], 0.5 * piece.thickness]
         shape = client.createCollisionShape(client.GEOM_BOX, halfExtents=half)
-        vis = client.createVisualShape(client.GEOM_BOX, halfExtents=half, rgbaColor=[0.6, 0.4, 0.2, 1])
-        orn = client.getQuaternionFromEuler([np.radians(piece.tilt_deg[0]), np.radians(piece.tilt_deg[1]), piece.yaw])
+        vis = client.createVisualShape(
+            client.GEOM_BOX, halfExtents=half, rgbaColor=[0.6, 0.4, 0.2, 1]
+        )
+        orn = client.getQuaternionFromEuler(
+            [np.radians(piece.tilt_deg[0]), np.radians(piece.tilt_deg[1]), piece.yaw]
+        )
         pos = [piece.position[0], piece.position[1], height + half[2]]
         body = client.createMultiBody(0.0, shape, vis, basePosition=pos, baseOrientation=orn)
         client.changeDynamics(
