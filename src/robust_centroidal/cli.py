@@ -71,7 +71,8 @@ def _cmd_plan(args: argparse.Namespace) -> int:
         f"{meta['solve_time_s']:.3f} s, max dynamics defect {meta['max_defect']:.1e}"
     )
     for name, stage in outcome.stages.items():
-        print(f"  {name}: {getattr(stage, 'summary', lambda: stage)()}")
+        summary = stage.summary() if hasattr(stage, "summary") else stage
+        print(f"  {name}: {summary}")
     print(f"wrote {path}")
     if args.plot:
         from .plots import plot_plan

@@ -1,7 +1,7 @@
 """Planning pipeline (paper Fig. 1) as plain function composition on in-memory objects:
 
-    robot, gait -> ContactPlan -> [whole-body DDP warm start] -> SCP (nominal | stochastic)
-                -> [whole-body DDP tracking] -> MotionPlan
+robot, gait -> ContactPlan -> [whole-body DDP warm start] -> SCP (nominal | stochastic)
+            -> [whole-body DDP tracking] -> MotionPlan
 """
 
 from __future__ import annotations

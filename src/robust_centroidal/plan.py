@@ -1,4 +1,4 @@
-"""MotionPlan: the in-memory result of planning (centroidal, optionally stochastic and whole-body)."""
+"""MotionPlan: the in-memory result of planning (centroidal, stochastic, whole-body)."""
 
 from __future__ import annotations
 

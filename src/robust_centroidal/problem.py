@@ -21,7 +21,7 @@ from .robot import RobotModel
 
 @dataclass(frozen=True, eq=False)
 class Trajectory:
-    """A centroidal trajectory: states ``X`` [N+1, 9] = (c, l, kappa) and forces ``U`` [N, 3 n_f]."""
+    """Centroidal trajectory: states ``X`` [N+1, 9] = (c, l, kappa), forces ``U`` [N, 3 n_f]."""
 
     X: np.ndarray
     U: np.ndarray
@@ -72,17 +72,13 @@ class CentroidalOCP:
 
     def defects(self, traj: Trajectory) -> np.ndarray:
         """Nonlinear dynamics residuals [N, 9] of eq. (5b)."""
-        return dynamics.defects(
-            traj.X, traj.U, self.positions, self.mass, self.dt, self.gravity
-        )
+        return dynamics.defects(traj.X, traj.U, self.positions, self.mass, self.dt, self.gravity)
 
     def cost(self, traj: Trajectory) -> float:
         """Tracking and force-regularization cost (5a) of a trajectory."""
         dx = traj.X - self.X_ref
         f = traj.forces
-        return float(
-            np.sum(dx**2 * self.state_weights) + np.sum(f**2 * self.force_weights)
-        )
+        return float(np.sum(dx**2 * self.state_weights) + np.sum(f**2 * self.force_weights))
 
 
 def boundary_states(robot: RobotModel, plan: ContactPlan) -> tuple[np.ndarray, np.ndarray]:

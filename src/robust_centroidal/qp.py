@@ -51,8 +51,11 @@ class QpProblem:
 
 @dataclass
 class QpResult:
-    """Primal solution ``x``, multipliers of ``A x = b`` (``y``), of ``G x`` (``z``: positive on the
-    upper side, negative on the lower side) and of the variable bounds (``z_box``, same sign rule)."""
+    """Primal solution ``x`` and multipliers.
+
+    ``y``: of ``A x = b``; ``z``: of ``G x`` (positive on the upper side, negative on the lower
+    side); ``z_box``: of the variable bounds (same sign rule).
+    """
 
     status: QpStatus
     x: np.ndarray
@@ -74,7 +77,9 @@ class QpSettings:
 
     def __post_init__(self) -> None:
         if self.solver not in BACKENDS:
-            raise ConfigError(f"scp.qp.solver must be one of {sorted(BACKENDS)}, got {self.solver!r}")
+            raise ConfigError(
+                f"scp.qp.solver must be one of {sorted(BACKENDS)}, got {self.solver!r}"
+            )
         for name in ("eps_abs", "eps_rel"):
             v = getattr(self, name)
             if not 0 < v < 1:
@@ -144,7 +149,7 @@ class PiqpBackend:
 
 
 class ClarabelBackend:
-    """Clarabel interior-point solver; the QP is written in conic form (zero + nonnegative cones)."""
+    """Clarabel interior-point solver; the QP in conic form (zero and nonnegative cones)."""
 
     def solve(self, problem: QpProblem, settings: QpSettings) -> QpResult:
         import clarabel
@@ -180,7 +185,9 @@ class ClarabelBackend:
         s.tol_gap_rel = settings.eps_rel
         s.tol_feas = settings.eps_abs
         s.max_iter = settings.max_iter
-        solver = clarabel.DefaultSolver(sp.triu(problem.P, format="csc"), problem.q, Ac, bc, cones, s)
+        solver = clarabel.DefaultSolver(
+            sp.triu(problem.P, format="csc"), problem.q, Ac, bc, cones, s
+        )
         sol = solver.solve()
         elapsed = time.perf_counter() - t0
         name = str(sol.status)

@@ -158,8 +158,22 @@ def solve_scp(
             phi, c, dmax, v = merit(traj, lin)
             history.append(
                 IterationRecord(
-                    it, c, dmax, v, phi, np.nan, np.nan, np.nan, False, radius, weight,
-                    res.status.value, res.iterations, t_lin, t_asm, res.solve_time_s,
+                    it,
+                    c,
+                    dmax,
+                    v,
+                    phi,
+                    np.nan,
+                    np.nan,
+                    np.nan,
+                    False,
+                    radius,
+                    weight,
+                    res.status.value,
+                    res.iterations,
+                    t_lin,
+                    t_asm,
+                    res.solve_time_s,
                 )
             )
             if res.status is QpStatus.PRIMAL_INFEASIBLE:
@@ -185,8 +199,22 @@ def solve_scp(
         accepted = ratio >= settings.ratio_accept or small
         history.append(
             IterationRecord(
-                it, c_c, dmax_c, viol_c, phi_c, predicted, actual, float(ratio), accepted,
-                radius, weight, res.status.value, res.iterations, t_lin, t_asm, res.solve_time_s,
+                it,
+                c_c,
+                dmax_c,
+                viol_c,
+                phi_c,
+                predicted,
+                actual,
+                float(ratio),
+                accepted,
+                radius,
+                weight,
+                res.status.value,
+                res.iterations,
+                t_lin,
+                t_asm,
+                res.solve_time_s,
             )
         )
         if callback is not None:

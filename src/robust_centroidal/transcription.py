@@ -88,9 +88,7 @@ class _Pattern:
         rows = np.concatenate(self._rows) if self._rows else np.zeros(0, int)
         cols = np.concatenate(self._cols) if self._cols else np.zeros(0, int)
         nnz = rows.size
-        probe = sp.csc_matrix(
-            (np.arange(1, nnz + 1, dtype=float), (rows, cols)), shape=self.shape
-        )
+        probe = sp.csc_matrix((np.arange(1, nnz + 1, dtype=float), (rows, cols)), shape=self.shape)
         if probe.nnz != nnz:
             raise RuntimeError("duplicate entries in a QP sparsity pattern")
         probe.sort_indices()
@@ -203,7 +201,7 @@ class QpLayout:
     def assemble(
         self, traj: Trajectory, lin: Linearization, radius: float, weight: float
     ) -> QpProblem:
-        """The QP of one SCP iteration at ``traj`` with trust radius ``radius``, penalty ``weight``."""
+        """The QP of one SCP iteration at ``traj`` (trust radius ``radius``, penalty ``weight``)."""
         ocp, N = self.ocp, self.N
         X, F = traj.X, traj.forces
         k, i = self.act_k, self.act_i
