@@ -1,7 +1,8 @@
 """One exception hierarchy for the package.
 
 Every error a user can cause (a bad config, a missing file, an unknown robot) is a subclass
-of :class:`RobustCentroidalError`; the CLI turns these into a one-line message and a non-zero exit code.
+of :class:`RobustCentroidalError`; the CLI turns these into a
+one-line message and a non-zero exit code.
 """
 
 
