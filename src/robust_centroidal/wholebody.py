@@ -46,12 +46,11 @@ import pinocchio as pin
 
 from .contact.gaits import ContactPlan
 from .dynamics import NX
-from .errors import ConfigError, SolverError
+from .errors import ConfigError
 from .robot import RobotModel
 
 SOLVERS = ("fddp", "csqp")
 COM_PROFILES = ("linear", "smooth")
-ENABLE_FORCE = True
 
 
 # ----------------------------------------------------------------------------------------------
@@ -137,12 +136,13 @@ class WholeBodyWeights:
 class WholeBodySettings:
     """Solver and problem settings of the whole-body DDP (config section ``wholebody.settings``).
 
-    Convergence: FDDP stops when Crocoddyl's stopping criterion (the squared norm of the control
-    gradient ``sum_k |Q_u,k|^2``, summed over the horizon) falls below ``th_stop`` while the
-    trajectory is dynamically feasible. The Table 1 weights make costs of order 1e2..1e4, so the
-    default ``th_stop = 1e-5`` is well below any meaningful decrease (the motion no longer changes
-    visibly below about 1e-3) and is still reached in a few tens of iterations on the paper's
-    trot. CSQP stops on its KKT residual ``termination_tolerance``; ``th_stop`` is used for it too.
+    Convergence: FDDP reports convergence when Crocoddyl's stopping criterion, the expected cost
+    reduction of a full step ``|d1 + d2 / 2|`` (absolute, in cost units), falls below ``th_stop``
+    on a dynamically feasible trajectory. With the Table 1 weights and ``dt = 0.01`` the optimal
+    costs are of order 10..100 for the paper's horizons, so the default ``th_stop = 1e-5`` is a
+    relative decrease below 1e-6: the trajectory no longer changes visibly, and the criterion is
+    still met in about 15-25 iterations on the paper's trot and bound. CSQP stops when its KKT
+    residual falls below ``th_stop`` (its ``termination_tolerance``); its ``stop`` is that residual.
     """
 
     solver: str = "fddp"  #: "fddp" (Crocoddyl) or "csqp" (mim_solvers, hard friction cones)
@@ -159,7 +159,7 @@ class WholeBodySettings:
     base_velocity_weight: float = 10.0  #: state-reg. weight of the base twist
     joint_velocity_weight: float = 1.0  #: state-reg. weight of the joint velocities
     terminal_factor: float = 100.0  #: state regularization factor of the terminal model
-    com_profile: str = "smooth"  #: warm-start CoM progression: "linear" or "smooth" in time
+    com_profile: str = "linear"  #: warm-start CoM progression: "linear" or "smooth" in time
     n_threads: int = 1  #: threads of the shooting problem (Crocoddyl built with OpenMP)
 
     def __post_init__(self) -> None:
@@ -452,7 +452,7 @@ def _action_model(
     contacts = ctx.contacts(active, points)
     if constraints is None:
         dam = crocoddyl.DifferentialActionModelContactFwdDynamics(
-            ctx.state, ctx.actuation, contacts, costs, 0.0, ENABLE_FORCE
+            ctx.state, ctx.actuation, contacts, costs, 0.0, True
         )
     else:
         dam = crocoddyl.DifferentialActionModelContactFwdDynamics(
@@ -475,18 +475,15 @@ def _running_model(
     return _action_model(ctx, costs, constraints, plan.active[k], plan.positions[k], plan.dt)
 
 
-def _terminal_model(ctx: _Context, plan: ContactPlan, refs: _References, w: WholeBodyWeights) -> Any:
+def _terminal_model(
+    ctx: _Context, plan: ContactPlan, refs: _References, w: WholeBodyWeights
+) -> Any:
     """Terminal model on ``x_N``: contacts of the last interval, centroidal targets, a stronger
     state regularization (``settings.terminal_factor``) that brings the robot to rest."""
     N = plan.n_knots
     costs = crocoddyl.CostModelSum(ctx.state, ctx.nu)
     _regularization(ctx, costs, w, ctx.settings.terminal_factor)
     _centroidal(ctx, costs, refs, N, w)
-    for i, (name, fid) in enumerate(zip(plan.feet, ctx.foot_ids, strict=True)):
-        residual = crocoddyl.ResidualModelFrameTranslation(
-            ctx.state, fid, plan.foot_positions[N, i], ctx.nu
-        )
-        _add(costs, f"{name}_foot", residual, w.swing_foot)
     return _action_model(ctx, costs, None, plan.active[N - 1], plan.positions[N - 1], 0.0)
 
 
@@ -558,7 +555,7 @@ def _solve(
     finite = math.isfinite(solver.cost) and all(np.all(np.isfinite(x)) for x in solver.xs)
     if done and finite:
         status = WholeBodyStatus.CONVERGED
-    elif finite and solver.iter + 1 >= settings.max_iterations:
+    elif finite and solver.iter >= settings.max_iterations:
         status = WholeBodyStatus.MAX_ITERATIONS
     else:
         status = WholeBodyStatus.FAILED
@@ -599,7 +596,7 @@ def _result(
         iterations=int(solver.iter),
         solve_time_s=elapsed,
         cost=float(solver.cost),
-        stop=float(solver.stop),
+        stop=float(solver.KKT if hasattr(solver, "KKT") else solver.stop),
     )
 
 
@@ -675,7 +672,7 @@ def centroidal_from_wholebody(robot: RobotModel, q: np.ndarray, v: np.ndarray) -
     q = np.atleast_2d(np.asarray(q, dtype=float))
     v = np.atleast_2d(np.asarray(v, dtype=float))
     if q.shape[0] != v.shape[0]:
-        raise SolverError(f"q and v must have as many rows, got {q.shape[0]} and {v.shape[0]}")
+        raise ConfigError(f"q and v must have as many rows, got {q.shape[0]} and {v.shape[0]}")
     data = robot.model.createData()
     X = np.empty((q.shape[0], NX))
     for k in range(q.shape[0]):
