@@ -426,7 +426,7 @@ def run_trial(
     extra = int(round(scenario.extra_time / scenario.sim_dt))
     ref = resample_plan(plan, scenario.sim_dt, extra)
 
-    client = connect(gui)
+    client = connect(model_robot.gravity, gui)
     try:
         client.setTimeStep(scenario.sim_dt)
         render = video_path is not None
@@ -436,7 +436,7 @@ def run_trial(
         reset_robot(client, robot, plan.q[0], plan.v[0])
         ground_z = ground_offset(client, robot)
         add_floor(client, ground_z, scenario, visual=render or gui)
-        add_debris(client, debris, ground_z, scenario)
+        add_debris(client, debris, ground_z, scenario, visual=render or gui)
         recorder = (
             VideoRecorder(client, video_path, video or VideoConfig(), scenario.sim_dt)
             if render

@@ -16,6 +16,7 @@ friction ``mu`` whatever the URDF says (it gives the feet 1.0 already).
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 from typing import Any
 
@@ -29,6 +30,9 @@ from .scenario import ScenarioConfig
 _PROBE_DISTANCE = 1.0
 #: Half extent of the (visual only) floor tile drawn for videos [m].
 FLOOR_VISUAL_HALF_EXTENT = 20.0
+#: Colours (RGBA) of the floor and the debris in videos.
+FLOOR_COLOR = [0.55, 0.6, 0.65, 1.0]
+DEBRIS_COLOR = [0.6, 0.4, 0.2, 1.0]
 
 
 def quat_to_matrix(quat: np.ndarray) -> np.ndarray:
@@ -89,13 +93,38 @@ class RobotHandles:
     inertial_quat: np.ndarray
 
 
-def connect(gui: bool = False) -> Any:
-    """A fresh PyBullet client (DIRECT by default) with gravity -9.81 along z."""
-    import pybullet
-    from pybullet_utils import bullet_client
+class Client:
+    """One PyBullet physics client: ``client.f(...)`` calls ``pybullet.f(..., physicsClientId=id)``.
 
-    client = bullet_client.BulletClient(connection_mode=pybullet.GUI if gui else pybullet.DIRECT)
-    client.setGravity(0.0, 0.0, -9.81)
+    Constants (``client.GEOM_BOX``) pass through. Unlike ``pybullet_utils.bullet_client`` it
+    connects without an ``options`` string, which makes PyBullet print to stdout.
+    """
+
+    def __init__(self, gui: bool = False) -> None:
+        import pybullet
+
+        self._pb = pybullet
+        self.id = pybullet.connect(pybullet.GUI if gui else pybullet.DIRECT)
+        if self.id < 0:
+            raise SimulationError("cannot start a PyBullet physics client")
+
+    def __getattr__(self, name: str) -> Any:
+        attr = getattr(self._pb, name)
+        if callable(attr):
+            return functools.partial(attr, physicsClientId=self.id)
+        return attr
+
+    def disconnect(self) -> None:
+        """End the client (idempotent)."""
+        if self.id >= 0:
+            self._pb.disconnect(physicsClientId=self.id)
+            self.id = -1
+
+
+def connect(gravity: np.ndarray, gui: bool = False) -> Client:
+    """A fresh PyBullet client (DIRECT by default) with the robot model's gravity [3]."""
+    client = Client(gui)
+    client.setGravity(*map(float, gravity))
     return client
 
 
@@ -184,7 +213,7 @@ def add_floor(client: Any, height: float, scenario: ScenarioConfig, visual: bool
             client.GEOM_BOX,
             halfExtents=[half, half, 1e-3],
             visualFramePosition=[0.0, 0.0, -1e-3],
-            rgbaColor=[0.55, 0.6, 0.65, 1.0],
+            rgbaColor=FLOOR_COLOR,
         )
     floor = client.createMultiBody(0.0, shape, vis, basePosition=[0.0, 0.0, height])
     client.changeDynamics(
@@ -194,19 +223,28 @@ def add_floor(client: Any, height: float, scenario: ScenarioConfig, visual: bool
 
 
 def add_debris(
-    client: Any, pieces: tuple[DebrisPiece, ...], height: float, scenario: ScenarioConfig
+    client: Any,
+    pieces: tuple[DebrisPiece, ...],
+    height: float,
+    scenario: ScenarioConfig,
+    visual: bool = False,
 ) -> list[int]:
-    """Fixed (mass 0) tilted boxes on the floor at z = ``height``; returns their body ids."""
+    """Fixed (mass 0) tilted boxes on the floor at z = ``height``; returns their body ids.
+
+    One body per box: Bullet's broad phase then only pairs the feet with the boxes near them (a
+    single compound body of all boxes was measured twice as slow).
+    """
     ids = []
     for piece in pieces:
         half = [0.5 * piece.size[0], 0.5 * piece.size[1], 0.5 * piece.thickness]
         shape = client.createCollisionShape(client.GEOM_BOX, halfExtents=half)
-        vis = client.createVisualShape(
-            client.GEOM_BOX, halfExtents=half, rgbaColor=[0.6, 0.4, 0.2, 1]
-        )
-        orn = client.getQuaternionFromEuler(
-            [np.radians(piece.tilt_deg[0]), np.radians(piece.tilt_deg[1]), piece.yaw]
-        )
+        vis = -1
+        if visual:
+            vis = client.createVisualShape(
+                client.GEOM_BOX, halfExtents=half, rgbaColor=DEBRIS_COLOR
+            )
+        tilt = np.radians(piece.tilt_deg)
+        orn = client.getQuaternionFromEuler([tilt[0], tilt[1], piece.yaw])
         pos = [piece.position[0], piece.position[1], height + half[2]]
         body = client.createMultiBody(0.0, shape, vis, basePosition=pos, baseOrientation=orn)
         client.changeDynamics(
