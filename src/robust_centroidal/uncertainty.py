@@ -338,6 +338,7 @@ def lqr_gains(
             raise np.linalg.LinAlgError(f"LQR Riccati step {k}: R + B'PB is not positive definite")
         K[k] = Kk
         P = Qm + W[:nx, :nx] - H.T @ Kk
+        P = 0.5 * (P + P.T)  # rounding asymmetry grows like A' (.) A otherwise
     np.negative(K, out=K)
     K *= mask[:, :, None]
     return K
