@@ -219,3 +219,38 @@ def test_save_trial_and_video(tmp_path, robot):
     assert meta["scenario"]["name"] == "flat"
     assert meta["disturbance"]["push"]["force"] == list(res.push.force)
     assert meta["metrics"]["fell"] is False
+
+
+@pytest.mark.integration
+def test_initial_state_round_trip_through_pybullet(robot):
+    """q[0], v[0] (local base twist) set in PyBullet come back at knot 0 of the measured series."""
+    plan = standing_plan(robot, n_intervals=2)
+    q, v = plan.q.copy(), plan.v.copy()
+    yaw = 0.7
+    q[0, 3:7] = [0.0, 0.0, np.sin(yaw / 2), np.cos(yaw / 2)]
+    v[0, :6] = [0.1, -0.05, 0.02, 0.1, -0.2, 0.5]
+    v[0, 6:] = np.linspace(-0.3, 0.3, robot.n_joints)
+    plan = dataclasses.replace(plan, q=q, v=v)
+    res = run_trial(plan, scenario_for("trot", "flat"), seed=0)
+    np.testing.assert_allclose(res.series["q_knots"][0], q[0], atol=1e-9)
+    np.testing.assert_allclose(res.series["v_knots"][0], v[0], atol=1e-9)
+
+
+@pytest.mark.integration
+def test_measured_momentum_matches_com_motion(short_stand):
+    """l = m dc/dt on the measured knots of a pushed trial (frames of v are converted right)."""
+    sc = scenario_for("trot", "flat").with_(push_sigma=30.0, push_start_min=0.1)
+    res = run_trial(short_stand, sc, seed=4)
+    x = res.series["centroidal"]
+    dt = short_stand.dt
+    central = short_stand.mass * (x[2:, :3] - x[:-2, :3]) / (2 * dt)
+    scale = np.abs(x[1:-1, 3:6]).max()
+    assert scale > 0.05  # the push moved the robot
+    np.testing.assert_allclose(central, x[1:-1, 3:6], atol=0.1 * scale)
+
+
+def test_scenario_from_lists_round_trips_through_a_dict():
+    sc = ScenarioConfig(name="debris", debris_height=[0.02, 0.025], tracking_weights=[1, 2, 3])
+    assert sc.debris_height == (0.02, 0.025)
+    assert ScenarioConfig(**sc.to_dict()) == sc
+    json.dumps(sc.to_dict())

@@ -68,7 +68,9 @@ class TrialResult:
         metrics: ``fell``, ``fall_time``, ``slippage``, ``slip_deviation_integral``,
             ``slip_ncs_final``, ``tracking_cost``, ``tracking_ncs_final``,
             ``max_tangential_ratio``, ``slip_time``, ``non_foot_contact``, ``n_steps``,
-            ``knots_tracked``.
+            ``knots_tracked``, ``knots_planned``. After a fall the series, the slippage and the
+            tracking cost cover the time before the fall only: compare them between trials
+            together with ``fell``.
     """
 
     seed: int

@@ -108,6 +108,10 @@ class ScenarioConfig:
     restitution: float = 0.0
 
     def __post_init__(self) -> None:
+        for name in ("debris_height", "debris_tilt_deg", "debris_size", "tracking_weights"):
+            value = getattr(self, name)
+            if isinstance(value, list):  # e.g. from YAML: keep the config hashable
+                object.__setattr__(self, name, tuple(value))
         if self.name not in SCENARIO_NAMES:
             raise ConfigError(
                 f"scenario.name must be one of {list(SCENARIO_NAMES)}, got {self.name!r}"
