@@ -34,7 +34,7 @@ import numpy as np
 
 from .. import metrics as M
 from ..errors import PlanFileError, SimulationError
-from .controller import JointReference, resample_plan
+from .controller import JointReference, pd_torques, resample_plan
 from .disturbance import DebrisPiece, Push, clear_of, draw_debris, draw_push, trial_streams
 from .plan import SimPlan
 from .scenario import ScenarioConfig
@@ -262,7 +262,7 @@ def _rollout(
             return log, s
         if recorder is not None and s % recorder.every == 0:
             recorder.capture(np.asarray(pos))
-        tau = ref.tau[s] + kp * (ref.q[s] - q) + kd * (ref.v[s] - v)
+        tau = pd_torques(ref.tau[s], ref.q[s], ref.v[s], q, v, kp, kd)  # eq. (19)
         log.tau[s] = tau
         set_torques(body, joints, torque_mode, forces=tau.tolist())
         if push_on[s]:
