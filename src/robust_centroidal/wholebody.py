@@ -152,12 +152,13 @@ class WholeBodySettings:
     mu: float = 0.5  #: friction coefficient of the cones (paper §4: 0.5)
     cone_facets: int = 4  #: facets of the inner friction pyramid (even, >= 4)
     min_normal_force: float = 0.0  #: lower bound on the normal force inside the cone (N)
-    baumgarte_kp: float = 0.0  #: contact position gain (1/s^2) of the Baumgarte stabilization
+    baumgarte_kp: float = 50.0  #: contact position gain (1/s^2) of the Baumgarte stabilization
     baumgarte_kd: float = 50.0  #: contact velocity gain (1/s) of the Baumgarte stabilization
     base_orientation_weight: float = 500.0  #: state-reg. weight of the base orientation
     joint_position_weight: float = 0.01  #: state-reg. weight of the joint positions
     base_velocity_weight: float = 10.0  #: state-reg. weight of the base twist
     joint_velocity_weight: float = 1.0  #: state-reg. weight of the joint velocities
+    stance_foot_factor: float = 0.01  #: stance-foot position weight, relative to the swing foot
     terminal_factor: float = 100.0  #: state regularization factor of the terminal model
     com_profile: str = "linear"  #: warm-start CoM progression: "linear" or "smooth" in time
     n_threads: int = 1  #: threads of the shooting problem (Crocoddyl built with OpenMP)
@@ -185,6 +186,7 @@ class WholeBodySettings:
             "joint_position_weight",
             "base_velocity_weight",
             "joint_velocity_weight",
+            "stance_foot_factor",
             "terminal_factor",
         ):
             _check_number(s, name, getattr(self, name), 0.0)
@@ -410,6 +412,11 @@ def _foot_costs(
             continue
         if k > 0 and not plan.active[k - 1, i]:
             _impact(ctx, costs, name, fid, plan.positions[k, i], w)
+        else:
+            residual = crocoddyl.ResidualModelFrameTranslation(
+                ctx.state, fid, plan.positions[k, i], ctx.nu
+            )
+            _add(costs, f"{name}_stance", residual, ctx.settings.stance_foot_factor * w.swing_foot)
         cone = crocoddyl.ResidualModelContactFrictionCone(ctx.state, fid, ctx.cone, ctx.nu)
         if constraints is not None:
             bounds = (ctx.cone.lb, ctx.cone.ub)
