@@ -6,7 +6,8 @@ Usage::
 
 Without a plan file, a synthetic standing plan of 165 knots (1.65 s, the paper's horizon) is used.
 Each repeat is a complete trial (fresh PyBullet client, URDF load, rollout, metrics); the best and
-the median of the repeats are printed.
+the median of the repeats are printed, with the process CPU time (wall time on a shared
+machine includes other processes' load).
 """
 
 from __future__ import annotations
@@ -39,17 +40,19 @@ def main() -> None:
     scenario = scenario_for(plan.gait_type or "trot", args.scenario)
     run_trial(plan, scenario, args.seed)  # warm-up: imports, robot model cache
 
-    times = []
+    times, cpu = [], []
     for _ in range(args.repeat):
-        start = time.perf_counter()
+        start, start_cpu = time.perf_counter(), time.process_time()
         result = run_trial(plan, scenario, args.seed)
         times.append(time.perf_counter() - start)
+        cpu.append(time.process_time() - start_cpu)
     steps = result.metrics["n_steps"]
     sim_time = steps * scenario.sim_dt
     best, median = min(times), statistics.median(times)
     print(f"plan: {label}; scenario {scenario.name}, seed {args.seed}")
     print(f"trial: {steps} control steps = {sim_time:.3f} s simulated, fell={result.fell}")
     print(f"wall time per trial: best {best:.3f} s, median {median:.3f} s ({args.repeat} runs)")
+    print(f"CPU time per trial: best {min(cpu):.3f} s (less sensitive to other load)")
     print(f"steps per second: {steps / best:.0f} (best), {steps / median:.0f} (median)")
     print(f"real-time factor: {sim_time / best:.2f} (best), {sim_time / median:.2f} (median)")
 
