@@ -435,8 +435,10 @@ def run_trial(
         robot = load_robot_body(
             client, model_robot.urdf_path, _pin_joint_names(model), feet, visual=render or gui
         )
-        reset_robot(client, robot, plan.q[0], plan.v[0])
+        # The planners' floor z = 0 is where the feet are at the nominal stance q0.
+        reset_robot(client, robot, model_robot.q0, np.zeros(model.nv))
         ground_z = ground_offset(client, robot)
+        reset_robot(client, robot, plan.q[0], plan.v[0])
         add_floor(client, ground_z, scenario, visual=render or gui)
         add_debris(client, debris, ground_z, scenario, visual=render or gui)
         recorder = (

@@ -1,13 +1,15 @@
 """The PyBullet world of one trial: a fresh client, the floor, the debris and the robot.
 
 Ground height. The Solo12 URDF has no foot sphere: the foot collision is a mesh (a ball of radius
-0.016 m around the foot frame) and Bullet adds a collision margin, so the foot touches the floor
-about 0.017 m below the foot frame. The plan puts the foot frames at z = 0 when standing. Instead of
-shifting the robot (and every plan coordinate), the floor is lowered: :func:`ground_offset`
-measures, with Bullet's own closest-point query at the plan's first configuration, how far the
-lowest foot reaches below z = 0, and the floor plane is placed at that height, so that the
-robot standing at ``q[0]`` is exactly in contact. World x, y, z and all plan quantities are
-unchanged; only the floor (and debris on it) sits at ``z = ground_height`` < 0.
+0.016 m around the foot frame, flattened to +-8 mm across) and Bullet adds a collision margin of
+about 1 mm, so the foot touches the floor 0.0171 m below the foot frame. The planners put the foot
+frames at z = 0 at the nominal stance ``RobotModel.q0``. Instead of shifting the robot (and every
+plan coordinate), the floor is lowered: :func:`ground_offset` measures, with Bullet's own
+closest-point query at ``q0``, how far the lowest foot reaches below z = 0 (-0.0171 m for Solo12),
+and the floor plane is placed at that height, so that the robot standing at ``q0`` is exactly in
+contact. World x, y, z and all plan quantities are unchanged; only the floor (and the debris on
+it) sits at ``z = ground_height`` < 0. A plan whose first configuration has its feet above z = 0
+starts that high above the floor.
 
 Friction. Bullet combines the lateral friction of two touching bodies as their product. Every link
 of the robot gets lateral friction 1 and the floor and debris get ``mu``, so each contact has
