@@ -20,7 +20,9 @@ import numpy as np
 from scipy.special import ndtri
 
 from .dynamics import NX, SLICE_C
-from .uncertainty import symvec_grad
+
+_IU0, _IU1 = np.triu_indices(NX)  # symvec order of robust_centroidal.uncertainty.symvec
+_SYM_WEIGHT = np.where(_IU0 == _IU1, 1.0, 2.0)
 
 #: Number of faces of the friction pyramid incl. the unilateral one.
 N_FRICTION_FACES = 5
@@ -63,15 +65,16 @@ def backoff_factor(eps: float) -> float:
 def _sqrt_and_grad(
     q: np.ndarray, a: np.ndarray, factor: float, with_grad: bool
 ) -> tuple[np.ndarray, np.ndarray | None]:
-    """``eta = factor sqrt(q)`` and, if asked, its gradient wrt symvec(Sigma), ``q = a Sigma a'``."""
+    """``eta = factor sqrt(q)``, ``q = a Sigma a'``, and if asked its gradient wrt symvec(Sigma)."""
     q = np.maximum(q, 0.0)
     eta = factor * np.sqrt(q)
     if not with_grad:
         return eta, None
     ok = q > MIN_VARIANCE
     scale = np.where(ok, 0.5 * factor / np.sqrt(np.where(ok, q, 1.0)), 0.0)
-    G = (scale[..., None, None] * a[..., :, None]) * a[..., None, :]
-    return eta, symvec_grad(G)
+    # symvec gradient of scale * a Sigma a': scale * a_i a_j, off-diagonal entries twice
+    grad = (scale[..., None] * a[..., _IU0]) * (a[..., _IU1] * _SYM_WEIGHT)
+    return eta, grad
 
 
 def _friction_rows(
@@ -97,7 +100,9 @@ def _friction(
 ) -> tuple[np.ndarray, np.ndarray | None]:
     N = K.shape[0]
     a = _friction_rows(K, orientations, active, mu)
-    q = np.einsum("kijc,kcd,kijd->kij", a, Sigma[:N], a)
+    n_f = a.shape[1]
+    a2 = a.reshape(N, n_f * N_FRICTION_FACES, NX)
+    q = np.einsum("krc,krc->kr", a2 @ Sigma[:N], a2).reshape(N, n_f, N_FRICTION_FACES)
     factor = backoff_factor(face_risk(risk, N_FRICTION_FACES))
     return _sqrt_and_grad(q, a, factor, with_grad)
 
@@ -134,9 +139,10 @@ def friction_backoff_gradient(
     """Gradient E [N, n_f, 5, 45] of :func:`friction_backoffs` wrt ``symvec(Sigma_k)``, K fixed.
 
     The linearized back-off (16f) is ``eta + E . symvec(dSigma_k)``. ``E`` is
-    ``factor / (2 sqrt(q)) * a a'`` folded by :func:`~robust_centroidal.uncertainty.symvec_grad`
-    (off-diagonal entries doubled). Where the variance ``q <= MIN_VARIANCE`` (Sigma_0 = 0, or a
-    foot in swing) the gradient is set to 0 instead of the infinite one-sided slope of sqrt.
+    ``factor / (2 sqrt(q)) * a a'`` in symvec form with the off-diagonal entries doubled (as
+    :func:`~robust_centroidal.uncertainty.symvec_grad` folds a matrix gradient). Where the
+    variance ``q <= MIN_VARIANCE`` (Sigma_0 = 0, or a foot in swing) the gradient is set to 0
+    instead of the infinite one-sided slope of sqrt.
     """
     return _friction(K, Sigma, orientations, active, mu, risk, with_grad=True)[1]
 

@@ -328,17 +328,22 @@ def lqr_gains(
     Rk = Rm * (mask[:, :, None] * mask[:, None, :]) + (1.0 - mask)[:, :, None] * np.eye(nu)
     AB = np.concatenate([A, B * mask[:, None, :]], axis=2)  # [N, 9, 9 + 3 n_f]
     ABt = np.ascontiguousarray(np.swapaxes(AB, 1, 2))
+    QR = np.zeros((N, nx + nu, nx + nu))  # blockdiag(Q, R_k), added to AB' P AB
+    QR[:, :nx, :nx] = Qm
+    QR[:, nx:, nx:] = Rk
     P = _as_square(Qm if Qf is None else Qf, nx, "Qf")
     K = np.empty((N, nu, nx))
     for k in range(N - 1, -1, -1):
-        W = ABt[k] @ (P @ AB[k])  # [[A'PA, A'PB], [B'PA, B'PB]]
+        W = ABt[k] @ (P @ AB[k])  # [[A'PA + Q, A'PB], [B'PA, B'PB + R]]
+        W += QR[k]
         H = W[nx:, :nx]
-        _, Kk, info = _posv(Rk[k] + W[nx:, nx:], H)
+        _, Kk, info = _posv(W[nx:, nx:], H)  # Cholesky solve, reads the upper triangle
         if info != 0:
             raise np.linalg.LinAlgError(f"LQR Riccati step {k}: R + B'PB is not positive definite")
         K[k] = Kk
-        P = Qm + W[:nx, :nx] - H.T @ Kk
-        P = 0.5 * (P + P.T)  # rounding asymmetry grows like A' (.) A otherwise
+        P = W[:nx, :nx] - H.T @ Kk
+        if k % 4 == 0:  # rounding asymmetry grows like A' (.) A: remove it now and then
+            P = 0.5 * (P + P.T)
     np.negative(K, out=K)
     K *= mask[:, :, None]
     return K
