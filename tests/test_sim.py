@@ -164,6 +164,7 @@ def test_standing_without_push_neither_slips_nor_falls(stand):
     assert m["slippage"] < STANDING_SLIP_BOUND
     assert res.series["slip_displacements"].max() < 1e-4
     assert m["slip_time"] == 0.0 and not m["non_foot_contact"]
+    assert m["max_tangential_ratio"] < 0.05  # far inside the friction cone (mu = 0.4)
     assert res.series["in_contact"].all()
     # The Solo12 foot mesh touches the floor ~17 mm below the foot frame (module world.py).
     assert -0.02 < res.ground_height < -0.015

@@ -328,6 +328,7 @@ def _metrics(
     normals = series["contact_normals"]
     slip_vel = np.diff(series["feet_positions"], axis=0) / dt
     ncs = series["slip_ncs"]
+    skip = int(round(scenario.ratio_skip_time / dt))
     tracking = series["tracking_errors"]
     return {
         "fell": fell_step is not None,
@@ -338,7 +339,7 @@ def _metrics(
         "tracking_cost": float(tracking.sum()),
         "tracking_ncs_final": float(series["tracking_ncs"][-1]) if tracking.size else 0.0,
         "max_tangential_ratio": M.max_tangential_ratio(
-            series["contact_forces"], normals, scenario.contact_force_min
+            series["contact_forces"][skip:], normals[skip:], scenario.contact_force_min
         ),
         "slip_time": M.slip_time(slip_vel, contact, dt, scenario.slip_speed, normals),
         "non_foot_contact": bool(series["non_foot_contact"].any()),

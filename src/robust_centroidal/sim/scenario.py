@@ -78,6 +78,10 @@ class ScenarioConfig:
         sim_dt: physics and control time step [s] (1 kHz).
         contact_force_min: normal force above which a foot counts as in contact and its force
             ratio is measured [N].
+        ratio_skip_time: the largest force ratio ignores the first steps of this length [s]:
+            Bullet's first contact solves at the initial state have large, spurious tangential
+            impulses (a standing robot shows ||f_t|| / f_n = 0.35 at step 0, 0.15 at step 1,
+            0.004 after).
         slip_speed: tangential foot speed above which a foot in contact counts as slipping
             [m/s].
         tracking_weights: weights of the squared CoM, linear and angular momentum errors in the
@@ -103,6 +107,7 @@ class ScenarioConfig:
     fall_tilt_deg: float = 60.0
     sim_dt: float = 0.001
     contact_force_min: float = 0.5
+    ratio_skip_time: float = 0.005
     slip_speed: float = 0.02
     tracking_weights: tuple[float, float, float] = (1.0, 1.0, 1.0)
     restitution: float = 0.0
@@ -137,6 +142,7 @@ class ScenarioConfig:
         _check_range("fall_tilt_deg", self.fall_tilt_deg, 0.0, 180.0)
         _check_range("sim_dt", self.sim_dt, 1e-5, 0.01)
         _check_range("contact_force_min", self.contact_force_min, 0.0, 1e3)
+        _check_range("ratio_skip_time", self.ratio_skip_time, 0.0, 10.0)
         _check_range("slip_speed", self.slip_speed, 0.0, 10.0)
         if not isinstance(self.tracking_weights, tuple | list) or len(self.tracking_weights) != 3:
             raise ConfigError(
