@@ -16,8 +16,9 @@ Friction (12b): the force of foot i during interval k is ``u_i = v_i + K_i (x_k 
 
 from __future__ import annotations
 
+from statistics import NormalDist
+
 import numpy as np
-from scipy.special import ndtri
 
 from .dynamics import NX, SLICE_C
 
@@ -58,8 +59,14 @@ def face_risk(risk: float, n_faces: int) -> float:
 
 
 def backoff_factor(eps: float) -> float:
-    """``Phi^-1(1 - eps)``: the number of standard deviations of an individual constraint."""
-    return float(ndtri(1.0 - eps))
+    """``Phi^-1(1 - eps)``: the number of standard deviations of an individual constraint.
+
+    (``statistics.NormalDist`` agrees with ``scipy.special.ndtri`` to rounding and keeps the
+    import light.)
+    """
+    if not 0.0 < eps < 1.0:
+        raise ValueError(f"eps must be in (0, 1), got {eps}")
+    return NormalDist().inv_cdf(1.0 - eps)
 
 
 def _sqrt_and_grad(

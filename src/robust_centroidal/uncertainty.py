@@ -28,7 +28,6 @@ from dataclasses import dataclass, fields, replace
 from typing import Any
 
 import numpy as np
-from scipy.linalg.lapack import dposv as _posv
 
 from .dynamics import NX, SLICE_C, SLICE_K
 from .errors import ConfigError
@@ -320,6 +319,8 @@ def lqr_gains(
         Q: [9] or [9, 9] state weight; R: scalar, [3 n_f] or [3 n_f, 3 n_f] positive force weight.
         Qf: terminal weight (default ``Q``).
     """
+    from scipy.linalg.lapack import dposv as _posv  # lazy: keeps the package import light
+
     N, nx, nu = B.shape
     Qm = _as_square(Q, nx, "Q")
     Rm = _as_square(R, nu, "R")
