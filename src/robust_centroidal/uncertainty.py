@@ -271,7 +271,10 @@ def block_diag_stack(blocks: np.ndarray) -> np.ndarray:
 #: The paper's §4 values taken literally as per-step covariances (trot).
 PAPER_DEFAULTS = UncertaintyParams()
 #: The paper's values rescaled for per-step units at dt = 10 ms: both covariances times dt
-#: (std devs times 0.1: CoM 8.5 cm, contact 4 cm). A starting point; the shipped configs decide.
+#: (std devs times 0.1: CoM 8.5 cm, contact 4 cm per step). A starting point, not a tuned value:
+#: on a Solo trot (N = 165) with the default LQR weights it gives friction back-offs of ~31 N
+#: mean (more than the robot's weight) and a ~1 m CoM back-off; sigma_w times dt^2 gives ~3 N
+#: and ~10 cm. The shipped configs decide.
 PRACTICAL_DEFAULTS = PAPER_DEFAULTS.scaled(factor_w=0.01, factor_theta=0.01)
 
 
