@@ -73,3 +73,29 @@ def test_contact_dynamics_with_cone_cost_evaluates() -> None:
     assert np.all(np.isfinite(data.Lx)) and np.all(np.isfinite(data.Fx))
     # Quasi-static torques on four feet: the robot stands still.
     assert np.abs(data.xout).max() < 1e-6
+
+
+def test_local_frame_velocity_derivatives_match_finite_differences() -> None:
+    """The impact cost relies on the LOCAL frame-velocity residual: its analytic gradient must
+    match finite differences (the LOCAL_WORLD_ALIGNED one does not in this build)."""
+    robot = load_robot("solo12")
+    state = crocoddyl.StateMultibody(robot.model)
+    actuation = crocoddyl.ActuationModelFloatingBase(state)
+    rng = np.random.default_rng(1)
+    x = np.concatenate([robot.q0, rng.normal(size=robot.model.nv)])
+    u = rng.normal(size=actuation.nu)
+    residual = crocoddyl.ResidualModelFrameVelocity(
+        state, robot.foot_ids[0], pin.Motion.Zero(), pin.LOCAL, actuation.nu
+    )
+    costs = crocoddyl.CostModelSum(state, actuation.nu)
+    costs.addCost("velocity", crocoddyl.CostModelResidual(state, residual), 1.0)
+    dam = crocoddyl.DifferentialActionModelFreeFwdDynamics(state, actuation, costs)
+    num = crocoddyl.DifferentialActionModelNumDiff(dam, True)
+    data, num_data = dam.createData(), num.createData()
+    dam.calc(data, x, u)
+    dam.calcDiff(data, x, u)
+    num.calc(num_data, x, u)
+    num.calcDiff(num_data, x, u)
+    # Forward differences with step ~sqrt(eps): relative agreement ~1e-6 is the expected accuracy.
+    scale = np.abs(num_data.Lx).max()
+    np.testing.assert_allclose(data.Lx, num_data.Lx, atol=1e-5 * scale)

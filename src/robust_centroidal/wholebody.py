@@ -13,7 +13,9 @@ contact-constrained forward dynamics with a 3-D point contact, expressed in
 those of the paper's Table 1 (:class:`WholeBodyWeights`):
 
 ============================  =====================================================================
-swing foot                    foot translation to the plan's swing curve ``foot_positions[k]``
+swing foot                    foot translation to the plan's swing curve ``foot_positions[k]``;
+                              stance feet to their contact point, scaled by
+                              ``settings.stance_foot_factor`` (guards against Euler drift)
 CoM tracking                  CoM to the warm-start progression or to ``X_ref[k, 0:3]``
 centroidal tracking           centroidal momentum ``(l, kappa)`` to ``X_ref[k, 3:9]`` (tracking)
 force tracking                contact force to ``F_ref[k, i]`` (tracking)
@@ -22,6 +24,17 @@ state regulation              weighted distance to ``(robot.q0, 0)``
 control regulation            torques to the four-foot quasi-static torques at ``robot.q0``
 contact impact velocity       at touchdown: foot velocity to zero and foot position to landing point
 ============================  =====================================================================
+
+Frames: a 3-D ``LOCAL_WORLD_ALIGNED`` contact exposes its force (``ContactData3D.f``, the force
+residual and the cone residual) in the world-aligned frame at the foot, so on flat ground the
+plan's world forces are used as they are. ``ResidualModelCentroidalMomentum`` orders the momentum
+(linear, angular) like Pinocchio's ``hg``, i.e. ``(l, kappa) = X[3:9]``. The impact velocity
+residual uses ``pin.LOCAL``: its norm is the same as in the world-aligned frame, and the
+``LOCAL_WORLD_ALIGNED`` frame-velocity derivatives of this Crocoddyl build do not match finite
+differences (which stalls the line search).
+
+With ``settings.solver == "csqp"`` (mim_solvers) the friction cones become hard inequality
+constraints instead of the barrier cost.
 
 Knot convention (as in :mod:`robust_centroidal.contact.gaits`): running model ``k`` acts on state
 ``x_k`` over interval ``[t_k, t_k + dt)`` with the contacts ``plan.active[k]``; a foot that lands at
@@ -227,7 +240,8 @@ class WholeBodyResult:
         iterations: solver iterations.
         solve_time_s: wall time of the solve (problem construction excluded).
         cost: final total cost.
-        stop: final value of the solver's stopping criterion.
+        stop: final value of the solver's stopping criterion (FDDP: expected cost reduction of a
+            full step; CSQP: KKT residual).
     """
 
     q: np.ndarray

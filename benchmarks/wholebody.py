@@ -1,0 +1,132 @@
+"""Whole-body DDP timings on the paper's motions (Fig. 1 whole-body stages, Table 1 weights).
+
+For the trot (``GaitParams()``: N = 165, dt = 0.01) and the bound (``step_length = 0.2``) this
+prints, per solver:
+
+* the warm start (CoM progression + swing feet): problem build time, solve time, iterations,
+  status;
+* the tracking solve of the warm start's own centroidal states and contact forces (the SCP's
+  output takes their place in the pipeline), warm-started from the warm start and cold;
+* the consensus residuals between tracked and reference centroidal trajectories.
+
+Usage::
+
+    .venv/bin/python benchmarks/wholebody.py [--gaits trot bound] [--solvers fddp csqp]
+                                             [--repeat 3] [--threads 1]
+
+Timings are wall-clock medians over ``--repeat`` runs; they depend on the load of the machine.
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+
+from robust_centroidal.contact.gaits import ContactPlan, GaitParams, make_contact_plan
+from robust_centroidal.robot import RobotModel, load_robot
+from robust_centroidal.wholebody import (
+    WholeBodyResult,
+    WholeBodySettings,
+    consensus_residual,
+    solve_tracking,
+    solve_warm_start,
+)
+
+GAITS = {
+    "trot": GaitParams(),
+    "bound": GaitParams(type="bound", step_length=0.2),
+}
+
+
+@dataclass
+class Row:
+    gait: str
+    solver: str
+    stage: str
+    total_s: float
+    solve_s: float
+    result: WholeBodyResult
+    residual: dict[str, float] | None = None
+
+
+def _timed(fn: Callable[[], WholeBodyResult], repeat: int) -> tuple[float, float, WholeBodyResult]:
+    """Median wall time (build + solve), median solve time and the last result."""
+    totals, solves = [], []
+    result = None
+    for _ in range(repeat):
+        start = time.perf_counter()
+        result = fn()
+        totals.append(time.perf_counter() - start)
+        solves.append(result.solve_time_s)
+    assert result is not None
+    return statistics.median(totals), statistics.median(solves), result
+
+
+def _bench_gait(
+    robot: RobotModel, gait: str, plan: ContactPlan, solver: str, repeat: int, threads: int
+) -> list[Row]:
+    settings = WholeBodySettings(solver=solver, n_threads=threads)
+    total, solve, warm = _timed(lambda: solve_warm_start(robot, plan, settings=settings), repeat)
+    rows = [Row(gait, solver, "warm start", total, solve, warm)]
+    for stage, init in (("tracking (init)", warm), ("tracking (cold)", None)):
+        total, solve, tracked = _timed(
+            lambda init=init: solve_tracking(
+                robot, plan, warm.X, warm.forces, settings=settings, init=init
+            ),
+            repeat,
+        )
+        residual = consensus_residual(tracked.X, warm.X)
+        rows.append(Row(gait, solver, stage, total, solve, tracked, residual))
+    return rows
+
+
+def _print_table(rows: list[Row]) -> None:
+    header = (
+        f"{'gait':<6} {'solver':<6} {'stage':<16} {'N':>4} {'total s':>8} {'solve s':>8} "
+        f"{'iters':>5} {'status':<15} {'cost':>9} {'stop':>8} "
+        f"{'com mm':>7} {'l rms':>7} {'k rms':>7}"
+    )
+    print(header)
+    print("-" * len(header))
+    for r in rows:
+        res = r.result
+        if r.residual is None:
+            cons = f"{'-':>7} {'-':>7} {'-':>7}"
+        else:
+            cons = (
+                f"{1e3 * r.residual['com_rms']:7.2f} {r.residual['linear_momentum_rms']:7.4f} "
+                f"{r.residual['angular_momentum_rms']:7.4f}"
+            )
+        print(
+            f"{r.gait:<6} {r.solver:<6} {r.stage:<16} {res.n_knots:>4} {r.total_s:8.3f} "
+            f"{r.solve_s:8.3f} {res.iterations:>5} {res.status.value:<15} {res.cost:9.3f} "
+            f"{res.stop:8.1e} {cons}"
+        )
+    print(
+        "\ntotal = problem build + solve + result extraction; consensus residuals (RMS over knots)"
+        "\nof the tracked trajectory against the reference: CoM in mm, l in kg m/s, kappa in"
+        " kg m^2/s."
+    )
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--gaits", nargs="+", default=list(GAITS), choices=list(GAITS))
+    parser.add_argument("--solvers", nargs="+", default=["fddp"], choices=["fddp", "csqp"])
+    parser.add_argument("--repeat", type=int, default=3)
+    parser.add_argument("--threads", type=int, default=1)
+    args = parser.parse_args()
+    robot = load_robot("solo12")
+    rows: list[Row] = []
+    for gait in args.gaits:
+        plan = make_contact_plan(GAITS[gait], robot.feet0, robot.feet)
+        for solver in args.solvers:
+            rows += _bench_gait(robot, gait, plan, solver, args.repeat, args.threads)
+    _print_table(rows)
+
+
+if __name__ == "__main__":
+    main()
