@@ -399,35 +399,6 @@ def _unit_skews(dt: float) -> np.ndarray:
     return E * dt
 
 
-def jacobian_directions(K: np.ndarray, n_f: int, dt: float) -> tuple[np.ndarray, np.ndarray]:
-    """Derivatives of ``Acl = A + B K`` and ``C`` wrt ``z_k = (c_k, f_k)``, K held fixed.
-
-    Only the kappa rows of the Jacobians depend on the trajectory (and only on c and f):
-    ``A[kappa, c] = dt skew(sum_i f_i)``, ``B[kappa, f_i] = dt skew(p_i - c)``,
-    ``C[kappa, p_i] = -dt skew(f_i)``. Hence, with ``E_a = dt skew(e_a)``:
-
-        d Acl / d c_a    = -E_a sum_i K_i        (kappa rows; K_i = rows 3i:3i+3 of K)
-        d Acl / d f_ia   =  E_a                 (kappa rows, c columns), for every foot i
-        d C   / d f_ia   = -E_a                 (kappa rows, p_i columns)
-
-    Returns:
-        dAcl_k: [N, 3 + 3 n_f, 3, 9] kappa rows of d Acl_k / d z_k (direction index second),
-        dC_k: [3 + 3 n_f, 3, 3 n_f] kappa rows of d C_k / d z_k (the same for every knot).
-    """
-    N = K.shape[0]
-    m = 3 + 3 * n_f
-    Ea = _unit_skews(dt)
-    Ksum = K.reshape(N, n_f, 3, NX).sum(axis=1)  # [N, 3, 9]
-    dAcl = np.zeros((N, m, 3, NX))
-    dAcl[:, :3] = -np.einsum("abc,kcd->kabd", Ea, Ksum)
-    dAcl[:, 3:, :, SLICE_C] = np.tile(Ea, (n_f, 1, 1))
-    dC = np.zeros((n_f, 3, 3, n_f, 3))
-    idx = np.arange(n_f)
-    dC[idx, :, :, idx, :] = -Ea
-    dC = np.concatenate([np.zeros((3, 3, 3 * n_f)), dC.reshape(3 * n_f, 3, 3 * n_f)])
-    return dAcl, dC
-
-
 def _congruence_operator(Acl: np.ndarray) -> np.ndarray:
     """Matrices [N, 45, 45] of ``s -> symvec(Acl unsymvec(s) Acl^T)``."""
     N = Acl.shape[0]
@@ -463,7 +434,18 @@ def covariance_tangent(
     the force perturbation of interval k (all feet; the dynamics Jacobians use every force
     component, contact or not). Differentiating (11b):
 
-        dSigma_{k+1} = Acl dSigma_k Acl' + (dAcl Sigma_k Acl' + C St dC' + transposes).
+        dSigma_{k+1} = Acl dSigma_k Acl' + (dAcl Sigma_k Acl' + dC St C' + transposes).
+
+    Only the kappa rows of the Jacobians depend on the trajectory, and only on (c, f):
+    ``A[kappa, c] = dt skew(sum_i f_i)``, ``B[kappa, f_i] = dt skew(p_i - c)``,
+    ``C[kappa, p_i] = -dt skew(f_i)``. With ``E_a = dt skew(e_a)`` and ``K_i`` the rows
+    ``3i:3i+3`` of K (zero for swing feet):
+
+        d Acl / d c_a   = -E_a sum_i K_i    (kappa rows),
+        d Acl / d f_ia  =  E_a              (kappa rows, c columns), for every foot i,
+        d C   / d f_ia  = -E_a              (kappa rows, p_i columns),
+
+    and ``A`` does not depend on c, nor ``B`` on f, nor ``C`` on c.
 
     Args:
         A, B, C: [N, 9, ...] Jacobians at ``(X, U, P)``; K: [N, 3 n_f, 9] gains.
