@@ -329,16 +329,18 @@ def lqr_gains(
     Rm = _as_square(R, nu, "R")
     mask = force_mask(active)
     # Dropped inputs get decoupled identity rows in R and zero columns in B: their gains are 0.
-    Rk = Rm * (mask[:, :, None] * mask[:, None, :]) + (1.0 - mask)[:, :, None] * np.eye(nu)
-    AB = np.concatenate([A, B * mask[:, None, :]], axis=2)  # [N, 9, 9 + 3 n_f]
-    ABt = np.ascontiguousarray(np.swapaxes(AB, 1, 2))
+    AB = np.empty((N, nx, nx + nu))  # [A_k, B_k masked]
+    AB[:, :, :nx] = A
+    np.multiply(B, mask[:, None, :], out=AB[:, :, nx:])
     QR = np.zeros((N, nx + nu, nx + nu))  # blockdiag(Q, R_k), added to AB' P AB
     QR[:, :nx, :nx] = Qm
-    QR[:, nx:, nx:] = Rk
+    np.multiply(Rm, mask[:, :, None] * mask[:, None, :], out=QR[:, nx:, nx:])
+    diag = np.arange(nx, nx + nu)
+    QR[:, diag, diag] += 1.0 - mask
     P = _as_square(Qm if Qf is None else Qf, nx, "Qf")
     K = np.empty((N, nu, nx))
     for k in range(N - 1, -1, -1):
-        W = ABt[k] @ (P @ AB[k])  # [[A'PA + Q, A'PB], [B'PA, B'PB + R]]
+        W = AB[k].T @ (P @ AB[k])  # [[A'PA + Q, A'PB], [B'PA, B'PB + R]]
         W += QR[k]
         H = W[nx:, :nx]
         _, Kk, info = _posv(W[nx:, nx:], H)  # Cholesky solve, reads the upper triangle
