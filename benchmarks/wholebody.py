@@ -48,12 +48,15 @@ class Row:
     stage: str
     total_s: float
     solve_s: float
+    solve_best_s: float
     result: WholeBodyResult
     residual: dict[str, float] | None = None
 
 
-def _timed(fn: Callable[[], WholeBodyResult], repeat: int) -> tuple[float, float, WholeBodyResult]:
-    """Median wall time (build + solve), median solve time and the last result."""
+def _timed(
+    fn: Callable[[], WholeBodyResult], repeat: int
+) -> tuple[float, float, float, WholeBodyResult]:
+    """Median wall time (build + solve), median and best solve time, and the last result."""
     totals, solves = [], []
     result = None
     for _ in range(repeat):
@@ -62,30 +65,32 @@ def _timed(fn: Callable[[], WholeBodyResult], repeat: int) -> tuple[float, float
         totals.append(time.perf_counter() - start)
         solves.append(result.solve_time_s)
     assert result is not None
-    return statistics.median(totals), statistics.median(solves), result
+    return statistics.median(totals), statistics.median(solves), min(solves), result
 
 
 def _bench_gait(
     robot: RobotModel, gait: str, plan: ContactPlan, solver: str, repeat: int, threads: int
 ) -> list[Row]:
     settings = WholeBodySettings(solver=solver, n_threads=threads)
-    total, solve, warm = _timed(lambda: solve_warm_start(robot, plan, settings=settings), repeat)
-    rows = [Row(gait, solver, "warm start", total, solve, warm)]
+    timing = _timed(lambda: solve_warm_start(robot, plan, settings=settings), repeat)
+    warm = timing[-1]
+    rows = [Row(gait, solver, "warm start", *timing)]
     for stage, init in (("tracking (init)", warm), ("tracking (cold)", None)):
-        total, solve, tracked = _timed(
+        timing = _timed(
             lambda init=init: solve_tracking(
                 robot, plan, warm.X, warm.forces, settings=settings, init=init
             ),
             repeat,
         )
-        residual = consensus_residual(tracked.X, warm.X)
-        rows.append(Row(gait, solver, stage, total, solve, tracked, residual))
+        residual = consensus_residual(timing[-1].X, warm.X)
+        rows.append(Row(gait, solver, stage, *timing, residual))
     return rows
 
 
 def _print_table(rows: list[Row]) -> None:
     header = (
         f"{'gait':<6} {'solver':<6} {'stage':<16} {'N':>4} {'total s':>8} {'solve s':>8} "
+        f"{'best s':>7} "
         f"{'iters':>5} {'status':<15} {'cost':>9} {'stop':>8} "
         f"{'com mm':>7} {'l rms':>7} {'k rms':>7}"
     )
@@ -102,13 +107,13 @@ def _print_table(rows: list[Row]) -> None:
             )
         print(
             f"{r.gait:<6} {r.solver:<6} {r.stage:<16} {res.n_knots:>4} {r.total_s:8.3f} "
-            f"{r.solve_s:8.3f} {res.iterations:>5} {res.status.value:<15} {res.cost:9.3f} "
-            f"{res.stop:8.1e} {cons}"
+            f"{r.solve_s:8.3f} {r.solve_best_s:7.3f} {res.iterations:>5} "
+            f"{res.status.value:<15} {res.cost:9.3f} {res.stop:8.1e} {cons}"
         )
     print(
-        "\ntotal = problem build + solve + result extraction; consensus residuals (RMS over knots)"
-        "\nof the tracked trajectory against the reference: CoM in mm, l in kg m/s, kappa in"
-        " kg m^2/s."
+        "\ntotal = problem build + solve + result extraction (median), solve = solver only (median"
+        "\nand best of --repeat); consensus residuals (RMS over knots) of the tracked trajectory"
+        "\nagainst the reference: CoM in mm, l in kg m/s, kappa in kg m^2/s."
     )
 
 

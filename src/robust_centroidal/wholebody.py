@@ -149,18 +149,23 @@ class WholeBodyWeights:
 class WholeBodySettings:
     """Solver and problem settings of the whole-body DDP (config section ``wholebody.settings``).
 
-    Convergence: FDDP reports convergence when Crocoddyl's stopping criterion, the expected cost
-    reduction of a full step ``|d1 + d2 / 2|`` (absolute, in cost units), falls below ``th_stop``
-    on a dynamically feasible trajectory. With the Table 1 weights and ``dt = 0.01`` the optimal
-    costs are of order 10..100 for the paper's horizons, so the default ``th_stop = 1e-5`` is a
-    relative decrease below 1e-6: the trajectory no longer changes visibly, and the criterion is
-    still met in about 15-25 iterations on the paper's trot and bound. CSQP stops when its KKT
-    residual falls below ``th_stop`` (its ``termination_tolerance``); its ``stop`` is that residual.
+    Convergence is the solver's own test, never a guess from the iteration count:
+
+    * FDDP converges when Crocoddyl's stopping criterion, the expected cost reduction of a full
+      step ``|d1 + d2 / 2|`` (in cost units), falls below ``N * th_stop`` on a dynamically
+      feasible trajectory. The cost is a sum over the ``N`` knots, so ``th_stop`` is a reduction
+      per knot. With the Table 1 weights and ``dt = 0.01`` the optimal cost is about 0.1-0.2 per
+      knot on the paper's trot and bound, so the default ``th_stop = 1e-6`` stops at a relative
+      expected reduction below ~1e-5, where the trajectory no longer changes visibly (the last
+      iterations before it move the cost in its sixth digit); it is met in about 15-20
+      iterations from standing and in 1-10 when tracking.
+    * CSQP converges when its KKT residual (``stop``) falls below ``kkt_tolerance``.
     """
 
     solver: str = "fddp"  #: "fddp" (Crocoddyl) or "csqp" (mim_solvers, hard friction cones)
     max_iterations: int = 100  #: iteration limit of one solve
-    th_stop: float = 1e-5  #: stopping threshold (see class docstring)
+    th_stop: float = 1e-6  #: FDDP stopping threshold per knot (see class docstring)
+    kkt_tolerance: float = 1e-4  #: CSQP stopping threshold on the KKT residual
     init_reg: float = 1e-9  #: initial regularization of the backward pass
     mu: float = 0.5  #: friction coefficient of the cones (paper §4: 0.5)
     cone_facets: int = 4  #: facets of the inner friction pyramid (even, >= 4)
@@ -189,7 +194,7 @@ class WholeBodySettings:
         facets = _check_int(s, "cone_facets", self.cone_facets, 4)
         if facets % 2:
             raise ConfigError(f"{s}.cone_facets must be even, got {facets}")
-        for name in ("th_stop", "init_reg", "mu"):
+        for name in ("th_stop", "kkt_tolerance", "init_reg", "mu"):
             _check_number(s, name, getattr(self, name), 0.0, lo_open=True)
         for name in (
             "min_normal_force",
@@ -537,12 +542,11 @@ def _make_solver(problem: Any, settings: WholeBodySettings) -> Any:
         import mim_solvers  # after crocoddyl: it links against its classes
 
         solver = mim_solvers.SolverCSQP(problem)
-        solver.termination_tolerance = settings.th_stop
+        solver.termination_tolerance = settings.kkt_tolerance
         solver.use_filter_line_search = True
-        solver.with_callbacks = False
         return solver
     solver = crocoddyl.SolverFDDP(problem)
-    solver.th_stop = settings.th_stop
+    solver.th_stop = settings.th_stop * problem.T
     return solver
 
 
