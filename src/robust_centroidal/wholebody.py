@@ -332,9 +332,6 @@ class _Context:
                 np.full(nj, settings.joint_velocity_weight),
             ]
         )
-        self.cone = crocoddyl.FrictionCone(
-            np.eye(3), settings.mu, settings.cone_facets, True, settings.min_normal_force
-        )
 
     def contacts(self, active: np.ndarray, points: np.ndarray) -> crocoddyl.ContactModelMultiple:
         """3-D point contacts (LOCAL_WORLD_ALIGNED) on the active feet [n_f] at ``points``
@@ -375,40 +372,72 @@ def _add(costs: Any, name: str, residual: Any, weight: float, activation: Any = 
     costs.addCost(name, cost, weight)
 
 
-def _regularization(ctx: _Context, costs: Any, weights: WholeBodyWeights, factor: float) -> None:
-    """State regularization to ``(q0, 0)`` and control regularization to standing torques."""
+def _regularization(
+    ctx: _Context, costs: Any, weights: WholeBodyWeights, factor: float, control: bool
+) -> None:
+    """State regularization to ``(q0, 0)`` (weight ``factor * state_reg``) and, if ``control``,
+    control regularization to the standing torques."""
     state_act = crocoddyl.ActivationModelWeightedQuad(ctx.state_weights)
-    _add(
-        costs,
-        "state_reg",
-        crocoddyl.ResidualModelState(ctx.state, ctx.x0, ctx.nu),
-        factor * weights.state_reg,
-        state_act,
-    )
-    if factor == 1.0:
-        _add(
-            costs,
-            "control_reg",
-            crocoddyl.ResidualModelControl(ctx.state, ctx.u_ref),
-            weights.control_reg,
-        )
+    residual = crocoddyl.ResidualModelState(ctx.state, ctx.x0, ctx.nu)
+    _add(costs, "state_reg", residual, factor * weights.state_reg, state_act)
+    if control:
+        residual = crocoddyl.ResidualModelControl(ctx.state, ctx.u_ref)
+        _add(costs, "control_reg", residual, weights.control_reg)
 
 
 def _centroidal(ctx: _Context, costs: Any, refs: _References, k: int, w: WholeBodyWeights) -> None:
     """CoM and centroidal momentum tracking at state knot ``k``."""
-    _add(
-        costs,
-        "com",
-        crocoddyl.ResidualModelCoMPosition(ctx.state, refs.com[k], ctx.nu),
-        w.com_tracking,
-    )
+    residual = crocoddyl.ResidualModelCoMPosition(ctx.state, refs.com[k], ctx.nu)
+    _add(costs, "com", residual, w.com_tracking)
     if refs.momentum is not None:
-        _add(
-            costs,
-            "momentum",
-            crocoddyl.ResidualModelCentroidalMomentum(ctx.state, refs.momentum[k], ctx.nu),
-            w.centroidal_tracking,
-        )
+        residual = crocoddyl.ResidualModelCentroidalMomentum(ctx.state, refs.momentum[k], ctx.nu)
+        _add(costs, "momentum", residual, w.centroidal_tracking)
+
+
+def _translation(ctx: _Context, costs: Any, name: str, fid: int, target: Any, w: float) -> None:
+    """Foot frame translation to ``target`` [3] (world)."""
+    residual = crocoddyl.ResidualModelFrameTranslation(ctx.state, fid, target, ctx.nu)
+    _add(costs, name, residual, w)
+
+
+def _impact(
+    ctx: _Context, costs: Any, name: str, fid: int, landing: np.ndarray, w: WholeBodyWeights
+) -> None:
+    """Touchdown: foot linear velocity to zero (impact weight), foot position to the landing point
+    (swing-foot weight). The velocity is taken in the LOCAL frame (see the module notes)."""
+    velocity = crocoddyl.ResidualModelFrameVelocity(
+        ctx.state, fid, pin.Motion.Zero(), pin.LOCAL, ctx.nu
+    )
+    linear = crocoddyl.ActivationModelWeightedQuad(np.array([1.0, 1.0, 1.0, 0.0, 0.0, 0.0]))
+    _add(costs, f"{name}_impact_velocity", velocity, w.contact_impact, linear)
+    _translation(ctx, costs, f"{name}_impact_position", fid, landing, w.swing_foot)
+
+
+def _friction(
+    ctx: _Context, costs: Any, constraints: Any, name: str, fid: int, R: np.ndarray, weight: float
+) -> None:
+    """Inner friction pyramid of the contact frame ``R`` [3, 3] (columns: tangents, normal): a
+    quadratic-barrier cost, or a hard constraint when ``constraints`` is given (CSQP)."""
+    s = ctx.settings
+    cone = crocoddyl.FrictionCone(R, s.mu, s.cone_facets, True, s.min_normal_force)
+    residual = crocoddyl.ResidualModelContactFrictionCone(ctx.state, fid, cone, ctx.nu)
+    if constraints is not None:
+        constraint = crocoddyl.ConstraintModelResidual(ctx.state, residual, cone.lb, cone.ub)
+        constraints.addConstraint(f"{name}_cone", constraint)
+        return
+    barrier = crocoddyl.ActivationModelQuadraticBarrier(
+        crocoddyl.ActivationBounds(cone.lb, cone.ub)
+    )
+    _add(costs, f"{name}_cone", residual, weight, barrier)
+
+
+def _force_tracking(
+    ctx: _Context, costs: Any, name: str, fid: int, f_ref: np.ndarray, weight: float
+) -> None:
+    """Contact force to ``f_ref`` [3]: world frame, as the LOCAL_WORLD_ALIGNED contact force."""
+    fref = pin.Force(np.asarray(f_ref, dtype=float), np.zeros(3))
+    residual = crocoddyl.ResidualModelContactForce(ctx.state, fid, fref, 3, ctx.nu)
+    _add(costs, f"{name}_force", residual, weight)
 
 
 def _foot_costs(
@@ -420,50 +449,21 @@ def _foot_costs(
     k: int,
     w: WholeBodyWeights,
 ) -> None:
-    """Per-foot costs of running knot ``k``: swing, impact, friction cone, force tracking."""
-    active = plan.active[k]
+    """Per-foot terms of running knot ``k``: swing tracking for a swinging foot; for a foot in
+    contact, the impact cost at touchdown (else the stance-position guard), friction cone and,
+    when tracking, force tracking."""
+    stance_weight = ctx.settings.stance_foot_factor * w.swing_foot
     for i, (name, fid) in enumerate(zip(plan.feet, ctx.foot_ids, strict=True)):
-        if not active[i]:
-            residual = crocoddyl.ResidualModelFrameTranslation(
-                ctx.state, fid, plan.foot_positions[k, i], ctx.nu
-            )
-            _add(costs, f"{name}_swing", residual, w.swing_foot)
+        if not plan.active[k, i]:
+            _translation(ctx, costs, f"{name}_swing", fid, plan.foot_positions[k, i], w.swing_foot)
             continue
         if k > 0 and not plan.active[k - 1, i]:
             _impact(ctx, costs, name, fid, plan.positions[k, i], w)
         else:
-            residual = crocoddyl.ResidualModelFrameTranslation(
-                ctx.state, fid, plan.positions[k, i], ctx.nu
-            )
-            _add(costs, f"{name}_stance", residual, ctx.settings.stance_foot_factor * w.swing_foot)
-        cone = crocoddyl.ResidualModelContactFrictionCone(ctx.state, fid, ctx.cone, ctx.nu)
-        if constraints is not None:
-            bounds = (ctx.cone.lb, ctx.cone.ub)
-            constraints.addConstraint(
-                f"{name}_cone", crocoddyl.ConstraintModelResidual(ctx.state, cone, *bounds)
-            )
-        else:
-            bounds = crocoddyl.ActivationBounds(ctx.cone.lb, ctx.cone.ub)
-            barrier = crocoddyl.ActivationModelQuadraticBarrier(bounds)
-            _add(costs, f"{name}_cone", cone, w.friction_cone, barrier)
+            _translation(ctx, costs, f"{name}_stance", fid, plan.positions[k, i], stance_weight)
+        _friction(ctx, costs, constraints, name, fid, plan.orientations[k, i], w.friction_cone)
         if refs.forces is not None:
-            fref = pin.Force(np.asarray(refs.forces[k, i], dtype=float), np.zeros(3))
-            force = crocoddyl.ResidualModelContactForce(ctx.state, fid, fref, 3, ctx.nu)
-            _add(costs, f"{name}_force", force, w.force_tracking)
-
-
-def _impact(
-    ctx: _Context, costs: Any, name: str, fid: int, landing: np.ndarray, w: WholeBodyWeights
-) -> None:
-    """Touchdown: foot linear velocity to zero (impact weight), foot position to the landing point
-    (swing-foot weight)."""
-    velocity = crocoddyl.ResidualModelFrameVelocity(
-        ctx.state, fid, pin.Motion.Zero(), pin.LOCAL, ctx.nu
-    )
-    linear = crocoddyl.ActivationModelWeightedQuad(np.array([1.0, 1.0, 1.0, 0.0, 0.0, 0.0]))
-    _add(costs, f"{name}_impact_velocity", velocity, w.contact_impact, linear)
-    position = crocoddyl.ResidualModelFrameTranslation(ctx.state, fid, landing, ctx.nu)
-    _add(costs, f"{name}_impact_position", position, w.swing_foot)
+            _force_tracking(ctx, costs, name, fid, refs.forces[k, i], w.force_tracking)
 
 
 def _action_model(
@@ -495,7 +495,7 @@ def _running_model(
     constraints = None
     if ctx.settings.solver == "csqp":
         constraints = crocoddyl.ConstraintModelManager(ctx.state, ctx.nu)
-    _regularization(ctx, costs, w, 1.0)
+    _regularization(ctx, costs, w, 1.0, control=True)
     _centroidal(ctx, costs, refs, k, w)
     _foot_costs(ctx, costs, constraints, plan, refs, k, w)
     return _action_model(ctx, costs, constraints, plan.active[k], plan.positions[k], plan.dt)
@@ -508,7 +508,7 @@ def _terminal_model(
     state regularization (``settings.terminal_factor``) that brings the robot to rest."""
     N = plan.n_knots
     costs = crocoddyl.CostModelSum(ctx.state, ctx.nu)
-    _regularization(ctx, costs, w, ctx.settings.terminal_factor)
+    _regularization(ctx, costs, w, ctx.settings.terminal_factor, control=False)
     _centroidal(ctx, costs, refs, N, w)
     return _action_model(ctx, costs, None, plan.active[N - 1], plan.positions[N - 1], 0.0)
 
