@@ -12,6 +12,7 @@ import pytest
 pytest.importorskip("crocoddyl")
 import pinocchio as pin  # noqa: E402
 
+from robust_centroidal import wholebody  # noqa: E402
 from robust_centroidal.contact.gaits import GaitParams, make_contact_plan  # noqa: E402
 from robust_centroidal.errors import ConfigError  # noqa: E402
 from robust_centroidal.robot import load_robot  # noqa: E402
@@ -20,11 +21,13 @@ from robust_centroidal.wholebody import (  # noqa: E402
     WholeBodySettings,
     WholeBodyStatus,
     WholeBodyWeights,
+    build_problem,
     centroidal_from_wholebody,
     com_progression,
     consensus_residual,
     solve_tracking,
     solve_warm_start,
+    static_forces,
 )
 
 
@@ -65,6 +68,7 @@ def test_default_weights_are_table1_trot() -> None:
         1e2,
     )
     assert (w.friction_cone, w.state_reg, w.control_reg, w.contact_impact) == (2e2, 1e-1, 1e0, 2e1)
+    assert w.force_regularization == 0.3  # warm start only, not in Table 1
     assert WholeBodyWeights.for_gait("trot") == w
 
 
@@ -77,6 +81,7 @@ def test_bound_weights_are_table1_bound() -> None:
         8e1,
     )
     assert (w.friction_cone, w.state_reg, w.control_reg, w.contact_impact) == (2e0, 1e-1, 1e0, 2e1)
+    assert w.force_regularization == 1.0
 
 
 def test_weights_from_dict_overrides_base() -> None:
@@ -132,6 +137,58 @@ def test_com_progression_ends_over_the_final_footholds(robot, plan) -> None:
     np.testing.assert_allclose(com[-1], plan.foot_positions[-1].mean(axis=0) + offset)
     smooth = com_progression(robot, plan, "smooth")
     np.testing.assert_allclose(smooth[[0, -1]], com[[0, -1]])
+
+
+def test_static_forces_carry_the_weight(robot, plan) -> None:
+    F = static_forces(robot, plan)
+    assert F.shape == (plan.n_knots, plan.n_feet, 3)
+    np.testing.assert_allclose(F.sum(axis=1), np.tile(-robot.mass * robot.gravity, (F.shape[0], 1)))
+    assert np.all(F[~plan.active] == 0.0)
+
+
+def _fd_gradient(model, data, x: np.ndarray, u: np.ndarray | None, h: float = 1e-7) -> np.ndarray:
+    """Forward-difference cost gradient [ndx] of an action model in the state tangent space."""
+    state = model.state
+
+    def cost(xx: np.ndarray) -> float:
+        model.calc(data, xx) if u is None else model.calc(data, xx, u)
+        return data.cost
+
+    c0 = cost(x)
+    return np.array([(cost(state.integrate(x, h * e)) - c0) / h for e in np.eye(state.ndx)])
+
+
+def test_tracking_problem_gradients_match_finite_differences(robot, plan, warm) -> None:
+    """Analytic cost gradients of a running and the terminal tracking node (momentum, force, CoM
+    tracking included) against forward differences at a perturbed state. Forward differences
+    with h = 1e-7 are accurate to ~1e-6 relative on these smooth costs."""
+    weights = WholeBodyWeights()
+    refs = wholebody._References(
+        com=warm.X[:, :3],
+        momentum=warm.X[:, 3:],
+        forces=warm.forces,
+        force_weight=weights.force_tracking,
+    )
+    problem, _ = build_problem(robot, plan, weights, WholeBodySettings(), refs)
+    rng = np.random.default_rng(3)
+    nq = robot.model.nq
+    for k in (8, plan.n_knots):
+        x = np.concatenate([warm.q[k], warm.v[k]])
+        x[7:nq] += 0.02 * rng.standard_normal(robot.n_joints)
+        x[nq:] += 0.2 * rng.standard_normal(robot.model.nv)
+        if k < plan.n_knots:
+            model, u = problem.runningModels[k], warm.tau[k] + 0.1
+            data = model.createData()
+            model.calc(data, x, u)
+            model.calcDiff(data, x, u)
+        else:
+            model, u = problem.terminalModel, None
+            data = model.createData()
+            model.calc(data, x)
+            model.calcDiff(data, x)
+        analytic = np.array(data.Lx)
+        numeric = _fd_gradient(model, data, x, u)
+        np.testing.assert_allclose(analytic, numeric, atol=1e-5 * np.abs(numeric).max())
 
 
 # ------------------------------------------------------------------------------ warm start

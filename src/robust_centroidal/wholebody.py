@@ -31,7 +31,9 @@ plan's world forces are used as they are. ``ResidualModelCentroidalMomentum`` or
 (linear, angular) like Pinocchio's ``hg``, i.e. ``(l, kappa) = X[3:9]``. The impact velocity
 residual uses ``pin.LOCAL``: its norm is the same as in the world-aligned frame, and the
 ``LOCAL_WORLD_ALIGNED`` frame-velocity derivatives of this Crocoddyl build do not match finite
-differences (which stalls the line search).
+differences (which stalls the line search). For the same reason the terminal node tracks the
+momentum with :class:`_TerminalMomentumResidual`: Crocoddyl's centroidal-momentum residual has a
+zero gradient on a terminal node, which stalled the tracking solves near their optimum.
 
 With ``settings.solver == "csqp"`` (mim_solvers) the friction cones become hard inequality
 constraints instead of the barrier cost.
@@ -105,7 +107,8 @@ class WholeBodyWeights:
     """Cost weights of the whole-body DDP (paper Table 1; defaults: trot column).
 
     Config section ``wholebody.weights``. Every weight must be finite and ``>= 0`` (0 removes the
-    cost). Use :meth:`for_gait` for the bound column.
+    cost). Use :meth:`for_gait` for the bound column. ``force_regularization`` is an addition to
+    Table 1 used by the warm start only (the tracking solve tracks the SCP forces instead).
     """
 
     swing_foot: float = 1e6  #: swing-foot translation tracking
@@ -116,6 +119,11 @@ class WholeBodyWeights:
     state_reg: float = 1e-1  #: state regularization
     control_reg: float = 1e0  #: control regularization
     contact_impact: float = 2e1  #: touchdown foot velocity (and landing position)
+    #: warm start only (not in Table 1): contact forces to the static share of the weight. Without
+    #: it the warm start squeezes the ground with internal forces at the cone's edge (a third of
+    #: the trot's and most of the bound's stance forces saturate the pyramid; 4 % and 27 % with
+    #: it) and takes more iterations.
+    force_regularization: float = 3e-1
 
     def __post_init__(self) -> None:
         for f in fields(self):
@@ -134,6 +142,7 @@ class WholeBodyWeights:
                 state_reg=1e-1,
                 control_reg=1e0,
                 contact_impact=2e1,
+                force_regularization=1e0,
             )
         return cls()
 
@@ -282,11 +291,22 @@ class _References:
         com: [N+1, 3] CoM targets.
         momentum: [N+1, 6] centroidal momentum targets (Pinocchio order: linear, angular).
         forces: [N, n_f, 3] world-frame contact-force targets.
+        force_weight: weight of the force targets.
     """
 
     com: np.ndarray
     momentum: np.ndarray | None = None
     forces: np.ndarray | None = None
+    force_weight: float = 0.0
+
+
+def static_forces(robot: RobotModel, plan: ContactPlan) -> np.ndarray:
+    """World forces [N, n_f, 3] that share the weight ``-m g`` equally among the feet in contact
+    (zero for swinging feet and for intervals without contact)."""
+    n_active = plan.active.sum(axis=1)
+    share = np.divide(1.0, n_active, out=np.zeros(plan.n_knots), where=n_active > 0)
+    weight = -robot.mass * np.asarray(robot.gravity) + 0.0  # no negative zeros
+    return (plan.active * share[:, None])[..., None] * weight
 
 
 def com_progression(robot: RobotModel, plan: ContactPlan, profile: str = "smooth") -> np.ndarray:
@@ -385,12 +405,60 @@ def _regularization(
         _add(costs, "control_reg", residual, weights.control_reg)
 
 
-def _centroidal(ctx: _Context, costs: Any, refs: _References, k: int, w: WholeBodyWeights) -> None:
+class _TerminalMomentumResidual(crocoddyl.ResidualModelAbstract):
+    """Centroidal momentum residual ``h_g(q, v) - h_ref`` [6] (linear, angular) for the terminal
+    node, with its own Pinocchio derivatives.
+
+    Crocoddyl's ``ResidualModelCentroidalMomentum`` reads the momentum derivatives that the
+    running contact dynamics leave in the shared Pinocchio data; a terminal node (``calcDiff(x)``)
+    never computes them, so its gradient is zero there. This one node is evaluated in Python.
+    """
+
+    def __init__(self, state: Any, href: np.ndarray, nu: int) -> None:
+        crocoddyl.ResidualModelAbstract.__init__(self, state, 6, nu, True, True, False)
+        self.href = np.array(href, dtype=float)
+        self.pin_model = state.pinocchio
+
+    def calc(self, data: Any, x: np.ndarray, u: np.ndarray | None = None) -> None:
+        nq = self.pin_model.nq
+        hg = pin.computeCentroidalMomentum(self.pin_model, data.pin, x[:nq], x[nq:])
+        data.r[:] = hg.vector - self.href
+
+    def calcDiff(self, data: Any, x: np.ndarray, u: np.ndarray | None = None) -> None:
+        model, nq, nv = self.pin_model, self.pin_model.nq, self.pin_model.nv
+        q, v = x[:nq], x[nq:]
+        dh_dq = pin.computeCentroidalDynamicsDerivatives(model, data.pin, q, v, np.zeros(nv))[0]
+        data.Rx[:, :nv] = dh_dq
+        data.Rx[:, nv:] = pin.computeCentroidalMap(model, data.pin, q)
+
+    def createData(self, collector: Any) -> Any:
+        return _TerminalMomentumData(self, collector)
+
+
+class _TerminalMomentumData(crocoddyl.ResidualDataAbstract):
+    def __init__(self, model: _TerminalMomentumResidual, collector: Any) -> None:
+        crocoddyl.ResidualDataAbstract.__init__(self, model, collector)
+        self.pin = model.pin_model.createData()
+
+
+def _centroidal(
+    ctx: _Context,
+    costs: Any,
+    refs: _References,
+    k: int,
+    w: WholeBodyWeights,
+    terminal: bool = False,
+) -> None:
     """CoM and centroidal momentum tracking at state knot ``k``."""
     residual = crocoddyl.ResidualModelCoMPosition(ctx.state, refs.com[k], ctx.nu)
     _add(costs, "com", residual, w.com_tracking)
     if refs.momentum is not None:
-        residual = crocoddyl.ResidualModelCentroidalMomentum(ctx.state, refs.momentum[k], ctx.nu)
+        if terminal:
+            residual = _TerminalMomentumResidual(ctx.state, refs.momentum[k], ctx.nu)
+        else:
+            residual = crocoddyl.ResidualModelCentroidalMomentum(
+                ctx.state, refs.momentum[k], ctx.nu
+            )
         _add(costs, "momentum", residual, w.centroidal_tracking)
 
 
@@ -463,7 +531,7 @@ def _foot_costs(
             _translation(ctx, costs, f"{name}_stance", fid, plan.positions[k, i], stance_weight)
         _friction(ctx, costs, constraints, name, fid, plan.orientations[k, i], w.friction_cone)
         if refs.forces is not None:
-            _force_tracking(ctx, costs, name, fid, refs.forces[k, i], w.force_tracking)
+            _force_tracking(ctx, costs, name, fid, refs.forces[k, i], refs.force_weight)
 
 
 def _action_model(
@@ -509,7 +577,7 @@ def _terminal_model(
     N = plan.n_knots
     costs = crocoddyl.CostModelSum(ctx.state, ctx.nu)
     _regularization(ctx, costs, w, ctx.settings.terminal_factor, control=False)
-    _centroidal(ctx, costs, refs, N, w)
+    _centroidal(ctx, costs, refs, N, w, terminal=True)
     return _action_model(ctx, costs, None, plan.active[N - 1], plan.positions[N - 1], 0.0)
 
 
@@ -633,12 +701,17 @@ def solve_warm_start(
 ) -> WholeBodyResult:
     """Whole-body motion that walks ``plan`` with a CoM progression (Fig. 1, first DDP).
 
-    Costs: swing feet, CoM tracking of :func:`com_progression`, friction cones, regularization,
-    contact impact. No momentum or force tracking.
+    Costs: swing feet, CoM tracking of :func:`com_progression`, friction cones, regularization
+    (forces to :func:`static_forces` with ``weights.force_regularization``), contact impact. No
+    momentum tracking.
     """
     weights = weights or WholeBodyWeights.for_gait(plan.gait.type)
     settings = settings or WholeBodySettings()
-    refs = _References(com=com_progression(robot, plan, settings.com_profile))
+    refs = _References(
+        com=com_progression(robot, plan, settings.com_profile),
+        forces=static_forces(robot, plan),
+        force_weight=weights.force_regularization,
+    )
     problem, ctx = build_problem(robot, plan, weights, settings, refs)
     solver, status, elapsed = _solve(problem, ctx, settings, None)
     return _result(robot, plan, problem, solver, status, elapsed)
@@ -678,7 +751,9 @@ def solve_tracking(
     weights = weights or WholeBodyWeights.for_gait(plan.gait.type)
     settings = settings or WholeBodySettings()
     # Pinocchio / Crocoddyl order the centroidal momentum (linear, angular): (l, kappa) as in X.
-    refs = _References(com=X_ref[:, 0:3], momentum=X_ref[:, 3:9], forces=F_ref)
+    refs = _References(
+        com=X_ref[:, 0:3], momentum=X_ref[:, 3:9], forces=F_ref, force_weight=weights.force_tracking
+    )
     problem, ctx = build_problem(robot, plan, weights, settings, refs)
     solver, status, elapsed = _solve(problem, ctx, settings, init)
     return _result(robot, plan, problem, solver, status, elapsed)
