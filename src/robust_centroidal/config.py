@@ -126,8 +126,9 @@ class CostWeights:
 class ConstraintParams:
     """Friction coefficient (5c-5d) and CoM reachability box (5e).
 
-    Reachability: for every foot in contact at knot k, ``|c_k,a - p_i,a| <= reach_a * leg_length``
-    for each axis a = x, y, z (a box around each stance foot, scaled by the robot's leg length).
+    Reachability: for every foot in contact at knot k and each axis a = x, y, z,
+    ``|c_k,a - p_i,a| <= hip_offset_a + reach_a * leg_length``: the CoM stays in a box around
+    each stance foot as wide as the hip's offset from the CoM plus ``reach_a`` leg lengths.
     """
 
     mu: float = 0.5

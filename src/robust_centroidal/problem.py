@@ -140,7 +140,8 @@ def build_ocp(
         positions=plan.positions,
         orientations=plan.orientations,
         mu=config.constraints.mu,
-        reach=np.asarray(config.constraints.reach, dtype=float) * robot.leg_length,
+        reach=robot.hip_offset
+        + np.asarray(config.constraints.reach, dtype=float) * robot.leg_length,
         x_init=x0,
         x_final=xf,
         X_ref=np.zeros((plan.n_knots + 1, 9)),

@@ -43,6 +43,8 @@ class QpProblem:
     g_hi: np.ndarray
     x_lo: np.ndarray
     x_hi: np.ndarray
+    #: largest number of variables of one stage (knot) of a stage-wise ordered problem
+    stage_size: int = 0
 
     @property
     def n(self) -> int:
@@ -74,8 +76,16 @@ class QpSettings:
     eps_abs: float = 1e-9
     eps_rel: float = 1e-10
     max_iter: int = 200
+    #: PIQP's KKT factorization: ``sparse_multistage`` exploits the stage-wise (block-banded)
+    #: variable order of the SCP subproblem; ``sparse_ldlt`` is the general sparse LDL'; ``auto``
+    #: takes multistage for problems with large stages (the lifted covariance variables) only.
+    kkt_solver: str = "auto"
 
     def __post_init__(self) -> None:
+        if self.kkt_solver not in KKT_SOLVERS:
+            raise ConfigError(
+                f"scp.qp.kkt_solver must be one of {list(KKT_SOLVERS)}, got {self.kkt_solver!r}"
+            )
         if self.solver not in BACKENDS:
             raise ConfigError(
                 f"scp.qp.solver must be one of {sorted(BACKENDS)}, got {self.solver!r}"
@@ -119,6 +129,10 @@ class PiqpBackend:
         s.max_iter = settings.max_iter
         s.verbose = False
         s.compute_timings = False
+        kkt = settings.kkt_solver
+        if kkt == "auto":
+            kkt = "sparse_multistage" if problem.stage_size > 30 else "sparse_ldlt"
+        s.kkt_solver = getattr(piqp.KKTSolver, kkt)
         solver.setup(
             sp.triu(problem.P, format="csc"),
             problem.q,
@@ -219,6 +233,7 @@ class ClarabelBackend:
         return QpResult(QpStatus.SOLVED, np.array(sol.x), y, z, z_box, iters, elapsed)
 
 
+KKT_SOLVERS = ("auto", "sparse_multistage", "sparse_ldlt")
 BACKENDS: dict[str, type] = {"piqp": PiqpBackend, "clarabel": ClarabelBackend}
 
 

@@ -37,6 +37,9 @@ class RobotModel:
         com0: CoM at ``q0`` [3].
         feet0: foot frame positions at ``q0`` [n_f, 3] (world frame, ground at the feet).
         leg_length: hip-to-foot length of a straight leg in m.
+        hip_offset: [3] largest per-axis distance between the CoM and a hip (first leg joint)
+            at ``q0``, in m (the reachability box of a foot is centred on the CoM at this
+            distance plus a multiple of the leg length).
         foot_radius: radius of the foot collision sphere in m (0 if none is found).
         urdf_path: the URDF file, for the physics simulator.
     """
@@ -49,6 +52,7 @@ class RobotModel:
     com0: np.ndarray
     feet0: np.ndarray
     leg_length: float
+    hip_offset: np.ndarray
     foot_radius: float
     urdf_path: str
     gravity: np.ndarray = field(default_factory=lambda: GRAVITY.copy())
@@ -104,6 +108,17 @@ def _leg_length(model: Any, data: Any, foot: str) -> float:
     p_knee = data.oMi[knee].translation
     p_hip = data.oMi[hip].translation
     return float(np.linalg.norm(p_knee - p_hip) + np.linalg.norm(p_foot - p_knee))
+
+
+def _hip_offset(model: Any, data: Any, feet: tuple[str, ...], com: np.ndarray) -> np.ndarray:
+    """Per-axis max |hip - CoM| over the legs; the hip is the leg's first joint after the base."""
+    out = np.zeros(3)
+    for foot in feet:
+        j = model.frames[model.getFrameId(foot)].parentJoint
+        while model.parents[j] > 1:
+            j = model.parents[j]
+        out = np.maximum(out, np.abs(data.oMi[j].translation - com))
+    return out
 
 
 def _foot_radius(model_path: str, foot_link_names: list[str]) -> float:
@@ -165,6 +180,7 @@ def load_robot(name: str = "solo12") -> RobotModel:
         com0=com0,
         feet0=feet0,
         leg_length=_leg_length(model, data, feet[0]),
+        hip_offset=_hip_offset(model, data, feet, com0),
         foot_radius=radius,
         urdf_path=urdf,
     )

@@ -8,7 +8,9 @@ decrease of the exact-penalty merit
 
 The linearized dynamics (and linearized back-offs) hold exactly at a QP solution, so the model's
 prediction is ``phi(z^j) - cost(z^j + d)``. Accepted steps update the iterate; the trust radius
-grows after good steps and shrinks (with a heavier trust penalty) after rejected ones. The result
+grows after good steps and shrinks (with a heavier trust penalty) after rejected ones; a rejected
+step also adds a proximal term (the cost's diagonal Hessian times ``1 + prox``, Levenberg-Marquardt
+style) that shortens the steps in CoM and forces, where exact back-offs are nonlinear too. The result
 is ``converged`` only when the returned trajectory's nonlinear defect is below ``defect_tol`` and
 the predicted decrease is below ``cost_tol`` relative to the cost.
 """
@@ -137,6 +139,7 @@ def solve_scp(
     layout = QpLayout(ocp, lifted=lifted)
     radius, weight = settings.trust_radius, settings.trust_weight
     lam, lam_c = 1.0, 1.0
+    prox = 0.0
     t0 = time.perf_counter()
     lin, extra = linearizer(ocp, traj)
     t_lin = time.perf_counter() - t0
@@ -151,7 +154,7 @@ def solve_scp(
 
     for it in range(1, settings.max_iterations + 1):
         t0 = time.perf_counter()
-        qp = layout.assemble(traj, lin, radius, weight)
+        qp = layout.assemble(traj, lin, radius, weight, prox)
         t_asm = time.perf_counter() - t0
         res = solve_qp(qp, settings.qp)
         if res.status is not QpStatus.SOLVED:
@@ -222,14 +225,18 @@ def solve_scp(
         t_lin = t_lin_c
         if accepted:
             traj, lin, extra = cand, lin_c, extra_c
+            if hasattr(linearizer, "on_accept"):
+                linearizer.on_accept(extra)
             if ratio >= settings.ratio_good:
                 radius *= settings.radius_grow
+                prox = prox / 10.0 if prox > 1e-6 else 0.0
             if small and dmax_c <= settings.defect_tol and viol_c <= settings.defect_tol:
                 status, message = ScpStatus.CONVERGED, "converged"
                 break
         else:
             radius *= settings.radius_shrink
             weight *= 1.0 / settings.radius_shrink
+            prox = max(10.0 * prox, 1e-2)
             if radius < settings.min_radius:
                 status = ScpStatus.TRUST_REGION_COLLAPSED
                 message = "trust region collapsed: no step improves the merit"

@@ -115,19 +115,26 @@ class QpLayout:
         self.act_k, self.act_i = np.nonzero(act)  # active (knot, foot) pairs, knot-major
         n_act = self.act_k.size
         self.n_act = n_act
-        # ---- variables
-        self.ix = np.arange(9 * (N + 1)).reshape(N + 1, 9)
-        off = self.ix.size
-        self.force_index = -np.ones((N, n_f), dtype=int)
-        self.force_index[self.act_k, self.act_i] = off + 3 * np.arange(n_act)
-        self.iF = off + np.arange(3 * n_act).reshape(n_act, 3)
-        off += 3 * n_act
-        self.it = off + np.arange(3 * (N + 1)).reshape(N + 1, 3)
-        off += 3 * (N + 1)
+        # ---- variables, stage-wise: knot k holds (x_k, forces of interval k, t_k, ds_k), so the
+        # KKT system is block-banded (PIQP's multistage factorization exploits this)
+        n_act_k = act.sum(axis=1)
+        size = np.full(N + 1, 9 + 3)
+        size[:N] += 3 * n_act_k
         if lifted:
-            self.isig = off + np.arange(NSYM * N).reshape(N, NSYM)  # ds_k for k = 1..N
-            off += NSYM * N
-        self.n = off
+            size[1:] += NSYM
+        start = np.concatenate([[0], np.cumsum(size)[:-1]])
+        self.stage_sizes = size
+        self.ix = start[:, None] + np.arange(9)
+        rank = np.cumsum(act, axis=1) - 1  # position of an active foot within its knot
+        first = start[self.act_k] + 9 + 3 * rank[self.act_k, self.act_i]
+        self.iF = first[:, None] + np.arange(3)
+        self.force_index = -np.ones((N, n_f), dtype=int)
+        self.force_index[self.act_k, self.act_i] = first
+        nf_k = np.concatenate([3 * n_act_k, [0]])
+        self.it = (start + 9 + nf_k)[:, None] + np.arange(3)
+        if lifted:  # ds_k for k = 1..N, after t_k
+            self.isig = (start[1:] + 12 + nf_k[1:])[:, None] + np.arange(NSYM)
+        self.n = int(size.sum())
         # ---- equality rows
         self._build_equalities()
         self._build_inequalities()
@@ -199,7 +206,12 @@ class QpLayout:
 
     # ---------------------------------------------------------------------------------------
     def assemble(
-        self, traj: Trajectory, lin: Linearization, radius: float, weight: float
+        self,
+        traj: Trajectory,
+        lin: Linearization,
+        radius: float,
+        weight: float,
+        prox: float = 0.0,
     ) -> QpProblem:
         """The QP of one SCP iteration at ``traj`` (trust radius ``radius``, penalty ``weight``)."""
         ocp, N = self.ocp, self.N
@@ -211,6 +223,9 @@ class QpLayout:
         diag = np.zeros(self.n)
         diag[self.ix] = 2 * wx
         diag[self.iF] = 2 * wf
+        # proximal (Levenberg-Marquardt) damping of the step, scaled by the cost's own weights:
+        # it bounds the steps in c and f, where the exact back-offs are nonlinear too
+        diag *= 1.0 + prox
         q = np.zeros(self.n)
         q[self.ix] = 2 * wx * (X - ocp.X_ref)
         q[self.iF] = 2 * wf * F[k, i]
@@ -254,7 +269,9 @@ class QpLayout:
         x_lo = np.full(self.n, -np.inf)
         x_hi = np.full(self.n, np.inf)
         x_lo[self.it] = 0.0
-        return QpProblem(P, q, Aeq, b, G, g_lo, g_hi, x_lo, x_hi)
+        return QpProblem(
+            P, q, Aeq, b, G, g_lo, g_hi, x_lo, x_hi, stage_size=int(self.stage_sizes.max())
+        )
 
     def unpack(self, traj: Trajectory, d: np.ndarray) -> tuple[Trajectory, np.ndarray]:
         """New trajectory ``(X^j + dX, U^j + dU)`` and the trust-region slacks [N+1, 3]."""

@@ -180,8 +180,15 @@ class UncertaintyParams:
         lqr_q: 9 non-negative diagonal weights of the state in the feedback LQR.
         lqr_r: positive diagonal weight of the force components: 1 value for all, or 3 for
             (x, y, z) repeated over the feet.
-        backoff_gradient: ``"exact"`` linearizes the back-offs in the trajectory (16e-16f, 18);
-            ``"frozen"`` keeps them constant within an SCP iteration.
+        backoff_gradient: ``"exact"`` linearizes every back-off exactly in the trajectory
+            (16e-16f, 17-18) by carrying the covariance perturbation as QP variables with its
+            own sparse linear recursion; ``"frozen"`` keeps the back-offs constant within an SCP
+            iteration. ``"exact"`` first converges with frozen back-offs (cheap iterations),
+            then finishes with exact ones, so its result is a KKT point of Problem 3.
+        gain_updates: the LQR gains are recomputed at the linearization of each of the first
+            ``gain_updates`` accepted SCP iterates and then held: the policy ``u = v + K (x - s)``
+            the plan reports is the one its covariance and back-offs were computed with, and
+            the SCP then converges on a fixed problem instead of chasing moving gains.
     """
 
     sigma_w: np.ndarray = PAPER_SIGMA_W_TROT_STD  # type: ignore[assignment]
@@ -191,6 +198,7 @@ class UncertaintyParams:
     lqr_q: np.ndarray = DEFAULT_LQR_Q  # type: ignore[assignment]
     lqr_r: np.ndarray = DEFAULT_LQR_R  # type: ignore[assignment]
     backoff_gradient: str = "exact"
+    gain_updates: int = 3
 
     def __post_init__(self) -> None:
         setattr_ = object.__setattr__
@@ -200,6 +208,9 @@ class UncertaintyParams:
         setattr_(self, "reachability_risk", _risk("reachability_risk", self.reachability_risk))
         setattr_(self, "lqr_q", _weights("lqr_q", self.lqr_q, (NX,), positive=False))
         setattr_(self, "lqr_r", _weights("lqr_r", self.lqr_r, (1, 3), positive=True))
+        g = self.gain_updates
+        if isinstance(g, bool) or not isinstance(g, int) or not 0 <= g <= 1000:
+            raise _fail("gain_updates", f"must be an integer in [0, 1000], got {g!r}")
         if self.backoff_gradient not in BACKOFF_GRADIENTS:
             raise _fail(
                 "backoff_gradient",
@@ -226,6 +237,7 @@ class UncertaintyParams:
             "lqr_q": self.lqr_q.tolist(),
             "lqr_r": self.lqr_r.tolist(),
             "backoff_gradient": self.backoff_gradient,
+            "gain_updates": self.gain_updates,
         }
 
     def scaled(self, factor_w: float, factor_theta: float) -> UncertaintyParams:
@@ -537,3 +549,4 @@ def chain_sensitivity(T: np.ndarray, D: np.ndarray, E: np.ndarray) -> np.ndarray
         Phi[j * m : k * m] = D[j].T
         J[k, :, : k * m] = E[k] @ Phi[: k * m].T
     return J.reshape(M, r, N, m)
+

@@ -29,3 +29,15 @@ scp:
     solver: piqp        # piqp | clarabel
     eps_abs: 1.0e-9
     eps_rel: 1.0e-10
+uncertainty:            # stochastic mode (paper §3, §4)
+  # Standard deviations of the additive noise w_k on x_{k+1} PER EULER STEP (c, l, kappa).
+  # The paper's values (0.85, 0.4, 0.01, 0.75, 0.4, 0.01, 0.85, 0.4, 0.01) read as per-second
+  # rates, times dt = 0.01 s; taken literally per step, or times sqrt(dt), the chance
+  # constraints are infeasible and the solver reports so.
+  sigma_w: [0.0085, 0.004, 0.0001, 0.0075, 0.004, 0.0001, 0.0085, 0.004, 0.0001]
+  sigma_theta: [0.04, 0.04, 0.04]   # contact-position std per axis, m (paper: 0.4 m > leg length)
+  friction_risk: 0.1      # allowed violation probability of one foot's pyramid per knot (paper)
+  reachability_risk: 0.1  # the same for one foot's CoM reachability box
+  lqr_q: [1.0e3, 1.0e3, 1.0e3, 1.0e1, 1.0e1, 1.0e1, 1.0e1, 1.0e1, 1.0e1]  # feedback LQR, state
+  lqr_r: [0.1]            # feedback LQR, force components
+  backoff_gradient: exact # exact (16e-16f, 18) | frozen

@@ -1,0 +1,144 @@
+"""Stochastic SCP (paper Problems 2-4): the per-iteration workspace of the chance-constrained
+problem and the solver entry point.
+
+At every iterate the linearization computes, in this order: the dynamics Jacobians ``A, B, C``;
+pre-stabilizing LQR gains ``K`` (rows of swing feet exactly zero); the covariance recursion (11b);
+the friction and reachability back-offs (12) with their gradients wrt the covariance (17); and,
+for exact back-off linearization, the tangent recursion of the covariance (18), which the QP
+carries as extra variables so that every back-off is linearized exactly (16e-16f).
+
+The gains are recomputed at the first ``gain_updates`` accepted iterates and then held, so the
+plan's policy ``u = v + K (x - s)`` is the one its covariances were computed with.
+``backoff_gradient: exact`` first converges with frozen back-offs (cheap QPs), then continues
+from that point with the exact linearization until the KKT point of Problem 3 is reached.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+
+from . import dynamics
+from .chance import friction_backoffs_and_gradient, state_backoff_gradient, state_backoffs
+from .config import PlannerConfig
+from .contact.gaits import ContactPlan
+from .problem import CentroidalOCP, Trajectory
+from .scp import ScpResult, ScpStatus, solve_scp
+from .transcription import Linearization
+from .uncertainty import (
+    UncertaintyParams,
+    covariance_tangent,
+    lqr_gains,
+    propagate_covariance,
+)
+
+
+def stochastic_model_from_config(
+    config: PlannerConfig, contacts: ContactPlan | None = None
+) -> UncertaintyParams:
+    """The validated noise model of a config (section ``uncertainty``; defaults if absent)."""
+    return UncertaintyParams.from_dict(config.extra.get("uncertainty"))
+
+
+class StochasticLinearizer:
+    """Per-iterate workspace of the stochastic problem (see the module docstring).
+
+    Called on every candidate iterate; :meth:`on_accept` is told by the SCP when a candidate is
+    accepted, so that the gains are frozen after ``params.gain_updates`` accepted iterates.
+    """
+
+    def __init__(
+        self,
+        ocp: CentroidalOCP,
+        params: UncertaintyParams,
+        exact: bool,
+        gains: np.ndarray | None = None,
+    ):
+        self.params = params
+        self.exact = exact
+        self.n_f, self.N = ocp.n_feet, ocp.n_knots
+        self.Q, self.R = params.lqr_weights(self.n_f)
+        self.St = params.sigma_theta_stacked(self.n_f)
+        self.sigma_theta = np.broadcast_to(params.sigma_theta, (self.n_f, 3, 3)).copy()
+        self.K = gains  # frozen gains, once set
+        self.accepted = 0
+
+    def on_accept(self, extra: dict[str, np.ndarray]) -> None:
+        self.accepted += 1
+        if self.K is None and self.accepted >= self.params.gain_updates:
+            self.K = extra["feedback_gains"]
+
+    def __call__(
+        self, problem: CentroidalOCP, traj: Trajectory
+    ) -> tuple[Linearization, dict[str, np.ndarray]]:
+        p, N = self.params, self.N
+        Xk = traj.X[:-1]
+        A, B, C = dynamics.jacobians(Xk, traj.U, problem.positions, problem.mass, problem.dt)
+        K = self.K if self.K is not None else lqr_gains(A, B, problem.active, self.Q, self.R)
+        Sigma = propagate_covariance(A, B, K, C, p.sigma_w, self.St)
+        eta_f, E_f = friction_backoffs_and_gradient(
+            K, Sigma, problem.orientations, problem.active, problem.mu, p.friction_risk
+        )
+        eta_r = state_backoffs(Sigma, p.reachability_risk)[:N]
+        lin = Linearization(problem.defects(traj), A, B, eta_f, eta_r)
+        if self.exact:
+            lin.T, lin.D = covariance_tangent(
+                A, B, K, C, Sigma, self.St, problem.positions, traj.X, traj.U, problem.dt
+            )
+            lin.E_f = E_f
+            lin.E_r = state_backoff_gradient(Sigma, p.reachability_risk)[:N]
+        extra = {
+            "feedback_gains": K,
+            "state_covariance": Sigma,
+            "sigma_w": p.sigma_w,
+            "sigma_theta": self.sigma_theta,
+            "friction_backoffs": eta_f,
+            "reachability_backoffs": eta_r,
+            "risk_per_foot": np.full(self.n_f, p.friction_risk),
+        }
+        return lin, extra
+
+
+def solve_stochastic(
+    ocp: CentroidalOCP,
+    guess: Trajectory | None,
+    config: PlannerConfig,
+    params: UncertaintyParams | None = None,
+    callback: Callable[..., Any] | None = None,
+) -> ScpResult:
+    """Chance-constrained SCP of ``ocp`` (noise model from ``params`` or the config)."""
+    params = params or ocp.stochastic or stochastic_model_from_config(config)
+    t0 = time.perf_counter()
+    frozen = solve_scp(
+        ocp,
+        guess,
+        config.scp,
+        linearizer=StochasticLinearizer(ocp, params, exact=False),
+        callback=callback,
+    )
+    if params.backoff_gradient == "frozen" or frozen.status is not ScpStatus.CONVERGED:
+        return frozen
+    gains = frozen.stochastic["feedback_gains"]
+    exact = solve_scp(
+        ocp,
+        frozen.trajectory,
+        config.scp,
+        linearizer=StochasticLinearizer(ocp, params, exact=True, gains=gains),
+        lifted=True,
+        callback=callback,
+    )
+    history = frozen.history + exact.history
+    for n, record in enumerate(history, start=1):
+        record.iteration = n
+    return dataclasses.replace(
+        exact,
+        history=history,
+        iterations=len(history),
+        solve_time_s=time.perf_counter() - t0,
+        message=f"{exact.message} ({frozen.iterations} frozen + {exact.iterations} exact "
+        "back-off iterations)",
+    )
