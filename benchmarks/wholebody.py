@@ -7,6 +7,8 @@ prints, per solver:
   status;
 * the tracking solve of the warm start's own centroidal states and contact forces (the SCP's
   output takes their place in the pipeline), warm-started from the warm start and cold;
+* the tracking solve of the centroidal states integrated by (5b) from the warm start's forces
+  (dynamically consistent with the forces, as an SCP output is), warm-started;
 * the consensus residuals between tracked and reference centroidal trajectories.
 
 Usage::
@@ -25,7 +27,10 @@ import time
 from collections.abc import Callable
 from dataclasses import dataclass
 
+import numpy as np
+
 from robust_centroidal.contact.gaits import ContactPlan, GaitParams, make_contact_plan
+from robust_centroidal.dynamics import rollout
 from robust_centroidal.robot import RobotModel, load_robot
 from robust_centroidal.wholebody import (
     WholeBodyResult,
@@ -68,6 +73,13 @@ def _timed(
     return statistics.median(totals), statistics.median(solves), min(solves), result
 
 
+def _euler_reference(robot: RobotModel, plan: ContactPlan, warm: WholeBodyResult) -> np.ndarray:
+    """Centroidal states [N+1, 9] integrated by (5b) from the warm start's forces: a reference
+    that, like an SCP output, satisfies the centroidal dynamics exactly with those forces."""
+    U = warm.forces.reshape(plan.n_knots, -1)
+    return rollout(warm.X[0], U, plan.positions, robot.mass, plan.dt, robot.gravity)
+
+
 def _bench_gait(
     robot: RobotModel, gait: str, plan: ContactPlan, solver: str, repeat: int, threads: int
 ) -> list[Row]:
@@ -75,14 +87,19 @@ def _bench_gait(
     timing = _timed(lambda: solve_warm_start(robot, plan, settings=settings), repeat)
     warm = timing[-1]
     rows = [Row(gait, solver, "warm start", *timing)]
-    for stage, init in (("tracking (init)", warm), ("tracking (cold)", None)):
+    cases = (
+        ("tracking (init)", warm.X, warm),
+        ("tracking (cold)", warm.X, None),
+        ("track (5b, init)", _euler_reference(robot, plan, warm), warm),
+    )
+    for stage, X_ref, init in cases:
         timing = _timed(
-            lambda init=init: solve_tracking(
-                robot, plan, warm.X, warm.forces, settings=settings, init=init
+            lambda X_ref=X_ref, init=init: solve_tracking(
+                robot, plan, X_ref, warm.forces, settings=settings, init=init
             ),
             repeat,
         )
-        residual = consensus_residual(timing[-1].X, warm.X)
+        residual = consensus_residual(timing[-1].X, X_ref)
         rows.append(Row(gait, solver, stage, *timing, residual))
     return rows
 
@@ -113,7 +130,8 @@ def _print_table(rows: list[Row]) -> None:
     print(
         "\ntotal = problem build + solve + result extraction (median), solve = solver only (median"
         "\nand best of --repeat); consensus residuals (RMS over knots) of the tracked trajectory"
-        "\nagainst the reference: CoM in mm, l in kg m/s, kappa in kg m^2/s."
+        "\nagainst its reference: CoM in mm, l in kg m/s, kappa in kg m^2/s. 5b: reference"
+        "\nintegrated by the centroidal Euler step from the warm start's forces."
     )
 
 
