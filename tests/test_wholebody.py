@@ -12,11 +12,11 @@ import pytest
 pytest.importorskip("crocoddyl")
 import pinocchio as pin  # noqa: E402
 
-from robust_centroidal import wholebody  # noqa: E402
 from robust_centroidal.contact.gaits import GaitParams, make_contact_plan  # noqa: E402
 from robust_centroidal.errors import ConfigError  # noqa: E402
 from robust_centroidal.robot import load_robot  # noqa: E402
 from robust_centroidal.wholebody import (  # noqa: E402
+    ProblemReferences,
     WholeBodyResult,
     WholeBodySettings,
     WholeBodyStatus,
@@ -163,13 +163,13 @@ def test_tracking_problem_gradients_match_finite_differences(robot, plan, warm) 
     tracking included) against forward differences at a perturbed state. Forward differences
     with h = 1e-7 are accurate to ~1e-6 relative on these smooth costs."""
     weights = WholeBodyWeights()
-    refs = wholebody._References(
+    refs = ProblemReferences(
         com=warm.X[:, :3],
         momentum=warm.X[:, 3:],
         forces=warm.forces,
         force_weight=weights.force_tracking,
     )
-    problem, _ = build_problem(robot, plan, weights, WholeBodySettings(), refs)
+    problem = build_problem(robot, plan, weights, WholeBodySettings(), refs)
     rng = np.random.default_rng(3)
     nq = robot.model.nq
     for k in (8, plan.n_knots):

@@ -64,6 +64,21 @@ from .dynamics import NX
 from .errors import ConfigError
 from .robot import RobotModel
 
+__all__ = [
+    "ProblemReferences",
+    "WholeBodyResult",
+    "WholeBodySettings",
+    "WholeBodyStatus",
+    "WholeBodyWeights",
+    "build_problem",
+    "centroidal_from_wholebody",
+    "com_progression",
+    "consensus_residual",
+    "solve_tracking",
+    "solve_warm_start",
+    "static_forces",
+]
+
 SOLVERS = ("fddp", "csqp")
 COM_PROFILES = ("linear", "smooth")
 
@@ -284,8 +299,8 @@ class WholeBodyResult:
 
 
 @dataclass(frozen=True, eq=False)
-class _References:
-    """Per-knot targets of one problem (None: cost absent).
+class ProblemReferences:
+    """Per-knot targets of one whole-body problem (None: cost absent).
 
     Attributes:
         com: [N+1, 3] CoM targets.
@@ -444,7 +459,7 @@ class _TerminalMomentumData(crocoddyl.ResidualDataAbstract):
 def _centroidal(
     ctx: _Context,
     costs: Any,
-    refs: _References,
+    refs: ProblemReferences,
     k: int,
     w: WholeBodyWeights,
     terminal: bool = False,
@@ -513,7 +528,7 @@ def _foot_costs(
     costs: Any,
     constraints: Any,
     plan: ContactPlan,
-    refs: _References,
+    refs: ProblemReferences,
     k: int,
     w: WholeBodyWeights,
 ) -> None:
@@ -556,7 +571,7 @@ def _action_model(
 
 
 def _running_model(
-    ctx: _Context, plan: ContactPlan, refs: _References, k: int, w: WholeBodyWeights
+    ctx: _Context, plan: ContactPlan, refs: ProblemReferences, k: int, w: WholeBodyWeights
 ) -> Any:
     """Action model of interval ``k``: contacts ``plan.active[k]``, costs on state ``x_k``."""
     costs = crocoddyl.CostModelSum(ctx.state, ctx.nu)
@@ -570,7 +585,7 @@ def _running_model(
 
 
 def _terminal_model(
-    ctx: _Context, plan: ContactPlan, refs: _References, w: WholeBodyWeights
+    ctx: _Context, plan: ContactPlan, refs: ProblemReferences, w: WholeBodyWeights
 ) -> Any:
     """Terminal model on ``x_N``: contacts of the last interval, centroidal targets, a stronger
     state regularization (``settings.terminal_factor``) that brings the robot to rest."""
@@ -586,9 +601,10 @@ def build_problem(
     plan: ContactPlan,
     weights: WholeBodyWeights,
     settings: WholeBodySettings,
-    refs: _References,
-) -> tuple[crocoddyl.ShootingProblem, _Context]:
-    """Crocoddyl shooting problem of the plan (``N`` running models + terminal) from ``x0``."""
+    refs: ProblemReferences,
+) -> crocoddyl.ShootingProblem:
+    """Crocoddyl shooting problem of the plan (``N`` running models + terminal) from
+    ``x0 = (robot.q0, 0)``."""
     if tuple(plan.feet) != tuple(robot.feet):
         raise ConfigError(f"plan feet {plan.feet} differ from the robot's feet {robot.feet}")
     ctx = _Context(robot, settings)
@@ -597,7 +613,7 @@ def build_problem(
     problem = crocoddyl.ShootingProblem(ctx.x0, running, terminal)
     if settings.n_threads > 1:
         problem.nthreads = settings.n_threads
-    return problem, ctx
+    return problem
 
 
 # ----------------------------------------------------------------------------------------------
@@ -619,7 +635,7 @@ def _make_solver(problem: Any, settings: WholeBodySettings) -> Any:
 
 
 def _initial_guess(
-    problem: Any, ctx: _Context, init: WholeBodyResult | None
+    problem: Any, init: WholeBodyResult | None
 ) -> tuple[list[np.ndarray], list[np.ndarray]]:
     """Warm start from ``init`` if given, else standing still with quasi-static torques."""
     N = problem.T
@@ -627,18 +643,18 @@ def _initial_guess(
         if init.tau.shape[0] != N:
             raise ConfigError(f"init has {init.tau.shape[0]} intervals, the plan has {N}")
         xs = [np.concatenate([q, v]) for q, v in zip(init.q, init.v, strict=True)]
-        xs[0] = ctx.x0.copy()
+        xs[0] = np.array(problem.x0)
         return xs, [np.array(u) for u in init.tau]
-    xs = [ctx.x0.copy() for _ in range(N + 1)]
+    xs = [np.array(problem.x0) for _ in range(N + 1)]
     return xs, list(problem.quasiStatic(xs[:-1]))
 
 
 def _solve(
-    problem: Any, ctx: _Context, settings: WholeBodySettings, init: WholeBodyResult | None
+    problem: Any, settings: WholeBodySettings, init: WholeBodyResult | None
 ) -> tuple[Any, WholeBodyStatus, float]:
     """Run the solver; status from its own stopping test (True return value)."""
     solver = _make_solver(problem, settings)
-    xs, us = _initial_guess(problem, ctx, init)
+    xs, us = _initial_guess(problem, init)
     start = time.perf_counter()
     if settings.solver == "csqp":
         done = solver.solve(xs, us, settings.max_iterations, False)
@@ -705,15 +721,15 @@ def solve_warm_start(
     (forces to :func:`static_forces` with ``weights.force_regularization``), contact impact. No
     momentum tracking.
     """
-    weights = weights or WholeBodyWeights.for_gait(plan.gait.type)
-    settings = settings or WholeBodySettings()
-    refs = _References(
+    weights = WholeBodyWeights.for_gait(plan.gait.type) if weights is None else weights
+    settings = WholeBodySettings() if settings is None else settings
+    refs = ProblemReferences(
         com=com_progression(robot, plan, settings.com_profile),
         forces=static_forces(robot, plan),
         force_weight=weights.force_regularization,
     )
-    problem, ctx = build_problem(robot, plan, weights, settings, refs)
-    solver, status, elapsed = _solve(problem, ctx, settings, None)
+    problem = build_problem(robot, plan, weights, settings, refs)
+    solver, status, elapsed = _solve(problem, settings, None)
     return _result(robot, plan, problem, solver, status, elapsed)
 
 
@@ -748,14 +764,14 @@ def solve_tracking(
     X_ref = np.asarray(X_ref, dtype=float)
     F_ref = np.asarray(F_ref, dtype=float)
     _check_references(plan, X_ref, F_ref)
-    weights = weights or WholeBodyWeights.for_gait(plan.gait.type)
-    settings = settings or WholeBodySettings()
+    weights = WholeBodyWeights.for_gait(plan.gait.type) if weights is None else weights
+    settings = WholeBodySettings() if settings is None else settings
     # Pinocchio / Crocoddyl order the centroidal momentum (linear, angular): (l, kappa) as in X.
-    refs = _References(
+    refs = ProblemReferences(
         com=X_ref[:, 0:3], momentum=X_ref[:, 3:9], forces=F_ref, force_weight=weights.force_tracking
     )
-    problem, ctx = build_problem(robot, plan, weights, settings, refs)
-    solver, status, elapsed = _solve(problem, ctx, settings, init)
+    problem = build_problem(robot, plan, weights, settings, refs)
+    solver, status, elapsed = _solve(problem, settings, init)
     return _result(robot, plan, problem, solver, status, elapsed)
 
 
