@@ -14,7 +14,7 @@ prints, per solver:
 Usage::
 
     .venv/bin/python benchmarks/wholebody.py [--gaits trot bound] [--solvers fddp csqp]
-                                             [--repeat 3] [--threads 1]
+                                             [--repeat 3]
 
 Timings are wall-clock medians over ``--repeat`` runs; they depend on the load of the machine.
 """
@@ -81,9 +81,9 @@ def _euler_reference(robot: RobotModel, plan: ContactPlan, warm: WholeBodyResult
 
 
 def _bench_gait(
-    robot: RobotModel, gait: str, plan: ContactPlan, solver: str, repeat: int, threads: int
+    robot: RobotModel, gait: str, plan: ContactPlan, solver: str, repeat: int
 ) -> list[Row]:
-    settings = WholeBodySettings(solver=solver, n_threads=threads)
+    settings = WholeBodySettings(solver=solver)
     timing = _timed(lambda: solve_warm_start(robot, plan, settings=settings), repeat)
     warm = timing[-1]
     rows = [Row(gait, solver, "warm start", *timing)]
@@ -140,14 +140,13 @@ def main() -> None:
     parser.add_argument("--gaits", nargs="+", default=list(GAITS), choices=list(GAITS))
     parser.add_argument("--solvers", nargs="+", default=["fddp"], choices=["fddp", "csqp"])
     parser.add_argument("--repeat", type=int, default=3)
-    parser.add_argument("--threads", type=int, default=1)
     args = parser.parse_args()
     robot = load_robot("solo12")
     rows: list[Row] = []
     for gait in args.gaits:
         plan = make_contact_plan(GAITS[gait], robot.feet0, robot.feet)
         for solver in args.solvers:
-            rows += _bench_gait(robot, gait, plan, solver, args.repeat, args.threads)
+            rows += _bench_gait(robot, gait, plan, solver, args.repeat)
     _print_table(rows)
 
 

@@ -178,11 +178,11 @@ class WholeBodySettings:
     * FDDP converges when Crocoddyl's stopping criterion, the expected cost reduction of a full
       step ``|d1 + d2 / 2|`` (in cost units), falls below ``N * th_stop`` on a dynamically
       feasible trajectory. The cost is a sum over the ``N`` knots, so ``th_stop`` is a reduction
-      per knot. With the Table 1 weights and ``dt = 0.01`` the optimal cost is about 0.1-0.2 per
+      per knot. With the Table 1 weights and ``dt = 0.01`` the optimal cost is about 0.15-0.5 per
       knot on the paper's trot and bound, so the default ``th_stop = 1e-6`` stops at a relative
       expected reduction below ~1e-5, where the trajectory no longer changes visibly (the last
-      iterations before it move the cost in its sixth digit); it is met in about 15-20
-      iterations from standing and in 1-10 when tracking.
+      iterations before it move the cost in its sixth digit); on the paper's trot and bound it
+      is met in 7-13 iterations from standing and in 1-16 when tracking.
     * CSQP converges when its KKT residual (``stop``) falls below ``kkt_tolerance``.
     """
 
@@ -203,7 +203,9 @@ class WholeBodySettings:
     stance_foot_factor: float = 0.01  #: stance-foot position weight, relative to the swing foot
     terminal_factor: float = 100.0  #: state regularization factor of the terminal model
     com_profile: str = "linear"  #: warm-start CoM progression: "linear" or "smooth" in time
-    n_threads: int = 1  #: threads of the shooting problem (Crocoddyl built with OpenMP)
+    #: threads of the shooting problem; only effective with an OpenMP build of Crocoddyl (the
+    #: crocoddyl 3.2.1 wheel has none: it then warns and runs on one thread)
+    n_threads: int = 1
 
     def __post_init__(self) -> None:
         s = "wholebody.settings"
