@@ -549,4 +549,3 @@ def chain_sensitivity(T: np.ndarray, D: np.ndarray, E: np.ndarray) -> np.ndarray
         Phi[j * m : k * m] = D[j].T
         J[k, :, : k * m] = E[k] @ Phi[: k * m].T
     return J.reshape(M, r, N, m)
-

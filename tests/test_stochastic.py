@@ -1,0 +1,193 @@
+"""Stochastic SCP: the chance constraints hold when the planner's own noise model is sampled.
+
+The verification samples w_k ~ N(0, Sigma_w) and theta_k ~ N(0, Sigma_theta) i.i.d. per knot and
+rolls them through the NONLINEAR centroidal dynamics (written out here, independently of the
+package) under the plan's policy u = v + K (x - s). Every active (knot, foot) must violate its
+friction pyramid no more often than the allowed risk, up to a binomial margin.
+"""
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from robust_centroidal.config import load_config
+from robust_centroidal.io import load_plan, save_plan
+from robust_centroidal.pipeline import plan_motion
+from robust_centroidal.scp import ScpStatus
+from robust_centroidal.uncertainty import UncertaintyParams, lqr_gains
+
+N_SAMPLES = 4000
+
+
+def _with_uncertainty(config, **changes):
+    unc = dict(config.extra["uncertainty"])
+    unc.update(changes)
+    return dataclasses.replace(config, extra={**config.extra, "uncertainty": unc})
+
+
+@pytest.fixture(scope="module", params=["solo12_trot", "solo12_bound"])
+def plans(request):
+    config = load_config(request.param)
+    stochastic = plan_motion(config, mode="stochastic")
+    nominal = plan_motion(config, mode="nominal")
+    return config, stochastic, nominal
+
+
+def _closed_loop_forces(plan, K, sigma_w, sigma_theta, rng):
+    """Sampled forces [S, N, n_f, 3] of the nonlinear closed loop u = v + K (x - s)."""
+    N, n_f = plan.forces.shape[:2]
+    m, dt, g = plan.mass, plan.dt, plan.gravity
+    s, v, P = plan.X, plan.forces.reshape(N, -1), plan.contact_positions
+    Lw = np.linalg.cholesky(sigma_w + 1e-300 * np.eye(9))
+    Lt = np.linalg.cholesky(np.broadcast_to(sigma_theta, (n_f, 3, 3)))
+    x = np.repeat(s[:1], N_SAMPLES, axis=0)
+    out = np.empty((N_SAMPLES, N, n_f, 3))
+    for k in range(N):
+        u = v[k] + (x - s[k]) @ K[k].T
+        f = u.reshape(N_SAMPLES, n_f, 3)
+        out[:, k] = f
+        theta = np.einsum("iab,sib->sia", Lt, rng.standard_normal((N_SAMPLES, n_f, 3)))
+        p = P[k] + theta
+        c, l, kap = x[:, :3], x[:, 3:6], x[:, 6:]
+        w = rng.standard_normal((N_SAMPLES, 9)) @ Lw.T
+        x = (
+            np.concatenate(
+                [
+                    c + l / m * dt,
+                    l + (m * g + f.sum(1)) * dt,
+                    kap + np.cross(p - c[:, None, :], f).sum(1) * dt,
+                ],
+                axis=1,
+            )
+            + w
+        )
+    return out
+
+
+def _violation_rates(forces, active, mu):
+    fx, fy, fz = forces[..., 0], forces[..., 1], forces[..., 2]
+    bad = (np.abs(fx) > mu * fz) | (np.abs(fy) > mu * fz) | (fz < 0)
+    return np.where(active, bad.mean(axis=0), 0.0)
+
+
+def test_stochastic_plans_converge_and_certify(plans):
+    config, stochastic, _ = plans
+    assert stochastic.scp.status is ScpStatus.CONVERGED
+    plan = stochastic.plan
+    assert np.abs(stochastic.ocp.defects(stochastic.scp.trajectory)).max() <= 1e-8
+    eta = plan.stochastic["friction_backoffs"]
+    f, act, mu = plan.forces, plan.contact_active, plan.mu
+    # tightened pyramid (12b) on the mean forces
+    tol = 1e-7
+    fx, fy, fz = f[..., 0][act], f[..., 1][act], f[..., 2][act]
+    e = eta[act]
+    assert np.all(fx + e[:, 0] <= mu * fz + tol)
+    assert np.all(-fx + e[:, 1] <= mu * fz + tol)
+    assert np.all(fy + e[:, 2] <= mu * fz + tol)
+    assert np.all(-fy + e[:, 3] <= mu * fz + tol)
+    assert np.all(fz >= e[:, 4] - tol)
+    # a swing foot cannot push: its rows of K are exactly zero
+    K = plan.stochastic["feedback_gains"].reshape(plan.n_knots, 4, 3, 9)
+    assert np.all(K[~act] == 0.0)
+    assert eta.max() > 0.5  # the back-offs are not negligible
+
+
+def test_empirical_violation_rate_below_risk(plans):
+    """Monte Carlo of the planner's own noise model: per-foot violation rate <= risk."""
+    config, stochastic, nominal = plans
+    params = UncertaintyParams.from_dict(config.extra["uncertainty"])
+    plan = stochastic.plan
+    sig_w, sig_t = params.sigma_w, params.sigma_theta
+    rng = np.random.default_rng(7)
+    rates = _violation_rates(
+        _closed_loop_forces(plan, plan.stochastic["feedback_gains"], sig_w, sig_t, rng),
+        plan.contact_active,
+        plan.mu,
+    )
+    risk = params.friction_risk
+    # one-sided binomial margin: 4 standard errors at the allowed risk
+    margin = 4.0 * np.sqrt(risk * (1 - risk) / N_SAMPLES)
+    assert rates.max() <= risk + margin
+    print(f"{config.name}: worst per-foot violation rate {rates.max():.4f} (risk {risk})")
+    # the nominal plan, under the same feedback design and the same samples, violates more
+    nom = nominal.plan
+    A, B = _jacobians(nom)
+    Q, R = params.lqr_weights(4)
+    K_nom = lqr_gains(A, B, nom.contact_active, Q, R)
+    rng = np.random.default_rng(7)
+    rates_nom = _violation_rates(
+        _closed_loop_forces(nom, K_nom, sig_w, sig_t, rng), nom.contact_active, nom.mu
+    )
+    assert rates_nom.max() > rates.max()
+    if config.gait.type == "bound":  # the nominal bound saturates its pyramids (Fig. 4)
+        assert rates_nom.max() > risk + margin
+
+
+def _jacobians(plan):
+    from robust_centroidal import dynamics
+
+    N = plan.n_knots
+    A, B, _ = dynamics.jacobians(
+        plan.X[:-1], plan.forces.reshape(N, -1), plan.contact_positions, plan.mass, plan.dt
+    )
+    return A, B
+
+
+def test_frozen_and_exact_reach_the_same_feasible_set(trot_config):
+    frozen = plan_motion(_with_uncertainty(trot_config, backoff_gradient="frozen"), "stochastic")
+    exact = plan_motion(_with_uncertainty(trot_config, backoff_gradient="exact"), "stochastic")
+    assert frozen.scp.converged and exact.scp.converged
+    # the exact linearization reaches a KKT point of Problem 3: never a higher cost
+    assert exact.scp.history[-1].cost <= frozen.scp.history[-1].cost * (1 + 1e-9)
+
+
+def test_paper_literal_covariances_are_reported_infeasible(trot_config):
+    """The paper's Sigma_w and Sigma_theta taken per Euler step cannot be satisfied."""
+    config = _with_uncertainty(
+        trot_config,
+        sigma_w=[0.85, 0.4, 0.01, 0.75, 0.4, 0.01, 0.85, 0.4, 0.01],
+        sigma_theta=[0.4, 0.4, 0.4],
+        backoff_gradient="frozen",
+    )
+    result = plan_motion(config, "stochastic").scp
+    assert result.status in (ScpStatus.INFEASIBLE, ScpStatus.QP_FAILED)
+    assert not result.converged
+
+
+def test_stochastic_plan_file(tmp_path, trot_config):
+    out = plan_motion(_with_uncertainty(trot_config, backoff_gradient="frozen"), "stochastic")
+    path = save_plan(out.plan, tmp_path / "s.npz")
+    data = np.load(path)
+    N = out.plan.n_knots
+    shapes = {
+        "feedback_gains": (N, 12, 9),
+        "state_covariance": (N + 1, 9, 9),
+        "sigma_w": (9, 9),
+        "sigma_theta": (4, 3, 3),
+        "friction_backoffs": (N, 4, 5),
+        "risk_per_foot": (4,),
+    }
+    for key, shape in shapes.items():
+        assert data[key].shape == shape, key
+    S = data["state_covariance"]
+    np.testing.assert_allclose(S, np.swapaxes(S, 1, 2))
+    assert np.all(np.linalg.eigvalsh(S[1:]) > -1e-12)
+    assert load_plan(path).stochastic.keys() >= shapes.keys()
+
+
+@pytest.mark.parametrize(
+    "changes,match",
+    [
+        ({"friction_risk": 0.7}, "friction_risk"),
+        ({"sigma_w": [[1.0, 2.0], [3.0, 4.0]]}, "sigma_w"),
+        ({"sigma_theta": [[1.0, 0, 0], [0, -1.0, 0], [0, 0, 1.0]]}, "sigma_theta"),
+        ({"backoff_gradient": "approx"}, "backoff_gradient"),
+        ({"colour": 1}, "colour"),
+    ],
+)
+def test_bad_uncertainty_values(trot_config, changes, match):
+    from robust_centroidal.errors import ConfigError
+
+    with pytest.raises(ConfigError, match=match):
+        plan_motion(_with_uncertainty(trot_config, **changes), "stochastic")
