@@ -200,7 +200,7 @@ class WholeBodySettings:
     joint_position_weight: float = 0.01  #: state-reg. weight of the joint positions
     base_velocity_weight: float = 10.0  #: state-reg. weight of the base twist
     joint_velocity_weight: float = 1.0  #: state-reg. weight of the joint velocities
-    stance_foot_factor: float = 0.01  #: stance-foot position weight, relative to the swing foot
+    stance_foot_factor: float = 0.1  #: stance-foot position weight, relative to the swing foot
     terminal_factor: float = 100.0  #: state regularization factor of the terminal model
     com_profile: str = "linear"  #: warm-start CoM progression: "linear" or "smooth" in time
     #: threads of the shooting problem; only effective with an OpenMP build of Crocoddyl (the
