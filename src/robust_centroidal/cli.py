@@ -71,8 +71,17 @@ def _cmd_plan(args: argparse.Namespace) -> int:
         f"{meta['solve_time_s']:.3f} s, max dynamics defect {meta['max_defect']:.1e}"
     )
     for name, stage in outcome.stages.items():
-        summary = stage.summary() if hasattr(stage, "summary") else stage
-        print(f"  {name}: {summary}")
+        print(
+            f"  whole-body {name.replace('_', ' ')}: {stage.status.value} in "
+            f"{stage.iterations} iterations, {stage.solve_time_s:.2f} s"
+        )
+    consensus = meta.get("wholebody", {}).get("consensus")
+    if consensus:
+        print(
+            "  consensus (whole-body vs SCP, RMS): CoM {com_rms:.4f} m, linear momentum "
+            "{linear_momentum_rms:.4f} kg m/s, angular momentum {angular_momentum_rms:.4f} "
+            "kg m^2/s".format(**consensus)
+        )
     print(f"wrote {path}")
     if args.plot:
         from .plots import plot_plan
@@ -83,6 +92,49 @@ def _cmd_plan(args: argparse.Namespace) -> int:
             other = nominal.plan
         print(f"wrote {plot_plan(outcome.plan, args.plot, other=other)}")
     return EXIT_OK if outcome.converged else EXIT_NOT_CONVERGED
+
+
+def _add_simulate(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "simulate",
+        help="track a whole-body plan in PyBullet under a push (and debris)",
+        description=(
+            "Simulate a whole-body plan file at 1 kHz in PyBullet with PD tracking (eq. 19), a "
+            "random lateral push (and random debris), and write the trial's time series and "
+            "metrics (slippage, tracking cost, falls) to a .npz file."
+        ),
+    )
+    p.add_argument("plan", type=Path, help="plan file written by `plan ... --whole-body`")
+    p.add_argument(
+        "--scenario",
+        default="flat",
+        help="flat (low friction, push) or debris (low friction, push, random boxes); "
+        "default: %(default)s",
+    )
+    p.add_argument("--seed", type=int, default=0, help="trial seed: push and debris draws")
+    p.add_argument("--out", required=True, type=Path, help="trial file to write (.npz)")
+    p.add_argument("--video", type=Path, help="also render an offscreen video (.mp4)")
+    p.add_argument("--gui", action="store_true", help="watch the trial in the PyBullet GUI")
+    p.set_defaults(func=_cmd_simulate)
+
+
+def _cmd_simulate(args: argparse.Namespace) -> int:
+    from .sim import load_plan_for_sim, run_trial, save_trial, scenario_for
+
+    plan = load_plan_for_sim(args.plan)
+    scenario = scenario_for(plan.gait_type, args.scenario)
+    result = run_trial(plan, scenario, args.seed, video_path=args.video, gui=args.gui)
+    path = save_trial(result, args.out)
+    m = result.metrics
+    print(
+        f"{args.scenario} trial, seed {args.seed}: {'FELL' if m['fell'] else 'completed'}; "
+        f"slippage {m['slippage']:.4f} m, tracking cost {m['tracking_cost']:.4g}, "
+        f"max |f_t|/f_z {m['max_tangential_ratio']:.3f}"
+    )
+    print(f"wrote {path}")
+    if args.video:
+        print(f"wrote {args.video}")
+    return EXIT_OK
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -99,6 +151,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("-v", "--verbose", action="store_true", help="log solver progress")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     _add_plan(sub)
+    _add_simulate(sub)
     for extra in _EXTRA_COMMANDS:
         extra(sub)
     return parser

@@ -23,7 +23,9 @@ key                         shape               meaning
 Stochastic plans add ``feedback_gains`` (N, 3 n_f, 9), ``state_covariance`` (N+1, 9, 9),
 ``sigma_w`` (9, 9), ``sigma_theta`` (n_f, 3, 3), ``friction_backoffs`` (N, n_f, 5) and
 ``risk_per_foot`` (n_f,). Whole-body plans add ``q`` (N+1, nq), ``v`` (N+1, nv), ``tau``
-(N, n_joints) and ``wholebody_forces`` (N, n_f, 3).
+(N, n_joints), ``wholebody_forces`` (N, n_f, 3) and ``wholebody_centroidal`` (N+1, 9), the
+centroidal state of (q, v); ``meta["wholebody"]`` holds the solver statuses and the consensus
+residual of every alternation round.
 """
 
 from __future__ import annotations
@@ -60,7 +62,7 @@ STOCHASTIC_KEYS = (
     "friction_backoffs",
     "risk_per_foot",
 )
-WHOLEBODY_KEYS = ("q", "v", "tau", "wholebody_forces")
+WHOLEBODY_KEYS = ("q", "v", "tau", "wholebody_forces", "wholebody_centroidal")
 
 
 def _json_default(obj: Any) -> Any:

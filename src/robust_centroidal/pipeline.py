@@ -6,6 +6,7 @@ robot, gait -> ContactPlan -> [whole-body DDP warm start] -> SCP (nominal | stoc
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 import time
 from collections.abc import Callable
@@ -79,9 +80,7 @@ def plan_motion(
 
         stochastic_model = stochastic_model_from_config(config, contacts)
     if whole_body:
-        from .wholebody_stage import run_whole_body
-
-        return run_whole_body(config, mode, robot, contacts, stochastic_model, callback)
+        return _plan_whole_body(config, mode, robot, contacts, stochastic_model, callback)
     ocp = build_ocp(config, robot, contacts, stochastic=stochastic_model)
     guess = simple_guess(ocp)
     result = solve_centroidal(config, mode, ocp, guess, callback)
@@ -115,3 +114,118 @@ def motion_plan_from(
         meta=meta,
         stochastic={k: np.asarray(v) for k, v in result.stochastic.items()},
     )
+
+
+# --------------------------------------------------------------------------------------------
+# whole-body alternation (paper Fig. 1)
+# --------------------------------------------------------------------------------------------
+
+_WB_KEYS = ("weights", "settings", "rounds")
+
+
+@dataclass(frozen=True)
+class WholeBodyOptions:
+    """Config section ``wholebody``: Table 1 weights, solver settings and alternation rounds.
+
+    ``rounds`` is the largest number of SCP -> tracking rounds; after the first, a round runs
+    only while the consensus residual (CoM RMS between whole-body and SCP) keeps decreasing.
+    """
+
+    weights: Any
+    settings: Any
+    rounds: int = 1
+
+
+def wholebody_options(config: PlannerConfig) -> WholeBodyOptions:
+    from .config import check_int
+    from .wholebody import WholeBodySettings, WholeBodyWeights
+
+    data = dict(config.extra.get("wholebody") or {})
+    unknown = sorted(set(data) - set(_WB_KEYS))
+    if unknown:
+        raise ConfigError(
+            f"unknown key(s) in 'wholebody': {', '.join(unknown)}; valid keys: {', '.join(_WB_KEYS)}"
+        )
+    base = WholeBodyWeights.for_gait(config.gait.type)
+    weights = WholeBodyWeights.from_dict(data.get("weights") or {}, base)
+    settings = WholeBodySettings.from_dict(data.get("settings") or {})
+    rounds = check_int("wholebody.rounds", data.get("rounds", 1), 1, 20)
+    return WholeBodyOptions(weights, settings, rounds)
+
+
+def _plan_whole_body(
+    config: PlannerConfig,
+    mode: str,
+    robot: Any,
+    contacts: Any,
+    stochastic_model: Any,
+    callback: Callable[..., None] | None,
+) -> PlanningOutcome:
+    """DDP warm start -> SCP -> DDP tracking, repeated while the consensus improves."""
+    from .wholebody import consensus_residual, solve_tracking, solve_warm_start
+
+    opts = wholebody_options(config)
+    warm = solve_warm_start(robot, contacts, opts.weights, opts.settings)
+    log.info("whole-body warm start: %s in %d iterations", warm.status.value, warm.iterations)
+    reference = warm.X
+    guess = Trajectory(X=warm.X.copy(), U=warm.forces.reshape(warm.forces.shape[0], -1))
+    rounds: list[dict[str, Any]] = []
+    best = None
+    for r in range(opts.rounds):
+        ocp = build_ocp(config, robot, contacts, X_ref=reference, stochastic=stochastic_model)
+        scp = solve_centroidal(config, mode, ocp, guess, callback)
+        if not scp.converged:
+            best = best or (ocp, scp, None, {})
+            if best[1] is scp:
+                break
+        X, F = scp.trajectory.X, scp.trajectory.forces
+        init = best[2] if best and best[2] is not None else warm
+        track = solve_tracking(robot, contacts, X, F, opts.weights, opts.settings, init=init)
+        consensus = consensus_residual(track.X, X)
+        rounds.append(
+            {
+                "round": r + 1,
+                "scp_status": scp.status.value,
+                "scp_iterations": scp.iterations,
+                "tracking_status": track.status.value,
+                "tracking_iterations": track.iterations,
+                **consensus,
+            }
+        )
+        log.info("alternation round %d: consensus %s", r + 1, consensus)
+        if best is not None and best[2] is not None and (
+            consensus["com_rms"] >= best[3]["com_rms"]
+        ):
+            break
+        best = (ocp, scp, track, consensus)
+        reference = track.X
+        guess = scp.trajectory
+    ocp, scp, track, consensus = best
+    plan = motion_plan_from(config, mode, ocp, scp)
+    stages: dict[str, Any] = {"warm_start": warm}
+    plan.meta["wholebody"] = {
+        "warm_start": _wb_summary(warm),
+        "rounds": rounds,
+        "consensus": consensus,
+        "weights": dataclasses.asdict(opts.weights),
+    }
+    if track is not None:
+        stages["tracking"] = track
+        plan.meta["wholebody"]["tracking"] = _wb_summary(track)
+        plan.wholebody = {
+            "q": track.q,
+            "v": track.v,
+            "tau": track.tau,
+            "wholebody_forces": track.forces,
+            "wholebody_centroidal": track.X,
+        }
+    return PlanningOutcome(plan=plan, scp=scp, ocp=ocp, stages=stages)
+
+
+def _wb_summary(result: Any) -> dict[str, Any]:
+    return {
+        "status": result.status.value,
+        "iterations": result.iterations,
+        "solve_time_s": result.solve_time_s,
+        "cost": result.cost,
+    }

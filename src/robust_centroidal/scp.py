@@ -8,9 +8,10 @@ decrease of the exact-penalty merit
 
 The linearized dynamics (and linearized back-offs) hold exactly at a QP solution, so the model's
 prediction is ``phi(z^j) - cost(z^j + d)``. Accepted steps update the iterate; the trust radius
-grows after good steps and shrinks (with a heavier trust penalty) after rejected ones; a rejected
-step also adds a proximal term (the cost's diagonal Hessian times ``1 + prox``, Levenberg-Marquardt
-style) that shortens the steps in CoM and forces, where exact back-offs are nonlinear too. The result
+grows after good steps and shrinks (with a heavier trust penalty) after rejected ones; a
+rejected step also adds a proximal term (the cost's diagonal Hessian times ``1 + prox``,
+Levenberg-Marquardt style) that shortens the steps in CoM and forces, where exact back-offs are
+nonlinear too. The result
 is ``converged`` only when the returned trajectory's nonlinear defect is below ``defect_tol`` and
 the predicted decrease is below ``cost_tol`` relative to the cost.
 """
