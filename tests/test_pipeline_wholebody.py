@@ -1,0 +1,127 @@
+"""The whole-body alternation (paper Fig. 1) through the pipeline and the plan file."""
+
+import json
+
+import numpy as np
+import pytest
+
+from robust_centroidal.cli import main
+from robust_centroidal.config import config_from_dict, load_config
+from robust_centroidal.errors import ConfigError
+from robust_centroidal.pipeline import plan_motion, wholebody_options
+from robust_centroidal.problem import Trajectory, build_ocp, simple_guess
+
+
+@pytest.fixture(scope="module")
+def trot_wb(tmp_path_factory):
+    path = tmp_path_factory.mktemp("wb") / "wb.npz"
+    rc = main(
+        [
+            "plan",
+            "--config",
+            "solo12_trot",
+            "--mode",
+            "stochastic",
+            "--whole-body",
+            "--out",
+            str(path),
+        ]
+    )
+    return rc, path
+
+
+def test_whole_body_plan_file(trot_wb, solo12):
+    rc, path = trot_wb
+    assert rc == 0
+    data = np.load(path)
+    N = data["forces"].shape[0]
+    model = solo12.model
+    assert data["q"].shape == (N + 1, model.nq)
+    assert data["v"].shape == (N + 1, model.nv)
+    assert data["tau"].shape == (N, model.nv - 6)
+    assert data["wholebody_forces"].shape == (N, 4, 3)
+    meta = json.loads(str(data["meta"]))
+    wb = meta["wholebody"]
+    assert wb["warm_start"]["status"] == "converged"
+    assert wb["tracking"]["status"] == "converged"
+    assert meta["status"] == "converged"
+    assert wb["consensus"]["com_rms"] <= 5e-3  # CoM consensus between whole body and SCP
+
+
+def test_momentum_of_q_v_matches_plan(trot_wb, solo12):
+    """Centroidal momentum recomputed with Pinocchio's centroidal map from q, v."""
+    import pinocchio as pin
+
+    _, path = trot_wb
+    data = np.load(path)
+    model = solo12.model
+    pdata = model.createData()
+    q, v = data["q"], data["v"]
+    X_scp = np.hstack([data["com"], data["linear_momentum"], data["angular_momentum"]])
+    err = []
+    for k in range(q.shape[0]):
+        Ag = pin.computeCentroidalMap(model, pdata, q[k])
+        h = Ag @ v[k]
+        com = pin.centerOfMass(model, pdata, q[k])
+        err.append(np.concatenate([com, h]) - X_scp[k])
+        np.testing.assert_allclose(
+            np.concatenate([com, h]), data["wholebody_centroidal"][k], atol=1e-9
+        )
+    err = np.array(err)
+    rms = np.sqrt(np.mean(err**2, axis=0))  # per component, over knots
+    # stated tolerances: CoM 5 mm, linear momentum 0.05 kg m/s, angular momentum 0.01 kg m^2/s
+    assert np.linalg.norm(rms[:3]) <= 5e-3
+    assert np.linalg.norm(rms[3:6]) <= 5e-2
+    assert np.linalg.norm(rms[6:]) <= 1e-2
+
+
+def test_feet_of_whole_body_motion(trot_wb, solo12):
+    """Swing feet clear the ground; stance feet stay on their contact points."""
+    import pinocchio as pin
+
+    _, path = trot_wb
+    data = np.load(path)
+    model = solo12.model
+    pdata = model.createData()
+    act = data["contact_active"]
+    P = data["contact_positions"]
+    feet = [model.getFrameId(f) for f in solo12.feet]
+    height = np.zeros(act.shape)
+    drift = []
+    for k in range(act.shape[0]):
+        pin.framesForwardKinematics(model, pdata, data["q"][k])
+        for i, fid in enumerate(feet):
+            pos = pdata.oMf[fid].translation
+            height[k, i] = pos[2]
+            if act[k, i] and (k == 0 or act[k - 1, i]):
+                drift.append(np.linalg.norm(pos - P[k, i]))
+    assert max(drift) <= 5e-3
+    swing_apex = [height[~act[:, i], i].max() for i in range(4)]
+    assert min(swing_apex) >= 0.05  # half the 0.1 m step height
+
+
+def test_warm_start_improves_starting_defect(solo12):
+    from robust_centroidal.wholebody import solve_warm_start
+
+    config = load_config("solo12_trot")
+    ocp = build_ocp(config, solo12)
+    plan = ocp.contact_plan
+    warm = solve_warm_start(solo12, plan)
+    guess = Trajectory(X=warm.X, U=warm.forces.reshape(plan.n_knots, -1))
+    simple = simple_guess(ocp)
+    assert np.abs(ocp.defects(guess)).max() < np.abs(ocp.defects(simple)).max()
+
+
+def test_wholebody_section_validation():
+    config = config_from_dict({"wholebody": {"rounds": 0}})
+    with pytest.raises(ConfigError, match=r"wholebody.rounds must be in \[1, 20\], got 0"):
+        wholebody_options(config)
+    config = config_from_dict({"wholebody": {"weight": {}}})
+    with pytest.raises(ConfigError, match="unknown key.*weight.*valid keys"):
+        wholebody_options(config)
+
+
+def test_bound_whole_body_converges():
+    outcome = plan_motion(load_config("solo12_bound"), "stochastic", whole_body=True)
+    assert outcome.converged
+    assert outcome.plan.meta["wholebody"]["tracking"]["status"] == "converged"
