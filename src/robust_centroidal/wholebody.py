@@ -23,6 +23,7 @@ friction cone                 inner linearized cone with ``settings.mu`` (quadra
 state regulation              weighted distance to ``(robot.q0, 0)``
 control regulation            torques to the four-foot quasi-static torques at ``robot.q0``
 contact impact velocity       at touchdown: foot velocity to zero and foot position to landing point
+force regularization          (not in Table 1; warm start only) forces to the static weight share
 ============================  =====================================================================
 
 Frames: a 3-D ``LOCAL_WORLD_ALIGNED`` contact exposes its force (``ContactData3D.f``, the force
