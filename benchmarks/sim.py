@@ -55,6 +55,11 @@ def main() -> None:
     print(f"CPU time per trial: best {min(cpu):.3f} s (less sensitive to other load)")
     print(f"steps per second: {steps / best:.0f} (best), {steps / median:.0f} (median)")
     print(f"real-time factor: {sim_time / best:.2f} (best), {sim_time / median:.2f} (median)")
+    m = result.metrics
+    print(
+        f"slippage {m['slippage']:.4f} m (material contact points), slip time "
+        f"{m['slip_time']:.3f} s, tracking cost {m['tracking_cost']:.4g}"
+    )
 
 
 if __name__ == "__main__":

@@ -7,39 +7,114 @@ import pytest
 
 from robust_centroidal import metrics as M
 
-
-def _one_foot(xs):
-    """Positions [T, 1, 3] moving along x."""
-    p = np.zeros((len(xs), 1, 3))
-    p[:, 0, 0] = xs
-    return p
+R = 0.016  # ball foot radius [m]
+DT = 0.01
 
 
-# x:        0     0     0.01  0.03  0.03   0.5   0.5
-# contact:  1     1     1     1     0      1     1
-XS = [0.0, 0.0, 0.01, 0.03, 0.03, 0.5, 0.5]
-CONTACT = np.array([1, 1, 1, 1, 0, 1, 1], dtype=bool)[:, None]
+def _rolling_foot(omega_y, slide=0.0, n=5, offset=(0.0, 0.0, 0.0)):
+    """A ball foot of radius R on the floor z = 0 rolling about y at omega_y [rad/s] along x.
+
+    Rolling without slipping: v_centre = omega x (R e_z) = (omega_y R, 0, 0); ``slide`` [m/s] is
+    added to the centre velocity. The velocity is reported at a point ``offset`` from the centre
+    (like a link's centre of mass): v_o = v_centre + omega x offset. Returns linear [n, 1, 3],
+    angular, origins, contact points (directly under the centre), centres.
+    """
+    t = np.arange(n) * DT
+    v_centre = np.array([omega_y * R + slide, 0.0, 0.0])
+    omega = np.array([0.0, omega_y, 0.0])
+    centres = np.zeros((n, 1, 3))
+    centres[:, 0, 0] = v_centre[0] * t
+    centres[:, 0, 2] = R
+    offset = np.asarray(offset, dtype=float)
+    origins = centres + offset
+    linear = np.tile(v_centre + np.cross(omega, offset), (n, 1, 1))
+    angular = np.tile(omega, (n, 1, 1))
+    points = centres - np.array([0.0, 0.0, R])
+    return linear, angular, origins, points, centres
 
 
-def test_slip_increments_only_within_a_contact_phase():
-    inc = M.slip_increments(_one_foot(XS), CONTACT)
-    np.testing.assert_allclose(inc[:, 0], [0, 0, 0.01, 0.02, 0, 0, 0], atol=1e-15)
-    assert M.total_slippage(_one_foot(XS), CONTACT) == pytest.approx(0.03)
+def test_material_point_velocity_by_hand():
+    # omega = (0, 2, 0), p - o = (0, 0, -R): omega x (p - o) = (2 * -R, 0, 0) = (-0.032, 0, 0)
+    v = M.material_point_velocities([1.0, 0.0, 0.5], [0.0, 2.0, 0.0], [0, 0, R], [0, 0, 0])
+    np.testing.assert_allclose(v, [1.0 - 2 * R, 0.0, 0.5])
+    np.testing.assert_allclose(M.tangential_part(v), [1.0 - 2 * R, 0.0, 0.0])
 
 
-def test_slip_displacements_from_touchdown_point_reset_each_phase():
-    d = M.slip_displacements(_one_foot(XS), CONTACT)
+@pytest.mark.parametrize("offset", [(0.0, 0.0, 0.0), (0.0, 0.0, 3.6e-4), (0.002, -0.001, 0.003)])
+def test_rolling_without_slipping_is_no_slip(offset):
+    # 10 rad/s: the centre moves 0.16 m/s, 1.6 mm per sample; the material point does not move.
+    linear, angular, origins, points, centres = _rolling_foot(10.0, offset=offset)
+    contact = np.ones((5, 1), dtype=bool)
+    slip = M.slip_velocities(linear, angular, origins, points)
+    np.testing.assert_allclose(slip, 0.0, atol=1e-15)
+    assert M.total_slippage(slip, contact, DT) == pytest.approx(0.0, abs=1e-15)
+    np.testing.assert_allclose(M.slip_displacements(slip, contact, DT), 0.0, atol=1e-15)
+    assert M.slip_time(slip, contact, DT, speed_threshold=0.02) == 0.0
+    # The foot frame (the centre) moved 4 samples * 1.6 mm from touchdown: rolling, not slip.
+    frame = M.frame_displacements(centres, contact)
+    np.testing.assert_allclose(frame[:, 0], [0.0, 0.0016, 0.0032, 0.0048, 0.0064], atol=1e-15)
+
+
+def test_sliding_foot_gives_its_sliding_distance():
+    # No rotation, sliding at 0.5 m/s for 4 samples of 0.01 s in contact: 0.02 m.
+    linear, angular, origins, points, _ = _rolling_foot(0.0, slide=0.5)
+    contact = np.array([1, 1, 1, 1, 0], dtype=bool)[:, None]
+    slip = M.slip_velocities(linear, angular, origins, points)
+    np.testing.assert_allclose(M.slip_increments(slip, contact, DT)[:, 0], [0.005] * 4 + [0.0])
+    assert M.total_slippage(slip, contact, DT) == pytest.approx(0.02)
+    d = M.slip_displacements(slip, contact, DT)
+    np.testing.assert_allclose(d[:, 0], [0.005, 0.01, 0.015, 0.02, 0.0])
+    assert M.slip_time(slip, contact, DT, speed_threshold=0.02) == pytest.approx(0.04)
+
+
+def test_rolling_and_sliding_counts_the_sliding_only():
+    # Rolling at 10 rad/s (0.16 m/s) while the contact point slides at 0.05 m/s: 5 samples in
+    # contact slide 5 * 0.01 * 0.05 = 0.0025 m; the foot frame travels 0.21 * 0.04 = 0.0084 m.
+    linear, angular, origins, points, centres = _rolling_foot(10.0, slide=0.05, offset=(0, 0, 1e-3))
+    contact = np.ones((5, 1), dtype=bool)
+    slip = M.slip_velocities(linear, angular, origins, points)
+    np.testing.assert_allclose(slip[:, 0], np.tile([0.05, 0.0, 0.0], (5, 1)), atol=1e-15)
+    assert M.total_slippage(slip, contact, DT) == pytest.approx(0.0025)
+    assert M.frame_displacements(centres, contact)[-1, 0] == pytest.approx(0.0084)
+
+
+def test_slip_is_measured_in_the_contact_plane():
+    # A slope tilted 45 deg about y: a velocity along its normal (pressing in) is no slip, one
+    # along the slope is; the world-z default would count half of the normal one.
+    n = np.array([np.sqrt(0.5), 0.0, np.sqrt(0.5)])
+    along = np.array([np.sqrt(0.5), 0.0, -np.sqrt(0.5)])
+    vel = np.array([[0.2 * n], [0.3 * along]])  # [2, 1, 3]
+    zero = np.zeros_like(vel)
+    normals = np.tile(n, (2, 1, 1))
+    slip = M.slip_velocities(vel, zero, zero, zero, normals)
+    np.testing.assert_allclose(np.linalg.norm(slip, axis=-1)[:, 0], [0.0, 0.3], atol=1e-15)
+    np.testing.assert_allclose(
+        np.linalg.norm(M.slip_velocities(vel, zero, zero, zero), axis=-1)[0], 0.2 * np.sqrt(0.5)
+    )
+
+
+def test_slip_displacement_resets_each_phase_and_is_a_vector_sum():
+    # Foot 0: slides +x then -x in one phase (path 0.02, back where it started), lifts, slides +y.
+    # Foot 1: always in contact, slides 0.03 along x then 0.04 along y (displacement 0.05).
+    slip = np.zeros((5, 2, 3))
+    slip[:, 0] = [[1, 0, 0], [-1, 0, 0], [5, 0, 0], [0, 2, 0], [0, 2, 0]]
+    slip[:, 1] = [[3, 0, 0], [0, 4, 0], [0, 0, 0], [0, 0, 0], [0, 0, 0]]
+    contact = np.array([[1, 1], [1, 1], [0, 1], [1, 1], [1, 1]], dtype=bool)
+    dt = 0.01
+    inc = M.slip_increments(slip, contact, dt)
+    np.testing.assert_allclose(inc[:, 0], [0.01, 0.01, 0.0, 0.02, 0.02])  # swing sample ignored
+    assert M.total_slippage(slip, contact, dt) == pytest.approx(0.06 + 0.07)
+    d = M.slip_displacements(slip, contact, dt)
+    np.testing.assert_allclose(d[:, 0], [0.01, 0.0, 0.0, 0.02, 0.04], atol=1e-15)
+    np.testing.assert_allclose(d[:, 1], [0.03, 0.05, 0.05, 0.05, 0.05], atol=1e-15)
+
+
+def test_frame_displacements_from_touchdown_reset_each_phase():
+    p = np.zeros((7, 1, 3))
+    p[:, 0, 0] = [0.0, 0.0, 0.01, 0.03, 0.03, 0.5, 0.5]
+    contact = np.array([1, 1, 1, 1, 0, 1, 1], dtype=bool)[:, None]
+    d = M.frame_displacements(p, contact)
     np.testing.assert_allclose(d[:, 0], [0, 0, 0.01, 0.03, 0, 0, 0], atol=1e-15)
-
-
-def test_slippage_sums_over_all_feet_and_uses_3d_norm():
-    p = np.zeros((3, 2, 3))
-    p[:, 0] = [[0, 0, 0], [0.03, 0.04, 0], [0.03, 0.04, 0]]  # 0.05 in one step
-    p[:, 1] = [[1, 1, 0], [1, 1, 0.02], [1, 1, 0]]  # 0.02 up and back down
-    contact = np.ones((3, 2), dtype=bool)
-    assert M.total_slippage(p, contact) == pytest.approx(0.05 + 0.04)
-    d = M.slip_displacements(p, contact)
-    np.testing.assert_allclose(d, [[0, 0], [0.05, 0.02], [0.05, 0]], atol=1e-15)
 
 
 def test_normalized_cumulative_sum_by_hand():
@@ -90,7 +165,8 @@ def test_slip_time_counts_tangential_speed_in_contact():
 
 
 def test_finite_difference_velocity():
-    p = _one_foot([0.0, 0.001, 0.003])
+    p = np.zeros((3, 1, 3))
+    p[:, 0, 0] = [0.0, 0.001, 0.003]
     v = M.finite_difference_velocity(p, 0.001)
     np.testing.assert_allclose(v[:, 0, 0], [0.0, 1.0, 2.0])
 

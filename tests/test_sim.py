@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -172,6 +173,54 @@ def test_standing_without_push_neither_slips_nor_falls(stand):
     total = res.series["contact_forces"][100:].sum(axis=1)
     np.testing.assert_allclose(total.mean(axis=0), [0, 0, 9.81 * stand.mass], atol=0.05)
     assert m["tracking_cost"] < 1e-3
+
+
+def _frame_path(res):
+    """Length of the foot frames' paths while in contact over consecutive steps [m]."""
+    feet, contact = res.series["feet_positions"][1:], res.series["in_contact"]
+    step = np.linalg.norm(np.diff(feet, axis=0), axis=-1)
+    return float(np.where(contact[1:] & contact[:-1], step, 0.0).sum())
+
+
+@pytest.mark.integration
+def test_rolling_feet_do_not_count_as_slip(short_stand):
+    """A light push (~4 N) sways the standing robot: the ball feet roll, they do not slide."""
+    sc = scenario_for("trot", "flat").with_(friction=1.0, push_sigma=8.0, push_start_min=0.1)
+    res = run_trial(short_stand, sc, seed=2)
+    m = res.metrics
+    assert not m["fell"] and res.series["in_contact"].all()
+    assert _frame_path(res) > 3e-3  # the foot frames (ball centres) moved by rolling
+    assert m["slippage"] < 2e-4 and m["slip_time"] == 0.0
+    assert res.series["slip_displacements"].max() < 1e-4
+    assert res.series["feet_displacements"].max() > 1e-3
+
+
+@pytest.mark.integration
+def test_sliding_on_ice_is_slip(short_stand):
+    """On mu = 0.05 a 35 N push slides the robot: the slip is the path the feet slide along."""
+    sc = scenario_for("trot", "flat").with_(friction=0.05, push_sigma=30.0, push_start_min=0.1)
+    res = run_trial(short_stand, sc, seed=4)
+    m = res.metrics
+    assert not m["fell"] and m["slippage"] > 0.5
+    assert m["slippage"] == pytest.approx(_frame_path(res), rel=0.05)
+    assert m["slip_time"] > 0.5
+    assert res.series["slip_velocities"].shape == res.series["contact_points"].shape
+    assert np.all(res.series["slip_velocities"][~res.series["in_contact"]] == 0.0)
+
+
+TROT_PLAN = Path("/tmp/wb_trot_nominal.npz")
+
+
+@pytest.mark.integration
+@pytest.mark.skipif(not TROT_PLAN.exists(), reason=f"no whole-body trot plan at {TROT_PLAN}")
+def test_trot_without_push_on_high_friction_hardly_slips():
+    """The foot frames of a trot travel ~0.1 m in contact by rolling; the material slip is small."""
+    plan = load_plan_for_sim(TROT_PLAN)
+    sc = scenario_for("trot", "flat").with_(push_sigma=0.0, friction=1.0)
+    res = run_trial(plan, sc, seed=1)
+    assert not res.fell
+    assert _frame_path(res) > 0.05
+    assert res.metrics["slippage"] < 0.01
 
 
 @pytest.mark.integration

@@ -1,19 +1,30 @@
 """Trial metrics of the paper's evaluation (§4.1): pure functions on time-major arrays.
 
-Conventions: ``T`` samples at period ``dt``; ``n_f`` feet. ``positions`` [T, n_f, 3] are foot frame
-positions, ``contact`` [T, n_f] says whether foot i touches the ground at sample t (in the trials:
-MEASURED contact, a normal force above a threshold in the simulator, not the plan's schedule, so
-that a foot that lands early, late or on debris is judged by what it did).
+Conventions: ``T`` samples at period ``dt``; ``n_f`` feet. ``contact`` [T, n_f] says whether foot i
+touches the ground at sample t (in the trials: MEASURED contact, a normal force above a threshold
+in the simulator, not the plan's schedule, so that a foot that lands early, late or on debris is
+judged by what it did).
 
-Foot slippage. A contact phase of foot i is a maximal run of samples with ``contact[t, i]``; its
-touchdown point is the foot position at the first sample of the run.
+Foot slippage is the motion of the foot's MATERIAL contact point along the ground, not the motion of
+the foot frame. Solo12's feet are balls with the foot frame at the centre: a foot rolling without
+slipping by an angle theta moves its frame by r * theta, although nothing slides. With the foot's
+linear velocity ``v`` at a reference point ``o`` of the foot (any point fixed to it, e.g. its centre
+of mass), its angular velocity ``omega`` and the contact point ``p``, the velocity of the foot's
+material point at ``p`` is ``v + omega x (p - o)``; the slip velocity ``v_s`` is its part tangent to
+the ground (normal ``n`` removed). Rolling without slipping gives ``v_s = 0``.
 
-* ``slip_displacements`` d[t, i] = ||p[t, i] - p[touchdown of the phase containing t, i]|| while
-  in contact, 0 otherwise: the contact position deviation of the paper;
-* ``slip_increments`` s[t, i] = ||p[t, i] - p[t-1, i]|| when the foot is in contact at t-1 and t
-  (same phase), 0 otherwise (s[0] = 0);
+* ``slip_velocities`` v_s[t, i] [T, n_f, 3];
+* ``slip_increments`` s[t, i] = dt ||v_s[t, i]|| while in contact, 0 otherwise: the length slid
+  during sample t;
 * ``total_slippage`` = sum over t and over ALL feet of s[t, i] [m]: the length of the path the feet
-  slide along while in contact (= the integral of the slip speed).
+  slide along while in contact (= the integral of the slip speed);
+* ``slip_displacements`` d[t, i] = ||dt sum of v_s over the samples of the contact phase up to t||
+  while in contact, 0 otherwise: how far the slip has carried the foot from where it would be had
+  it stuck since touchdown (the paper's contact position deviation, with rolling removed). A
+  contact phase of foot i is a maximal run of samples with ``contact[t, i]``.
+
+``frame_displacements`` is the distance of the foot frame from its position at touchdown: it
+includes rolling and is kept only as a diagnostic.
 
 Normalized cumulative sum (paper §4.1: "computed by subtracting the average cumulative sum of the
 previous samples from the current integral quantity at each point in time"): with the integral
@@ -41,29 +52,96 @@ def _phase_starts(contact: np.ndarray) -> np.ndarray:
     return np.where(contact, start, -1)
 
 
-def slip_displacements(positions: np.ndarray, contact: np.ndarray) -> np.ndarray:
-    """Distance of each foot from its touchdown point while in contact [T, n_f] (0 in swing)."""
+def tangential_part(vectors: np.ndarray, normals: np.ndarray | None = None) -> np.ndarray:
+    """Vectors [..., 3] minus their components along unit normals [..., 3] (default world z)."""
+    vectors = np.asarray(vectors, dtype=float)
+    n = _EZ if normals is None else np.asarray(normals, dtype=float)
+    return vectors - np.sum(vectors * n, axis=-1, keepdims=True) * n
+
+
+def material_point_velocities(
+    linear: np.ndarray, angular: np.ndarray, origins: np.ndarray, points: np.ndarray
+) -> np.ndarray:
+    """Velocities ``v + omega x (p - o)`` [..., 3] of the points p of rigid bodies.
+
+    Args:
+        linear: velocity v of the reference point o of each body [..., 3].
+        angular: angular velocity omega of each body [..., 3].
+        origins: the reference points o [..., 3].
+        points: the points p, moving with the bodies [..., 3].
+    """
+    lever = np.asarray(points, dtype=float) - np.asarray(origins, dtype=float)
+    return np.asarray(linear, dtype=float) + np.cross(np.asarray(angular, dtype=float), lever)
+
+
+def slip_velocities(
+    linear: np.ndarray,
+    angular: np.ndarray,
+    origins: np.ndarray,
+    points: np.ndarray,
+    normals: np.ndarray | None = None,
+) -> np.ndarray:
+    """Tangential velocity of each foot's material contact point [T, n_f, 3].
+
+    Args:
+        linear: velocity of a reference point of each foot [T, n_f, 3].
+        angular: angular velocity of each foot [T, n_f, 3].
+        origins: the reference points [T, n_f, 3].
+        points: contact points [T, n_f, 3].
+        normals: unit contact normals [T, n_f, 3] (default world z).
+    """
+    return tangential_part(material_point_velocities(linear, angular, origins, points), normals)
+
+
+def slip_increments(slip_vel: np.ndarray, contact: np.ndarray, dt: float) -> np.ndarray:
+    """Length slid during each sample, dt ||v_s||, in contact (0 otherwise) [T, n_f] [m].
+
+    Args:
+        slip_vel: slip velocities [T, n_f, 3] (see :func:`slip_velocities`).
+        contact: [T, n_f] bool.
+        dt: sample period [s].
+    """
+    speed = np.linalg.norm(np.asarray(slip_vel, dtype=float), axis=-1)
+    return np.where(np.asarray(contact, dtype=bool), dt * speed, 0.0)
+
+
+def total_slippage(slip_vel: np.ndarray, contact: np.ndarray, dt: float) -> float:
+    """Sum over samples and all feet of :func:`slip_increments` [m]."""
+    return float(slip_increments(slip_vel, contact, dt).sum())
+
+
+def slip_displacements(slip_vel: np.ndarray, contact: np.ndarray, dt: float) -> np.ndarray:
+    """Norm of the slip accumulated since touchdown, in contact (0 otherwise) [T, n_f] [m].
+
+    d[t, i] = ||dt sum_{j = touchdown}^{t} v_s[j, i]||, with the touchdown sample the first of the
+    contact phase containing t.
+    """
+    slip_vel = np.asarray(slip_vel, dtype=float)
+    contact = np.asarray(contact, dtype=bool)
+    step = np.where(contact[..., None], dt * slip_vel, 0.0)
+    total = np.cumsum(step, axis=0)
+    start = _phase_starts(contact)
+    feet = np.arange(contact.shape[1])[None, :]
+    # The accumulated slip before the phase began: total at start - 1 (0 for a phase at t = 0).
+    before = np.where((start > 0)[..., None], total[np.maximum(start - 1, 0), feet], 0.0)
+    return np.where(start >= 0, np.linalg.norm(total - before, axis=-1), 0.0)
+
+
+def frame_displacements(positions: np.ndarray, contact: np.ndarray) -> np.ndarray:
+    """Distance of each foot frame from its touchdown position while in contact [T, n_f].
+
+    0 in swing. For a ball foot this includes rolling (r * theta); a diagnostic, not slippage.
+
+    Args:
+        positions: foot frame positions [T, n_f, 3].
+        contact: [T, n_f] bool.
+    """
     positions = np.asarray(positions, dtype=float)
     start = _phase_starts(contact)
     feet = np.arange(positions.shape[1])[None, :]
     anchor = positions[np.maximum(start, 0), feet]  # [T, n_f, 3]
     dist = np.linalg.norm(positions - anchor, axis=-1)
     return np.where(start >= 0, dist, 0.0)
-
-
-def slip_increments(positions: np.ndarray, contact: np.ndarray) -> np.ndarray:
-    """Per-sample foot displacement while staying in contact [T, n_f] (row 0 is 0)."""
-    positions = np.asarray(positions, dtype=float)
-    contact = np.asarray(contact, dtype=bool)
-    out = np.zeros(contact.shape)
-    step = np.linalg.norm(np.diff(positions, axis=0), axis=-1)
-    out[1:] = np.where(contact[1:] & contact[:-1], step, 0.0)
-    return out
-
-
-def total_slippage(positions: np.ndarray, contact: np.ndarray) -> float:
-    """Sum over samples and all feet of :func:`slip_increments` [m]."""
-    return float(slip_increments(positions, contact).sum())
 
 
 def normalized_cumulative_sum(x: np.ndarray, dt: float = 1.0) -> np.ndarray:
@@ -139,8 +217,11 @@ def slip_time(
     """Foot-seconds spent slipping: dt * #{(t, i): contact and tangential speed > threshold} [s].
 
     Args:
-        velocities: foot velocities [T, n_f, 3].
+        velocities: velocities of the feet's material contact points [T, n_f, 3] (e.g.
+            :func:`slip_velocities`; a foot frame's velocity would count rolling as slipping).
         contact: [T, n_f] bool.
+        dt: sample period [s].
+        speed_threshold: tangential speed above which a sample counts as slipping [m/s].
         normals: unit contact normals [T, n_f, 3] (default z); the tangential speed is the norm
             of the velocity minus its normal component.
     """

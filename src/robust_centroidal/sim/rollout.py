@@ -9,14 +9,24 @@ Sampling conventions of :attr:`TrialResult.series` (``S`` control steps, ``dt = 
   ``t``, ``base_position`` (URDF base frame origin, world), ``base_orientation`` (x, y, z, w),
   ``base_linear_velocity`` (of the base origin, world), ``base_angular_velocity`` (world),
   ``joint_positions``, ``joint_velocities`` [S+1, nj] (Pinocchio joint order),
-  ``feet_positions`` [S+1, n_f, 3] (foot frames, plan foot order);
+  ``feet_positions`` [S+1, n_f, 3] (foot frames, plan foot order), ``feet_com_positions``,
+  ``feet_linear_velocities`` (of the foot links' centres of mass) and ``feet_angular_velocities``
+  [S+1, n_f, 3] (world);
 * step series [S, ...], row s is the step from t_s to t_{s+1}: ``joint_torques`` [S, nj] (the
   applied eq. (19) torques), ``push_force`` [S, 3], ``contact_forces`` [S, n_f, 3] (total force of
   the ground on each foot, world), ``contact_normals`` [S, n_f, 3] (force-weighted unit normal),
-  ``in_contact`` [S, n_f] (normal force > ``contact_force_min``), ``non_foot_contact`` [S] (any
-  other link pressing on the ground), ``slip_increments`` and ``slip_displacements`` [S, n_f]
-  (metrics on the foot positions at the end of each step), ``slip_ncs`` [S] (normalized cumulative
-  sum of the slip displacements summed over the feet);
+  ``contact_points`` [S, n_f, 3] (normal-force-weighted mean of the contact points on the foot
+  surface, 0 without contact), ``in_contact`` [S, n_f] (normal force > ``contact_force_min``),
+  ``non_foot_contact`` [S] (any other link pressing on the ground), ``slip_velocities``
+  [S, n_f, 3] (tangential velocity of the foot's material contact point during the step, 0 out of
+  contact), ``slip_increments`` and ``slip_displacements`` [S, n_f] (see
+  :mod:`robust_centroidal.metrics`), ``feet_displacements`` [S, n_f] (foot frame distance from
+  its touchdown position, rolling included: a diagnostic), ``slip_ncs`` [S] (normalized
+  cumulative sum of the slip displacements summed over the feet);
+* slip during step s: the foot's material point at the contact point p (found by Bullet's collision
+  detection at the start of the step, configuration s) moves with the velocities the step's solver
+  produced (row s+1): ``v_com[s+1] + omega[s+1] x (p[s] - com[s])``, tangential part. This is the
+  quantity Bullet's friction constraint drives to zero; a ball foot that rolls has none.
 * knot series [K, ...] at the plan's knots reached (K <= N+1): ``knot_times``, ``q_knots``,
   ``v_knots`` (Pinocchio convention, measured), ``centroidal`` (measured (c, l, kappa)) and
   ``plan_centroidal`` [K, 9], ``tracking_errors`` and ``tracking_ncs`` [K].
@@ -68,9 +78,13 @@ class TrialResult:
         metrics: ``fell``, ``fall_time``, ``slippage``, ``slip_deviation_integral``,
             ``slip_ncs_final``, ``tracking_cost``, ``tracking_ncs_final``,
             ``max_tangential_ratio``, ``slip_time``, ``non_foot_contact``, ``n_steps``,
-            ``knots_tracked``, ``knots_planned``. After a fall the series, the slippage and the
-            tracking cost cover the time before the fall only: compare them between trials
-            together with ``fell``.
+            ``knots_tracked``, ``knots_planned``. ``slippage`` is the length the feet's material
+            contact points slid along the ground [m] (the sum of the ``slip_increments`` series),
+            ``slip_time`` the foot-seconds with a slip speed above ``scenario.slip_speed``,
+            ``slip_deviation_integral`` and ``slip_ncs_final`` the integral and the final
+            normalized cumulative sum of the summed ``slip_displacements``. After a fall the
+            series, the slippage and the tracking cost cover the time before the fall only:
+            compare them between trials together with ``fell``.
     """
 
     seed: int
@@ -115,10 +129,14 @@ class _Log:
     jq: np.ndarray
     jv: np.ndarray
     feet: np.ndarray
+    foot_com: np.ndarray
+    foot_lin: np.ndarray
+    foot_ang: np.ndarray
     tau: np.ndarray
     push: np.ndarray
     force: np.ndarray
     normal: np.ndarray
+    point: np.ndarray
     fn: np.ndarray
     non_foot: np.ndarray
     n_states: int = 0
@@ -134,10 +152,14 @@ class _Log:
             jq=np.zeros((s1, nj)),
             jv=np.zeros((s1, nj)),
             feet=np.zeros((s1, nf, 3)),
+            foot_com=np.zeros((s1, nf, 3)),
+            foot_lin=np.zeros((s1, nf, 3)),
+            foot_ang=np.zeros((s1, nf, 3)),
             tau=np.zeros((n_steps, nj)),
             push=np.zeros((n_steps, 3)),
             force=np.zeros((n_steps, nf, 3)),
             normal=np.zeros((n_steps, nf, 3)),
+            point=np.zeros((n_steps, nf, 3)),
             fn=np.zeros((n_steps, nf)),
             non_foot=np.zeros(n_steps, dtype=bool),
         )
@@ -184,8 +206,9 @@ def _read_contacts(
     """Sum the contact forces of the last step per foot into ``log`` row ``row``.
 
     The force of contact point j on the robot (body A) is ``f_n n + f_1 d_1 + f_2 d_2`` (Bullet's
-    normal on B, pointing to A, and its two lateral friction directions). Plain Python floats:
-    this runs at every step.
+    normal on B, pointing to A, and its two lateral friction directions). The contact point of a
+    foot is the normal-force-weighted mean of its points on A (the foot surface). Plain Python
+    floats: this runs at every step.
     """
     sums: dict[int, list[float]] = {}
     for pt in client.getContactPoints(bodyA=body):
@@ -196,8 +219,9 @@ def _read_contacts(
                 log.non_foot[row] = True
             continue
         (nx, ny, nz), (ax, ay, az), (bx, by, bz) = pt[7], pt[11], pt[13]
+        px, py, pz = pt[5]
         f1, f2 = pt[10], pt[12]
-        acc = sums.setdefault(slot, [0.0] * 7)
+        acc = sums.setdefault(slot, [0.0] * 10)
         acc[0] += f_n * nx + f1 * ax + f2 * bx
         acc[1] += f_n * ny + f1 * ay + f2 * by
         acc[2] += f_n * nz + f1 * az + f2 * bz
@@ -205,10 +229,16 @@ def _read_contacts(
         acc[4] += f_n * ny
         acc[5] += f_n * nz
         acc[6] += f_n
+        acc[7] += f_n * px
+        acc[8] += f_n * py
+        acc[9] += f_n * pz
     for slot, acc in sums.items():
         log.force[row, slot] = acc[:3]
         log.normal[row, slot] = acc[3:6]
         log.fn[row, slot] = acc[6]
+        if acc[6] > 0.0:
+            w = 1.0 / acc[6]
+            log.point[row, slot] = (acc[7] * w, acc[8] * w, acc[9] * w)
 
 
 def _rollout(
@@ -250,7 +280,11 @@ def _rollout(
         lin, ang = get_vel(body)
         log.jq[s], log.jv[s] = q, v
         log.com_pos[s], log.com_orn[s], log.com_lin[s], log.ang[s] = pos, orn, lin, ang
-        log.feet[s] = [ls[4] for ls in get_links(body, feet, computeForwardKinematics=1)]
+        links = get_links(body, feet, computeLinkVelocity=1, computeForwardKinematics=1)
+        log.feet[s] = [ls[4] for ls in links]
+        log.foot_com[s] = [ls[0] for ls in links]
+        log.foot_lin[s] = [ls[6] for ls in links]
+        log.foot_ang[s] = [ls[7] for ls in links]
         log.n_states = s + 1
         return q, v, pos, orn
 
@@ -323,10 +357,8 @@ def _metrics(
     series: dict[str, np.ndarray], scenario: ScenarioConfig, fell_step: int | None, plan: SimPlan
 ) -> dict[str, Any]:
     dt = scenario.sim_dt
-    feet_end = series["feet_positions"][1:]
     contact = series["in_contact"]
     normals = series["contact_normals"]
-    slip_vel = np.diff(series["feet_positions"], axis=0) / dt
     ncs = series["slip_ncs"]
     skip = int(round(scenario.ratio_skip_time / dt))
     tracking = series["tracking_errors"]
@@ -341,9 +373,11 @@ def _metrics(
         "max_tangential_ratio": M.max_tangential_ratio(
             series["contact_forces"][skip:], normals[skip:], scenario.contact_force_min
         ),
-        "slip_time": M.slip_time(slip_vel, contact, dt, scenario.slip_speed, normals),
+        "slip_time": M.slip_time(
+            series["slip_velocities"], contact, dt, scenario.slip_speed, normals
+        ),
         "non_foot_contact": bool(series["non_foot_contact"].any()),
-        "n_steps": int(feet_end.shape[0]),
+        "n_steps": int(contact.shape[0]),
         "knots_tracked": int(series["knot_times"].size),
         "knots_planned": plan.n_intervals + 1,
     }
@@ -365,6 +399,9 @@ def _series(
     series["joint_positions"] = log.jq[:n]
     series["joint_velocities"] = log.jv[:n]
     series["feet_positions"] = log.feet[:n]
+    series["feet_com_positions"] = log.foot_com[:n]
+    series["feet_linear_velocities"] = log.foot_lin[:n]
+    series["feet_angular_velocities"] = log.foot_ang[:n]
     steps = n - 1
     fn = log.fn[:steps]
     normals = log.normal[:steps]
@@ -373,11 +410,21 @@ def _series(
     series["push_force"] = log.push[:steps]
     series["contact_forces"] = log.force[:steps]
     series["contact_normals"] = np.divide(normals, norm, out=np.zeros_like(normals), where=norm > 0)
-    series["in_contact"] = fn > scenario.contact_force_min
+    series["contact_points"] = log.point[:steps]
+    contact = fn > scenario.contact_force_min
+    series["in_contact"] = contact
     series["non_foot_contact"] = log.non_foot[:steps]
-    feet_end = series["feet_positions"][1:]
-    series["slip_increments"] = M.slip_increments(feet_end, series["in_contact"])
-    series["slip_displacements"] = M.slip_displacements(feet_end, series["in_contact"])
+    slip_vel = M.slip_velocities(
+        log.foot_lin[1:n],
+        log.foot_ang[1:n],
+        log.foot_com[: n - 1],
+        series["contact_points"],
+        series["contact_normals"],
+    )
+    series["slip_velocities"] = np.where(contact[..., None], slip_vel, 0.0)
+    series["slip_increments"] = M.slip_increments(slip_vel, contact, dt)
+    series["slip_displacements"] = M.slip_displacements(slip_vel, contact, dt)
+    series["feet_displacements"] = M.frame_displacements(series["feet_positions"][1:], contact)
     series["slip_ncs"] = M.normalized_cumulative_sum(series["slip_displacements"].sum(axis=1), dt)
     n_knots = min(steps // ref.ratio + 1, plan.n_intervals + 1)
     q_k, v_k = _knot_states(series, log, ref.ratio, n_knots)
