@@ -1,0 +1,393 @@
+"""Where trials run: in-process (``serial``), a local process pool (``local``) or Ray (``ray``).
+
+Every executor runs the same function, :func:`run_batch`, on :class:`BatchTask` objects (a few
+trials of one plan in one scenario) and hands back :class:`BatchOutcome` objects; only the
+campaign's main process writes to the database. Trial seeds travel with the task, so the metrics
+do not depend on the executor, the number of workers or the batch size.
+
+Worker processes run single-threaded numerics: the ``*_NUM_THREADS`` variables are set in the
+parent's environment while a pool lives (a ``spawn`` child reads them before importing NumPy).
+Each worker process loads a plan file once (:data:`_PLAN_CACHE`) and writes its trials' ``.npz``
+files itself (atomically, see :func:`~robust_centroidal.campaign.store.atomic_write`); with a
+remote Ray cluster, whose nodes may not share the file system, the results travel back and the
+main process writes the files.
+"""
+
+from __future__ import annotations
+
+import logging
+import multiprocessing
+import os
+import signal
+import sys
+import threading
+import time
+from collections.abc import Iterator, Mapping
+from concurrent.futures import Future, ProcessPoolExecutor, as_completed
+from concurrent.futures.process import BrokenProcessPool
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Protocol
+
+from ..errors import ConfigError
+from .spec import CampaignError
+from .store import atomic_write
+
+EXECUTORS = ("local", "serial", "ray")
+#: Thread-pool sizes of the numerical libraries in worker processes.
+THREAD_ENV = {
+    "OMP_NUM_THREADS": "1",
+    "OPENBLAS_NUM_THREADS": "1",
+    "MKL_NUM_THREADS": "1",
+    "NUMEXPR_NUM_THREADS": "1",
+    "VECLIB_MAXIMUM_THREADS": "1",
+}
+#: How often a pool worker checks that the main process is still alive [s].
+PARENT_POLL_S = 1.0
+
+#: Plans loaded by this process, by plan file path or config hash.
+_PLAN_CACHE: dict[str, Any] = {}
+
+
+@dataclass(frozen=True)
+class BatchTask:
+    """Some trials of one plan in one scenario.
+
+    Attributes:
+        campaign, gait, planner: labels of the cell.
+        scenario: the scenario (a frozen :class:`~robust_centroidal.sim.ScenarioConfig`).
+        config_hash: hash of the plan's config (key of the plan cache).
+        plan_path: absolute path of the plan ``.npz``.
+        trials: (trial index, trial seed) pairs.
+        series_dir: absolute folder where the worker writes ``trial_<index>.npz``; ``None``: the
+            worker returns the results and the main process writes the files.
+    """
+
+    campaign: str
+    gait: str
+    planner: str
+    scenario: Any
+    config_hash: str
+    plan_path: str
+    trials: tuple[tuple[int, int], ...]
+    series_dir: str | None = None
+
+
+@dataclass
+class TrialOutcome:
+    """What a worker reports of one trial (``result`` only when it did not write the file)."""
+
+    trial: int
+    seed: int
+    status: str
+    metrics: dict[str, Any] = field(default_factory=dict)
+    error: str | None = None
+    runtime_s: float = 0.0
+    written: bool = False
+    result: Any = None
+
+
+@dataclass
+class BatchOutcome:
+    task: BatchTask
+    trials: list[TrialOutcome]
+
+
+def trial_filename(index: int) -> str:
+    """File name of trial ``index``'s time series."""
+    return f"trial_{index:05d}.npz"
+
+
+def describe_error(exc: BaseException) -> str:
+    """``Type: message`` of an exception, one line."""
+    text = " ".join(str(exc).split())
+    return f"{type(exc).__name__}: {text}" if text else type(exc).__name__
+
+
+def failed_batch(task: BatchTask, exc: BaseException, prefix: str = "") -> BatchOutcome:
+    """Every trial of ``task`` as an error with the exception's message."""
+    message = prefix + describe_error(exc)
+    return BatchOutcome(
+        task, [TrialOutcome(i, seed, "error", error=message) for i, seed in task.trials]
+    )
+
+
+def _load_plan(task: BatchTask, arrays: Mapping[str, Any] | None) -> Any:
+    """The task's plan as a SimPlan, loaded once per process."""
+    from ..sim import SimPlan, load_plan_for_sim
+
+    key = task.config_hash if arrays is not None else task.plan_path
+    plan = _PLAN_CACHE.get(key)
+    if plan is None:
+        if arrays is not None:
+            plan = SimPlan.from_mapping(arrays, source=f"plan {task.config_hash}")
+        else:
+            plan = load_plan_for_sim(task.plan_path)
+        _PLAN_CACHE[key] = plan
+    return plan
+
+
+def _run_trial(task: BatchTask, plan: Any, index: int, seed: int) -> TrialOutcome:
+    """One trial; an exception becomes an error outcome."""
+    from ..sim import run_trial, save_trial
+
+    start = time.perf_counter()
+    try:
+        result = run_trial(plan, task.scenario, seed)
+        written = task.series_dir is not None
+        if written:
+            path = Path(task.series_dir) / trial_filename(index)
+            atomic_write(path, lambda tmp: save_trial(result, tmp))
+        return TrialOutcome(
+            trial=index,
+            seed=seed,
+            status="fell" if result.fell else "ok",
+            metrics=dict(result.metrics),
+            runtime_s=time.perf_counter() - start,
+            written=written,
+            result=None if written else result,
+        )
+    except Exception as exc:
+        return TrialOutcome(
+            index, seed, "error", error=describe_error(exc), runtime_s=time.perf_counter() - start
+        )
+
+
+def run_batch(task: BatchTask, plan_arrays: Mapping[str, Any] | None = None) -> BatchOutcome:
+    """Run the trials of ``task`` (in a worker or in-process); never raises for a trial."""
+    try:
+        plan = _load_plan(task, plan_arrays)
+    except Exception as exc:
+        return failed_batch(task, exc, prefix="plan not loadable: ")
+    return BatchOutcome(task, [_run_trial(task, plan, i, seed) for i, seed in task.trials])
+
+
+def quiet_import_pybullet() -> None:
+    """Import PyBullet with its C-level build-time banner (on stderr) sent to /dev/null."""
+    if "pybullet" in sys.modules:
+        return
+    sys.stdout.flush()
+    sys.stderr.flush()
+    saved = {fd: os.dup(fd) for fd in (1, 2)}
+    devnull = os.open(os.devnull, os.O_WRONLY)
+    try:
+        for fd in saved:
+            os.dup2(devnull, fd)
+        import pybullet  # noqa: F401
+
+        _flush_c_streams()
+    finally:
+        for fd, copy in saved.items():
+            os.dup2(copy, fd)
+            os.close(copy)
+        os.close(devnull)
+
+
+def _flush_c_streams() -> None:
+    try:
+        import ctypes
+
+        ctypes.CDLL(None).fflush(None)
+    except (OSError, AttributeError):
+        pass
+
+
+def _watch_parent(parent_pid: int) -> None:
+    """Exit this worker when the main process is gone (e.g. killed with SIGKILL)."""
+    while True:
+        time.sleep(PARENT_POLL_S)
+        if os.getppid() != parent_pid:
+            os._exit(1)
+
+
+def init_worker(parent_pid: int) -> None:
+    """Pool worker initializer: ignore Ctrl-C (the parent stops the pool), watch the parent."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    threading.Thread(target=_watch_parent, args=(parent_pid,), daemon=True).start()
+    quiet_import_pybullet()
+
+
+class Executor(Protocol):
+    """What the campaign runner needs from an executor."""
+
+    name: str
+    workers: int
+    workers_write_series: bool
+
+    def submit(self, task: BatchTask, plan_arrays: Mapping[str, Any]) -> None: ...
+
+    def completed(self, block: bool) -> Iterator[BatchOutcome]: ...
+
+    def close(self) -> None: ...
+
+
+class _ThreadEnv:
+    """Set :data:`THREAD_ENV` in ``os.environ`` until :meth:`restore`."""
+
+    def __init__(self) -> None:
+        self._saved = {k: os.environ.get(k) for k in THREAD_ENV}
+        os.environ.update(THREAD_ENV)
+
+    def restore(self) -> None:
+        for key, value in self._saved.items():
+            if value is None:
+                os.environ.pop(key, None)
+            else:
+                os.environ[key] = value
+
+
+class SerialExecutor:
+    """Runs the tasks one after the other in this process, when results are asked for."""
+
+    name = "serial"
+    workers = 1
+    workers_write_series = True
+
+    def __init__(self) -> None:
+        self._queue: list[BatchTask] = []
+
+    def submit(self, task: BatchTask, plan_arrays: Mapping[str, Any]) -> None:
+        self._queue.append(task)
+
+    def completed(self, block: bool) -> Iterator[BatchOutcome]:
+        if not block:
+            return
+        quiet_import_pybullet()
+        while self._queue:
+            yield run_batch(self._queue.pop(0))
+
+    def close(self) -> None:
+        self._queue.clear()
+
+
+class LocalExecutor:
+    """A ``ProcessPoolExecutor`` of ``workers`` spawned processes."""
+
+    name = "local"
+    workers_write_series = True
+
+    def __init__(self, workers: int) -> None:
+        self.workers = workers
+        self._env = _ThreadEnv()
+        self._pool = ProcessPoolExecutor(
+            max_workers=workers,
+            mp_context=multiprocessing.get_context("spawn"),
+            initializer=init_worker,
+            initargs=(os.getpid(),),
+        )
+        self._pending: dict[Future, BatchTask] = {}
+
+    def submit(self, task: BatchTask, plan_arrays: Mapping[str, Any]) -> None:
+        self._pending[self._pool.submit(run_batch, task)] = task
+
+    def completed(self, block: bool) -> Iterator[BatchOutcome]:
+        futures = (
+            as_completed(list(self._pending))
+            if block
+            else [f for f in list(self._pending) if f.done()]
+        )
+        for future in futures:
+            task = self._pending.pop(future)
+            yield self._outcome(future, task)
+
+    @staticmethod
+    def _outcome(future: Future, task: BatchTask) -> BatchOutcome:
+        try:
+            return future.result()
+        except BrokenProcessPool as exc:
+            raise CampaignError(
+                f"a worker process died ({describe_error(exc)}); the trials finished so far are "
+                "stored: run the campaign again with resume to complete it"
+            ) from None
+        except Exception as exc:
+            return failed_batch(task, exc, prefix="task failed: ")
+
+    def close(self) -> None:
+        self._pool.shutdown(wait=True, cancel_futures=True)
+        self._env.restore()
+
+
+class RayExecutor:
+    """Ray remote tasks, on a running cluster (``address``) or a local one started here."""
+
+    name = "ray"
+
+    def __init__(self, workers: int, address: str | None) -> None:
+        try:
+            import ray
+        except ImportError:
+            raise CampaignError(
+                "executor 'ray' needs the ray package: pip install 'robust-centroidal[ray]'"
+            ) from None
+        self._ray = ray
+        self.workers = workers
+        self.workers_write_series = address is None  # a local cluster shares the file system
+        self._env = _ThreadEnv()
+        self._started = not ray.is_initialized()
+        if self._started:
+            options: dict[str, Any] = {
+                "address": address,
+                "include_dashboard": False,
+                "log_to_driver": False,
+                "logging_level": logging.WARNING,
+                "runtime_env": {"env_vars": dict(THREAD_ENV)},
+            }
+            if address is None:
+                options["num_cpus"] = workers
+            ray.init(**options)
+        self._remote = ray.remote(num_cpus=1, max_retries=2)(run_batch)
+        self._plan_refs: dict[str, Any] = {}
+        self._pending: dict[Any, BatchTask] = {}
+
+    def submit(self, task: BatchTask, plan_arrays: Mapping[str, Any]) -> None:
+        ref = self._plan_refs.get(task.config_hash)
+        if ref is None:
+            ref = self._plan_refs[task.config_hash] = self._ray.put(dict(plan_arrays))
+        self._pending[self._remote.remote(task, ref)] = task
+
+    def completed(self, block: bool) -> Iterator[BatchOutcome]:
+        while self._pending:
+            ready, _ = self._ray.wait(
+                list(self._pending), num_returns=1, timeout=None if block else 0
+            )
+            if not ready:
+                return
+            task = self._pending.pop(ready[0])
+            try:
+                yield self._ray.get(ready[0])
+            except Exception as exc:
+                yield failed_batch(task, exc, prefix="task failed: ")
+
+    def close(self) -> None:
+        for ref in list(self._pending):
+            self._ray.cancel(ref, force=True)
+        self._pending.clear()
+        self._plan_refs.clear()
+        if self._started:
+            self._ray.shutdown()
+        self._env.restore()
+
+
+def check_executor(executor: str, address: str | None) -> None:
+    """Raise ConfigError for an unknown executor or an address without Ray."""
+    if executor not in EXECUTORS:
+        raise ConfigError(f"executor must be one of {', '.join(EXECUTORS)}, got {executor!r}")
+    if address is not None and executor != "ray":
+        raise ConfigError(f"address is used by the ray executor only, got executor {executor!r}")
+    if executor == "ray":
+        try:
+            import ray  # noqa: F401
+        except ImportError:
+            raise CampaignError(
+                "executor 'ray' needs the ray package: pip install 'robust-centroidal[ray]'"
+            ) from None
+
+
+def make_executor(executor: str, workers: int, address: str | None = None) -> Executor:
+    """An executor by name: ``local`` (process pool), ``serial`` or ``ray``."""
+    check_executor(executor, address)
+    if executor == "serial":
+        return SerialExecutor()
+    if executor == "local":
+        return LocalExecutor(workers)
+    return RayExecutor(workers, address)

@@ -1,0 +1,550 @@
+"""Run a campaign: plan every (gait, planner) once, run the missing trials, store each result.
+
+The main process plans the (gait, planner) pairs one after the other (a plan already in the
+store under the same config hash is reused) and submits the trial batches of each plan as soon as
+it exists, so the workers simulate while the next plan is being made. Results are written to the
+store as batches complete (see :mod:`robust_centroidal.campaign.store`).
+"""
+
+from __future__ import annotations
+
+import functools
+import hashlib
+import json
+import math
+import os
+import sys
+import time
+from collections.abc import Callable, Iterable, Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ..config import PlannerConfig, check_int
+from ..errors import ConfigError
+from .executor import (
+    BatchOutcome,
+    BatchTask,
+    Executor,
+    check_executor,
+    describe_error,
+    make_executor,
+)
+from .spec import (
+    MAX_WORKERS,
+    CampaignError,
+    CampaignSpec,
+    GaitSpec,
+    PlannerSpec,
+    load_campaign_spec,
+    trial_seed,
+)
+from .store import (
+    CampaignStore,
+    TrialRow,
+    atomic_write,
+    plans_dir,
+    remove_stale_temporaries,
+    series_relpath,
+)
+
+#: A planner: (config, mode) -> PlanningOutcome, MotionPlan, SimPlan or a mapping of plan arrays.
+Planner = Callable[[PlannerConfig, str], Any]
+#: Wanted length of one task (a batch of trials) [s]: long enough to hide the task overhead.
+TARGET_TASK_S = 1.0
+#: Rough simulation speed used to size batches: control steps per second, and the time to save
+#: one trial's series [s] (benchmarks/sim.py).
+SIM_STEPS_PER_S = 5000.0
+SAVE_S = 0.05
+#: Tasks per worker at least, so that the last batches spread over the workers.
+MIN_TASKS_PER_WORKER = 4
+
+
+def default_planner(config: PlannerConfig, mode: str) -> Any:
+    """The paper's pipeline with the whole-body stage (the simulator needs q, v, tau)."""
+    from ..pipeline import plan_motion
+
+    return plan_motion(config, mode=mode, whole_body=True)
+
+
+def synthetic_planner(config: PlannerConfig, mode: str, n_intervals: int | None = None) -> Any:
+    """Standing plans for tests and benchmarks, no solver: the gait's horizon and knot period.
+
+    ``nominal``: gravity-compensating feed-forward torques at ``q0``; ``stochastic``: the same
+    with 2 % less feed-forward torque, so that the two plans (and their metrics) differ.
+    """
+    import dataclasses
+
+    from ..robot import load_robot
+    from ..sim.synthetic import standing_plan
+
+    n = n_intervals or config.gait.n_knots
+    plan = standing_plan(load_robot(config.robot), n_intervals=n, dt=config.gait.dt)
+    meta = {**plan.meta, "mode": f"synthetic-{mode}"}
+    if mode == "stochastic":
+        return dataclasses.replace(plan, tau=plan.tau * 0.98, meta=meta)
+    return dataclasses.replace(plan, meta=meta)
+
+
+def whole_body_available() -> bool:
+    """Whether ``plan_motion(..., whole_body=True)`` has its whole-body stage installed."""
+    import importlib.util
+
+    return importlib.util.find_spec("robust_centroidal.wholebody_stage") is not None
+
+
+def planner_id(planner: Planner) -> str:
+    """A stable name of a planner function (part of the plan's config hash)."""
+    if isinstance(planner, functools.partial):
+        kwargs = ",".join(f"{k}={v!r}" for k, v in sorted(planner.keywords.items()))
+        args = ",".join(map(repr, planner.args))
+        return f"{planner_id(planner.func)}({args};{kwargs})"
+    module = getattr(planner, "__module__", "?")
+    return f"{module}.{getattr(planner, '__qualname__', type(planner).__name__)}"
+
+
+def config_hash(config: PlannerConfig, mode: str, planner: Planner) -> str:
+    """16 hex digits identifying a plan: config, mode and planner function."""
+    payload = {"config": config.to_dict(), "mode": mode, "planner": planner_id(planner)}
+    text = json.dumps(payload, sort_keys=True, default=str)
+    return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+
+def plan_arrays_of(result: Any) -> tuple[dict[str, Any], bool]:
+    """A planner's result as plan-file arrays, and whether it converged."""
+    from ..io import plan_to_arrays
+    from ..plan import MotionPlan
+    from ..sim import SimPlan
+    from ..sim.synthetic import plan_arrays
+
+    converged = True
+    if hasattr(result, "plan") and hasattr(result, "converged"):  # a PlanningOutcome
+        converged = bool(result.converged)
+        result = result.plan
+    if isinstance(result, MotionPlan):
+        return plan_to_arrays(result), converged
+    if isinstance(result, SimPlan):
+        return plan_arrays(result), converged
+    if isinstance(result, Mapping):
+        return {k: np.asarray(v) for k, v in result.items()}, converged
+    raise TypeError(f"a planner must return a plan, got {type(result).__name__}")
+
+
+@dataclass(frozen=True)
+class PlanInfo:
+    """The plan of one (gait, planner) in this run."""
+
+    gait: str
+    planner: str
+    config_hash: str
+    path: Path
+    status: str
+    planned: bool
+    planning_s: float = 0.0
+    error: str | None = None
+    arrays: Mapping[str, Any] | None = field(default=None, repr=False)
+    duration_s: float = 0.0
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "gait": self.gait,
+            "planner": self.planner,
+            "config_hash": self.config_hash,
+            "path": str(self.path),
+            "status": self.status,
+            "planned": self.planned,
+            "planning_s": self.planning_s,
+            "error": self.error,
+        }
+
+
+@dataclass(frozen=True)
+class CampaignProgress:
+    """Passed to a progress callback after each stored batch and at each planning stage."""
+
+    stage: str
+    done: int
+    total: int
+    ok: int
+    fell: int
+    error: int
+
+
+@dataclass(frozen=True)
+class CampaignSummary:
+    """What one :func:`run_campaign` call did.
+
+    Attributes:
+        name, db_path, executor, workers, batch_sizes: how it ran.
+        trials_per_cell: the campaign's trial count per cell.
+        ran: trials run in this call; skipped: trials already in the store.
+        counts: ok / fell / error of the trials of this call.
+        plans: the plan of each (gait, planner) (``planned``: made in this call).
+        planning_s: time spent planning; wall_s: the whole call; trial_runtime_s: the sum of the
+            trials' own run times (in their workers).
+    """
+
+    name: str
+    db_path: Path
+    executor: str
+    workers: int
+    trials_per_cell: int
+    ran: int
+    skipped: int
+    counts: dict[str, int]
+    plans: tuple[PlanInfo, ...]
+    planning_s: float
+    wall_s: float
+    trial_runtime_s: float
+    batch_sizes: tuple[int, ...] = ()
+
+    def describe(self) -> str:
+        """One line for a terminal."""
+        c = self.counts
+        return (
+            f"campaign {self.name}: {self.ran} trials run ({c['ok']} ok, {c['fell']} fell, "
+            f"{c['error']} error), {self.skipped} already stored; {self.wall_s:.1f} s "
+            f"({self.planning_s:.1f} s planning) with {self.executor} x {self.workers}"
+        )
+
+
+class _Progress:
+    """tqdm bar on stderr (``progress=True``), a callback, or nothing."""
+
+    def __init__(self, progress: bool | Callable[[CampaignProgress], Any], total: int, name: str):
+        self.total = total
+        self.done = 0
+        self.counts = {"ok": 0, "fell": 0, "error": 0}
+        self.stage = "trials"
+        self._callback = progress if callable(progress) else None
+        self._bar = None
+        if progress is True:
+            from tqdm import tqdm
+
+            self._bar = tqdm(
+                total=total, desc=name, unit="trial", file=sys.stderr, dynamic_ncols=True
+            )
+
+    def set_stage(self, stage: str) -> None:
+        self.stage = stage
+        if self._bar is not None:
+            self._bar.set_description_str(stage, refresh=True)
+        self._notify()
+
+    def add(self, rows: Iterable[TrialRow]) -> None:
+        rows = list(rows)
+        for row in rows:
+            self.counts[row.status] += 1
+        self.done += len(rows)
+        if self._bar is not None:
+            self._bar.set_postfix(self.counts, refresh=False)
+            self._bar.update(len(rows))
+        self._notify()
+
+    def _notify(self) -> None:
+        if self._callback is not None:
+            self._callback(CampaignProgress(self.stage, self.done, self.total, **self.counts))
+
+    def close(self) -> None:
+        if self._bar is not None:
+            self._bar.close()
+
+
+@dataclass
+class _Run:
+    """State of one run_campaign call."""
+
+    spec: CampaignSpec
+    db: Path
+    store: CampaignStore
+    planner: Planner
+    executor: Executor
+    progress: _Progress
+    version: str
+    todo: dict[tuple[str, str], dict[str, list[int]]]
+    plans: list[PlanInfo] = field(default_factory=list)
+    batch_sizes: list[int] = field(default_factory=list)
+    runtime_s: float = 0.0
+
+
+def _register(store: CampaignStore, spec: CampaignSpec, resume: bool, version: str) -> None:
+    """Check the campaign against the store (resume, same spec) and record its spec."""
+    stored = store.count_trials(spec.name)
+    existing = store.campaign(spec.name)
+    if stored and not resume:
+        raise CampaignError(
+            f"{store.path} already holds {stored} trials of campaign {spec.name!r}: resume it "
+            "(resume=True, --resume) or write to another database"
+        )
+    if existing is not None and stored:
+        old = {k: v for k, v in existing["spec"].items() if k in spec.fingerprint()}
+        changed = sorted(k for k, v in spec.fingerprint().items() if old.get(k) != v)
+        if changed:
+            raise ConfigError(
+                f"campaign {spec.name!r} in {store.path} was run with other "
+                f"{', '.join(changed)}: resume it with the same spec or give it another name"
+            )
+    store.save_campaign(spec.name, spec.to_dict(), version)
+
+
+def _missing(spec: CampaignSpec, done: set[tuple[str, str, str, int]]) -> dict:
+    """{(gait, planner): {scenario: [missing trial indices]}} for the pairs with work left."""
+    todo: dict[tuple[str, str], dict[str, list[int]]] = {}
+    for gait, planner, scenario in spec.cells():
+        missing = [
+            i for i in range(spec.trials) if (gait.name, planner.name, scenario, i) not in done
+        ]
+        if missing:
+            todo.setdefault((gait.name, planner.name), {})[scenario] = missing
+    return todo
+
+
+def _load_arrays(path: Path) -> dict[str, Any]:
+    with np.load(path, allow_pickle=False) as data:
+        return {k: data[k] for k in data.files}
+
+
+def _plan_duration(arrays: Mapping[str, Any]) -> float:
+    return float(np.asarray(arrays["tau"]).shape[0] * float(np.asarray(arrays["dt"])))
+
+
+def _make_plan(run: _Run, gait: GaitSpec, planner: PlannerSpec) -> PlanInfo:
+    """The (gait, planner) plan: from the store when its config hash is there, else planned."""
+    from ..sim import SimPlan
+
+    config = run.spec.planner_config(gait, planner)
+    key = config_hash(config, planner.mode, run.planner)
+    path = plans_dir(run.db) / f"{key}.npz"
+    record = run.store.plan(gait.name, planner.name, key)
+    info = {"gait": gait.name, "planner": planner.name, "config_hash": key, "path": path}
+    if record is not None and record["status"] != "error" and path.is_file():
+        arrays = _load_arrays(path)
+        return PlanInfo(**info, status=record["status"], planned=False, arrays=arrays,
+                        duration_s=_plan_duration(arrays))  # fmt: skip
+    run.progress.set_stage(f"planning {gait.name}/{planner.name}")
+    start = time.perf_counter()
+    try:
+        arrays, converged = plan_arrays_of(run.planner(config, planner.mode))
+        SimPlan.from_mapping(arrays, source=f"{gait.name}/{planner.name} plan")
+        atomic_write(path, lambda tmp: np.savez(tmp, **arrays))
+    except Exception as exc:
+        elapsed = time.perf_counter() - start
+        message = f"planning failed: {describe_error(exc)}"
+        run.store.save_plan(gait.name, planner.name, key, path=None, status="error",
+                            version=run.version, error=message, planning_s=elapsed)  # fmt: skip
+        return PlanInfo(**info, status="error", planned=True, planning_s=elapsed, error=message)
+    elapsed = time.perf_counter() - start
+    status = "converged" if converged else "not_converged"
+    rel = path.relative_to(run.db.parent).as_posix()
+    run.store.save_plan(gait.name, planner.name, key, path=rel, status=status,
+                        version=run.version, planning_s=elapsed)  # fmt: skip
+    return PlanInfo(**info, status=status, planned=True, planning_s=elapsed, arrays=arrays,
+                    duration_s=_plan_duration(arrays))  # fmt: skip
+
+
+def auto_batch_size(
+    trial_s: float, n_trials: int, workers: int, target_s: float = TARGET_TASK_S
+) -> int:
+    """Trials per task: about ``target_s`` of work, but enough tasks for every worker."""
+    by_time = max(1, math.ceil(target_s / max(trial_s, 1e-3)))
+    by_spread = max(1, math.ceil(n_trials / (MIN_TASKS_PER_WORKER * max(workers, 1))))
+    return min(by_time, by_spread)
+
+
+def _estimated_trial_s(plan: PlanInfo, spec: CampaignSpec, gait: GaitSpec, scenario: str) -> float:
+    sc = spec.scenario(gait, scenario)
+    steps = (plan.duration_s + sc.extra_time) / sc.sim_dt
+    return steps / SIM_STEPS_PER_S + SAVE_S
+
+
+def _chunks(items: list[int], size: int) -> list[list[int]]:
+    return [items[i : i + size] for i in range(0, len(items), size)]
+
+
+def _submit_trials(run: _Run, gait: GaitSpec, planner: PlannerSpec, plan: PlanInfo) -> None:
+    """Submit the missing trials of a planned pair, in batches, for every scenario."""
+    spec, total = run.spec, run.progress.total
+    for scenario, indices in run.todo[(gait.name, planner.name)].items():
+        size = spec.batch_size or auto_batch_size(
+            _estimated_trial_s(plan, spec, gait, scenario), total, run.executor.workers
+        )
+        run.batch_sizes.append(size)
+        rel_dir = Path(series_relpath(run.db, spec.name, gait.name, planner.name, scenario, 0))
+        series_dir = (run.db.parent / rel_dir).parent
+        for chunk in _chunks(indices, size):
+            task = BatchTask(
+                campaign=spec.name,
+                gait=gait.name,
+                planner=planner.name,
+                scenario=spec.scenario(gait, scenario),
+                config_hash=plan.config_hash,
+                plan_path=str(plan.path.resolve()),
+                trials=tuple((i, trial_seed(spec.seed, i)) for i in chunk),
+                series_dir=str(series_dir) if run.executor.workers_write_series else None,
+            )
+            run.executor.submit(task, plan.arrays or {})
+
+
+def _plan_error_rows(run: _Run, plan: PlanInfo) -> list[TrialRow]:
+    rows = []
+    for scenario, indices in run.todo[(plan.gait, plan.planner)].items():
+        for i in indices:
+            rows.append(
+                TrialRow(
+                    campaign=run.spec.name,
+                    gait=plan.gait,
+                    planner=plan.planner,
+                    scenario=scenario,
+                    trial=i,
+                    seed=trial_seed(run.spec.seed, i),
+                    status="error",
+                    config_hash=plan.config_hash,
+                    version=run.version,
+                    error=plan.error,
+                )
+            )
+    return rows
+
+
+def _rows_of(run: _Run, outcome: BatchOutcome) -> list[TrialRow]:
+    """Store rows of a finished batch; writes the series files the worker did not write."""
+    from ..sim import save_trial
+
+    task, rows = outcome.task, []
+    for trial in outcome.trials:
+        rel = series_relpath(run.db, task.campaign, task.gait, task.planner, task.scenario.name,
+                             trial.trial)  # fmt: skip
+        if trial.status != "error" and not trial.written:
+            result = trial.result
+            atomic_write(run.db.parent / rel, lambda tmp, r=result: save_trial(r, tmp))
+        rows.append(
+            TrialRow(
+                campaign=task.campaign,
+                gait=task.gait,
+                planner=task.planner,
+                scenario=task.scenario.name,
+                trial=trial.trial,
+                seed=trial.seed,
+                status=trial.status,
+                config_hash=task.config_hash,
+                version=run.version,
+                metrics=trial.metrics,
+                error=trial.error,
+                runtime_s=trial.runtime_s,
+                series_path=None if trial.status == "error" else rel,
+            )
+        )
+        run.runtime_s += trial.runtime_s
+    return rows
+
+
+def _store(run: _Run, rows: list[TrialRow]) -> None:
+    run.store.insert_trials(rows)
+    run.progress.add(rows)
+
+
+def _drain(run: _Run, block: bool) -> None:
+    for outcome in run.executor.completed(block):
+        _store(run, _rows_of(run, outcome))
+
+
+def _execute(run: _Run) -> None:
+    """Plan each pair with work left and submit its trials; store results as they come."""
+    for gait in run.spec.gaits:
+        for planner in run.spec.planners:
+            if (gait.name, planner.name) not in run.todo:
+                continue
+            plan = _make_plan(run, gait, planner)
+            run.plans.append(plan)
+            if plan.status == "error":
+                _store(run, _plan_error_rows(run, plan))
+            else:
+                _submit_trials(run, gait, planner, plan)
+            _drain(run, block=False)
+    run.progress.set_stage(run.spec.name)
+    _drain(run, block=True)
+
+
+def _resolve_workers(spec: CampaignSpec, workers: int | None, executor: str) -> int:
+    if executor == "serial":
+        return 1
+    value = workers if workers is not None else spec.workers
+    if value is None:
+        return os.cpu_count() or 1
+    return check_int("workers", value, 1, MAX_WORKERS)
+
+
+def run_campaign(
+    spec: CampaignSpec | str | Path | Mapping[str, Any],
+    db_path: str | Path,
+    trials: int | None = None,
+    workers: int | None = None,
+    executor: str = "local",
+    address: str | None = None,
+    resume: bool = False,
+    planner: Planner | None = None,
+    progress: bool | Callable[[CampaignProgress], Any] = True,
+) -> CampaignSummary:
+    """Run (or resume) a Monte Carlo campaign into the SQLite database ``db_path``.
+
+    Args:
+        spec: a :class:`CampaignSpec`, a spec YAML path, a shipped spec name or a mapping.
+        db_path: the database; plans and trial series are written beside it.
+        trials: trials per cell instead of the spec's.
+        workers: worker processes instead of the spec's (default ``os.cpu_count()``).
+        executor: ``local`` (process pool), ``serial`` (in this process) or ``ray``.
+        address: Ray cluster address (``ray`` only; default: start a local Ray).
+        resume: complete a campaign already in the database (only missing trials are run).
+        planner: ``planner(config, mode)`` returning a plan (default :func:`default_planner`).
+        progress: a tqdm bar on stderr (True), nothing (False), or a callback.
+
+    Raises:
+        ConfigError: a bad spec, executor or worker count (before any work starts), or a resume
+            with a spec that differs from the stored one.
+        CampaignError: the database holds trials of this campaign and ``resume`` is False.
+    """
+    from .. import __version__
+
+    spec = load_campaign_spec(spec).with_trials(trials)
+    check_executor(executor, address)
+    n_workers = _resolve_workers(spec, workers, executor)
+    db = Path(db_path)
+    start = time.perf_counter()
+    with CampaignStore(db) as store:
+        _register(store, spec, resume, __version__)
+        remove_stale_temporaries(db)
+        store.drop_rows_without_series(spec.name)
+        todo = _missing(spec, store.done_keys(spec.name))
+        total = sum(len(ix) for cells in todo.values() for ix in cells.values())
+        skipped = len(spec.cells()) * spec.trials - total
+        bar = _Progress(progress, total, spec.name)
+        run = None
+        try:
+            pool = make_executor(executor, n_workers, address) if total else None
+            try:
+                run = _Run(spec, db, store, planner or default_planner, pool, bar, __version__,
+                           todo)  # fmt: skip
+                if total:
+                    _execute(run)
+            finally:
+                if pool is not None:
+                    pool.close()
+        finally:
+            bar.close()
+    return CampaignSummary(
+        name=spec.name,
+        db_path=db,
+        executor=executor,
+        workers=n_workers,
+        trials_per_cell=spec.trials,
+        ran=bar.done,
+        skipped=skipped,
+        counts=dict(bar.counts),
+        plans=tuple(run.plans) if run else (),
+        planning_s=sum(p.planning_s for p in run.plans) if run else 0.0,
+        wall_s=time.perf_counter() - start,
+        trial_runtime_s=run.runtime_s if run else 0.0,
+        batch_sizes=tuple(run.batch_sizes) if run else (),
+    )

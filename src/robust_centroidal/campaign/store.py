@@ -1,0 +1,435 @@
+"""The campaign store: one SQLite database (WAL mode) plus ``.npz`` files beside it.
+
+Layout for a database ``results.sqlite``::
+
+    results.sqlite                       the tables below
+    results_plans/<config_hash>.npz      one plan per (gait, planner) config (io.save_plan format)
+    results_trials/<campaign>/<gait>/<planner>/<scenario>/trial_00042.npz
+                                         the time series of one trial (sim.save_trial format)
+
+Schema (paths are relative to the database's folder)::
+
+    campaigns(name TEXT PRIMARY KEY,  spec TEXT    -- the campaign spec as JSON
+              created TEXT, updated TEXT,          -- ISO 8601, UTC
+              version TEXT)                        -- robust_centroidal.__version__ at creation
+    plans(gait TEXT, planner TEXT, config_hash TEXT,   UNIQUE(gait, planner, config_hash)
+          path TEXT,                               -- the plan .npz
+          status TEXT,                             -- converged | not_converged | error
+          error TEXT, planning_s REAL, created TEXT, version TEXT)
+    trials(id INTEGER PRIMARY KEY,
+           campaign TEXT, gait TEXT, planner TEXT, scenario TEXT,
+           trial INTEGER,                          -- index 0 .. trials-1 in its cell
+           seed INTEGER,                           -- spec.trial_seed(campaign seed, trial)
+           status TEXT,                            -- ok | fell | error
+           error TEXT,                             -- exception type and message (error rows)
+           fell INTEGER, fall_time REAL,           -- fall_time NULL unless the robot fell
+           slippage REAL, slip_deviation_integral REAL, slip_ncs_final REAL,
+           tracking_cost REAL, tracking_ncs_final REAL, max_tangential_ratio REAL,
+           slip_time REAL, non_foot_contact INTEGER, n_steps INTEGER,
+           knots_tracked INTEGER, knots_planned INTEGER,   -- TrialResult.metrics, one column each
+           metrics TEXT,                           -- every metric as JSON (also future ones)
+           runtime_s REAL,                         -- trial wall time in its worker (with saving)
+           version TEXT, config_hash TEXT,         -- package version, the plan's config hash
+           series_path TEXT,                       -- the trial .npz (NULL for error rows)
+           created TEXT,
+           UNIQUE(campaign, gait, planner, scenario, trial))
+
+Crash safety: a trial's ``.npz`` is written to a temporary file, flushed to disk and renamed into
+place (``os.replace``) before its row is inserted; rows are inserted only by the main process, a
+batch of rows in one transaction with ``INSERT OR IGNORE``. A crash or ``kill -9`` at any point
+leaves either no row (the trial is redone on resume, its file overwritten) or a complete row whose
+file exists. Error rows (a trial that raised) count as done and are not retried.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import sqlite3
+import time
+from collections.abc import Callable, Iterator, Sequence
+from contextlib import contextmanager
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+#: Metric columns of the ``trials`` table and their SQLite types (TrialResult.metrics keys).
+METRIC_COLUMNS: tuple[tuple[str, str], ...] = (
+    ("fell", "INTEGER"),
+    ("fall_time", "REAL"),
+    ("slippage", "REAL"),
+    ("slip_deviation_integral", "REAL"),
+    ("slip_ncs_final", "REAL"),
+    ("tracking_cost", "REAL"),
+    ("tracking_ncs_final", "REAL"),
+    ("max_tangential_ratio", "REAL"),
+    ("slip_time", "REAL"),
+    ("non_foot_contact", "INTEGER"),
+    ("n_steps", "INTEGER"),
+    ("knots_tracked", "INTEGER"),
+    ("knots_planned", "INTEGER"),
+)
+METRIC_NAMES = tuple(name for name, _ in METRIC_COLUMNS)
+#: Metrics that are NULL by design in a complete row (fall_time: the robot did not fall).
+NULLABLE_METRICS = ("fall_time",)
+TRIAL_STATUSES = ("ok", "fell", "error")
+
+_SCHEMA = f"""
+CREATE TABLE IF NOT EXISTS campaigns (
+    name TEXT PRIMARY KEY,
+    spec TEXT NOT NULL,
+    created TEXT NOT NULL,
+    updated TEXT NOT NULL,
+    version TEXT NOT NULL
+);
+CREATE TABLE IF NOT EXISTS plans (
+    gait TEXT NOT NULL,
+    planner TEXT NOT NULL,
+    config_hash TEXT NOT NULL,
+    path TEXT,
+    status TEXT NOT NULL CHECK (status IN ('converged', 'not_converged', 'error')),
+    error TEXT,
+    planning_s REAL,
+    created TEXT NOT NULL,
+    version TEXT NOT NULL,
+    UNIQUE (gait, planner, config_hash)
+);
+CREATE TABLE IF NOT EXISTS trials (
+    id INTEGER PRIMARY KEY,
+    campaign TEXT NOT NULL,
+    gait TEXT NOT NULL,
+    planner TEXT NOT NULL,
+    scenario TEXT NOT NULL,
+    trial INTEGER NOT NULL,
+    seed INTEGER NOT NULL,
+    status TEXT NOT NULL CHECK (status IN ('ok', 'fell', 'error')),
+    error TEXT,
+    {", ".join(f"{name} {kind}" for name, kind in METRIC_COLUMNS)},
+    metrics TEXT,
+    runtime_s REAL,
+    version TEXT NOT NULL,
+    config_hash TEXT NOT NULL,
+    series_path TEXT,
+    created TEXT NOT NULL,
+    UNIQUE (campaign, gait, planner, scenario, trial)
+);
+"""
+
+_TRIAL_COLUMNS = (
+    "campaign",
+    "gait",
+    "planner",
+    "scenario",
+    "trial",
+    "seed",
+    "status",
+    "error",
+    *METRIC_NAMES,
+    "metrics",
+    "runtime_s",
+    "version",
+    "config_hash",
+    "series_path",
+    "created",
+)
+_INSERT_TRIAL = (
+    f"INSERT OR IGNORE INTO trials ({', '.join(_TRIAL_COLUMNS)}) "
+    f"VALUES ({', '.join('?' for _ in _TRIAL_COLUMNS)})"
+)
+
+CellKey = tuple[str, str, str, int]
+
+
+def now_iso() -> str:
+    """Current UTC time, ISO 8601 to the second."""
+    return time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())
+
+
+def plans_dir(db_path: str | Path) -> Path:
+    """Folder of the plan files of a database."""
+    db = Path(db_path)
+    return db.parent / f"{db.stem}_plans"
+
+
+def trials_dir(db_path: str | Path) -> Path:
+    """Folder of the trial files of a database."""
+    db = Path(db_path)
+    return db.parent / f"{db.stem}_trials"
+
+
+def series_relpath(
+    db_path: str | Path, campaign: str, gait: str, planner: str, scenario: str, trial: int
+) -> str:
+    """Path of a trial's ``.npz``, relative to the database's folder (POSIX separators)."""
+    name = f"{Path(db_path).stem}_trials/{campaign}/{gait}/{planner}/{scenario}"
+    return f"{name}/trial_{trial:05d}.npz"
+
+
+def _fsync_path(path: Path, directory: bool = False) -> None:
+    flags = os.O_RDONLY | (getattr(os, "O_DIRECTORY", 0) if directory else 0)
+    try:
+        fd = os.open(path, flags)
+    except OSError:  # e.g. directories cannot be opened on some platforms
+        return
+    try:
+        os.fsync(fd)
+    except OSError:
+        pass
+    finally:
+        os.close(fd)
+
+
+def atomic_write(path: str | Path, write: Callable[[Path], Any]) -> Path:
+    """Write a ``.npz`` with ``write(tmp_path)``, flush it, then rename it to ``path``.
+
+    The temporary file sits in the same folder (``.<stem>.<pid>.tmp.npz``), so that the rename is
+    atomic: readers see the old file or the whole new one, never a part.
+    """
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.stem}.{os.getpid()}.tmp.npz")
+    try:
+        write(tmp)
+        _fsync_path(tmp)
+        os.replace(tmp, path)
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
+    _fsync_path(path.parent, directory=True)
+    return path
+
+
+def remove_stale_temporaries(db_path: str | Path) -> int:
+    """Delete temporary files left by a crash under the plan and trial folders; their count."""
+    count = 0
+    for root in (plans_dir(db_path), trials_dir(db_path)):
+        if root.is_dir():
+            for tmp in root.rglob(".*.tmp.npz"):
+                tmp.unlink(missing_ok=True)
+                count += 1
+    return count
+
+
+def _json_value(value: Any) -> Any:
+    if hasattr(value, "item"):
+        return value.item()
+    return value
+
+
+@dataclass(frozen=True)
+class TrialRow:
+    """One row of the ``trials`` table (see the module docstring)."""
+
+    campaign: str
+    gait: str
+    planner: str
+    scenario: str
+    trial: int
+    seed: int
+    status: str
+    config_hash: str
+    version: str
+    metrics: dict[str, Any] = field(default_factory=dict)
+    error: str | None = None
+    runtime_s: float | None = None
+    series_path: str | None = None
+
+    @property
+    def key(self) -> CellKey:
+        return (self.gait, self.planner, self.scenario, self.trial)
+
+    def values(self) -> tuple[Any, ...]:
+        """Values in the order of the INSERT statement."""
+        metrics = {k: _json_value(v) for k, v in self.metrics.items()}
+        head = (
+            self.campaign,
+            self.gait,
+            self.planner,
+            self.scenario,
+            int(self.trial),
+            int(self.seed),
+            self.status,
+            self.error,
+        )
+        tail = (
+            json.dumps(metrics) if metrics else None,
+            self.runtime_s,
+            self.version,
+            self.config_hash,
+            self.series_path,
+            now_iso(),
+        )
+        return head + tuple(_metric_value(metrics.get(k)) for k in METRIC_NAMES) + tail
+
+
+def _metric_value(value: Any) -> Any:
+    if isinstance(value, bool):
+        return int(value)
+    return value
+
+
+class CampaignStore:
+    """Connection to a campaign database; creates the schema when it is missing.
+
+    Only one process should write (the campaign's main process); readers may open it at any time
+    (WAL mode lets them read while it writes).
+    """
+
+    def __init__(self, path: str | Path, create: bool = True) -> None:
+        self.path = Path(path)
+        if not create and not self.path.is_file():
+            raise FileNotFoundError(f"campaign database {self.path} does not exist")
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        self.conn = sqlite3.connect(self.path, timeout=60.0, isolation_level=None)
+        self.conn.row_factory = sqlite3.Row
+        self.conn.execute("PRAGMA journal_mode=WAL")
+        self.conn.execute("PRAGMA synchronous=NORMAL")
+        if create:
+            self.conn.executescript(_SCHEMA)
+
+    def close(self) -> None:
+        self.conn.close()
+
+    def __enter__(self) -> CampaignStore:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    @contextmanager
+    def transaction(self) -> Iterator[sqlite3.Connection]:
+        """``BEGIN IMMEDIATE`` ... ``COMMIT``, rolled back on any exception."""
+        self.conn.execute("BEGIN IMMEDIATE")
+        try:
+            yield self.conn
+        except BaseException:
+            self.conn.execute("ROLLBACK")
+            raise
+        self.conn.execute("COMMIT")
+
+    def has_table(self, name: str) -> bool:
+        row = self.conn.execute(
+            "SELECT 1 FROM sqlite_master WHERE type = 'table' AND name = ?", (name,)
+        ).fetchone()
+        return row is not None
+
+    # -- campaigns ---------------------------------------------------------------------------
+
+    def campaigns(self) -> list[dict[str, Any]]:
+        """Every campaign row, the spec parsed, in creation order."""
+        if not self.has_table("campaigns"):
+            return []
+        rows = self.conn.execute("SELECT * FROM campaigns ORDER BY created, name").fetchall()
+        return [{**dict(r), "spec": json.loads(r["spec"])} for r in rows]
+
+    def campaign(self, name: str) -> dict[str, Any] | None:
+        """The campaign row ``name`` (spec parsed) or None."""
+        return next((c for c in self.campaigns() if c["name"] == name), None)
+
+    def save_campaign(self, name: str, spec: dict[str, Any], version: str) -> None:
+        """Insert the campaign, or update its spec (keeping ``created`` and ``version``)."""
+        stamp = now_iso()
+        with self.transaction() as conn:
+            conn.execute(
+                "INSERT INTO campaigns (name, spec, created, updated, version) "
+                "VALUES (?, ?, ?, ?, ?) "
+                "ON CONFLICT(name) DO UPDATE SET spec = excluded.spec, updated = excluded.updated",
+                (name, json.dumps(spec), stamp, stamp, version),
+            )
+
+    # -- plans -------------------------------------------------------------------------------
+
+    def plan(self, gait: str, planner: str, config_hash: str) -> dict[str, Any] | None:
+        row = self.conn.execute(
+            "SELECT * FROM plans WHERE gait = ? AND planner = ? AND config_hash = ?",
+            (gait, planner, config_hash),
+        ).fetchone()
+        return dict(row) if row else None
+
+    def plans(self) -> list[dict[str, Any]]:
+        return [dict(r) for r in self.conn.execute("SELECT * FROM plans ORDER BY rowid")]
+
+    def save_plan(
+        self,
+        gait: str,
+        planner: str,
+        config_hash: str,
+        *,
+        path: str | None,
+        status: str,
+        version: str,
+        error: str | None = None,
+        planning_s: float | None = None,
+    ) -> None:
+        """Insert or replace the plan record of (gait, planner, config_hash)."""
+        with self.transaction() as conn:
+            conn.execute(
+                "INSERT INTO plans (gait, planner, config_hash, path, status, error, planning_s, "
+                "created, version) VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?) "
+                "ON CONFLICT(gait, planner, config_hash) DO UPDATE SET path = excluded.path, "
+                "status = excluded.status, error = excluded.error, "
+                "planning_s = excluded.planning_s, created = excluded.created, "
+                "version = excluded.version",
+                (gait, planner, config_hash, path, status, error, planning_s, now_iso(), version),
+            )
+
+    # -- trials ------------------------------------------------------------------------------
+
+    def count_trials(self, campaign: str) -> int:
+        row = self.conn.execute("SELECT COUNT(*) FROM trials WHERE campaign = ?", (campaign,))
+        return int(row.fetchone()[0])
+
+    def done_keys(self, campaign: str) -> set[CellKey]:
+        """(gait, planner, scenario, trial) of every row of the campaign."""
+        rows = self.conn.execute(
+            "SELECT gait, planner, scenario, trial FROM trials WHERE campaign = ?", (campaign,)
+        )
+        return {(g, p, s, int(t)) for g, p, s, t in rows}
+
+    def drop_rows_without_series(self, campaign: str) -> int:
+        """Delete ok / fell rows whose series file is gone (so they are redone); their count."""
+        rows = self.conn.execute(
+            "SELECT id, series_path FROM trials WHERE campaign = ? AND status != 'error'",
+            (campaign,),
+        ).fetchall()
+        root = self.path.parent
+        gone = [
+            r["id"] for r in rows if not r["series_path"] or not (root / r["series_path"]).is_file()
+        ]
+        if gone:
+            with self.transaction() as conn:
+                conn.executemany("DELETE FROM trials WHERE id = ?", [(i,) for i in gone])
+        return len(gone)
+
+    def insert_trials(self, rows: Sequence[TrialRow]) -> int:
+        """Insert rows in one transaction (existing keys are kept); the number inserted."""
+        if not rows:
+            return 0
+        with self.transaction() as conn:
+            before = conn.total_changes
+            conn.executemany(_INSERT_TRIAL, [r.values() for r in rows])
+            return conn.total_changes - before
+
+    def trials(self, campaign: str | None = None) -> list[dict[str, Any]]:
+        """Trial rows as dicts, ordered by cell and index."""
+        query = "SELECT * FROM trials"
+        args: tuple[Any, ...] = ()
+        if campaign is not None:
+            query += " WHERE campaign = ?"
+            args = (campaign,)
+        query += " ORDER BY campaign, gait, planner, scenario, trial"
+        return [dict(r) for r in self.conn.execute(query, args)]
+
+    def cell_counts(self, campaign: str) -> dict[tuple[str, str, str], dict[str, Any]]:
+        """Per (gait, planner, scenario): counts per status and the mean metrics of run trials."""
+        rows = self.conn.execute(
+            "SELECT gait, planner, scenario, "
+            "SUM(status = 'ok') AS ok, SUM(status = 'fell') AS fell, "
+            "SUM(status = 'error') AS error, COUNT(*) AS done, "
+            "AVG(CASE WHEN status != 'error' THEN slippage END) AS mean_slippage, "
+            "AVG(CASE WHEN status != 'error' THEN tracking_cost END) AS mean_tracking_cost, "
+            "SUM(runtime_s) AS runtime_s "
+            "FROM trials WHERE campaign = ? GROUP BY gait, planner, scenario",
+            (campaign,),
+        )
+        return {(r["gait"], r["planner"], r["scenario"]): dict(r) for r in rows}

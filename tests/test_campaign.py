@@ -1,0 +1,295 @@
+"""Monte Carlo campaigns: spec validation, crash-safe store, resume, executors, status.
+
+The campaigns here are tiny (one gait of 25 knots, flat ground, a few trials). They plan with the
+whole-body pipeline when it is installed and with synthetic standing plans otherwise.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import sqlite3
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from robust_centroidal.campaign import (
+    METRIC_NAMES,
+    NULLABLE_METRICS,
+    CampaignError,
+    CampaignStore,
+    campaign_status,
+    default_planner,
+    format_status,
+    load_campaign_spec,
+    run_campaign,
+    synthetic_planner,
+    trial_seed,
+    whole_body_available,
+)
+from robust_centroidal.errors import ConfigError
+
+pytestmark = pytest.mark.integration
+
+#: A 25-knot trot (0.25 s): short trials.
+SHORT_GAIT = {"gait": {"n_steps": 1, "step_knots": 5, "support_knots": 5}}
+PLANNER_NAME = "default" if whole_body_available() else "synthetic"
+PLANNER = default_planner if whole_body_available() else synthetic_planner
+
+
+def tiny_spec(name: str = "tiny", trials: int = 2, **extra: object) -> dict:
+    """One gait, nominal and stochastic planners, flat ground, pushes early enough to matter."""
+    spec = {
+        "name": name,
+        "gaits": ["solo12_trot"],
+        "planners": [
+            {"name": "nominal", "mode": "nominal", "overrides": SHORT_GAIT},
+            {"name": "stochastic", "mode": "stochastic", "overrides": SHORT_GAIT},
+        ],
+        "scenarios": ["flat"],
+        "trials": trials,
+        "seed": 7,
+        "simulation": {"push_start_min": 0.05, "push_duration": 0.1, "push_sigma": 30.0},
+    }
+    spec.update(extra)
+    return spec
+
+
+def rows_of(db: Path) -> list[dict]:
+    with CampaignStore(db, create=False) as store:
+        return store.trials()
+
+
+def metrics_by_key(db: Path) -> dict[tuple, tuple]:
+    return {
+        (r["gait"], r["planner"], r["scenario"], r["trial"]): (
+            r["status"],
+            r["seed"],
+            *(r[m] for m in METRIC_NAMES),
+        )
+        for r in rows_of(db)
+    }
+
+
+def assert_complete(db: Path, spec: dict) -> None:
+    """Every trial once, complete rows, every series file present and loadable."""
+    rows = rows_of(db)
+    n_cells = len(spec["gaits"]) * len(spec["planners"]) * len(spec["scenarios"])
+    keys = [(r["gait"], r["planner"], r["scenario"], r["trial"]) for r in rows]
+    assert len(keys) == len(set(keys)) == n_cells * spec["trials"]
+    for row in rows:
+        assert row["seed"] == trial_seed(spec["seed"], row["trial"])
+        assert row["status"] in ("ok", "fell"), row["error"]
+        for name in METRIC_NAMES:
+            if name not in NULLABLE_METRICS:
+                assert row[name] is not None, (name, row)
+        assert (row["fall_time"] is not None) == (row["status"] == "fell")
+        assert row["runtime_s"] > 0 and row["version"] and row["config_hash"]
+        path = db.parent / row["series_path"]
+        with np.load(path) as data:
+            meta = json.loads(str(data["meta"]))
+            assert data["t"].size > 1
+        assert meta["seed"] == row["seed"]
+        assert meta["metrics"]["slippage"] == pytest.approx(row["slippage"])
+
+
+def test_paper_spec_loads():
+    spec = load_campaign_spec("paper")
+    assert [g.name for g in spec.gaits] == ["solo12_trot", "solo12_bound"]
+    assert [p.mode for p in spec.planners] == ["nominal", "stochastic"]
+    assert spec.scenarios == ("flat", "debris") and spec.trials == 100
+    assert len(spec.cells()) == 8
+    json.dumps(spec.to_dict())
+    assert spec.with_trials(5).trials == 5
+
+
+def test_trial_seeds_depend_on_base_and_index_only():
+    seeds = [trial_seed(3, i) for i in range(50)]
+    assert seeds == [trial_seed(3, i) for i in range(50)]
+    assert len(set(seeds)) == 50 and all(0 <= s < 2**32 for s in seeds)
+    assert trial_seed(4, 0) != trial_seed(3, 0)
+
+
+@pytest.mark.parametrize(
+    ("change", "message"),
+    [
+        ({"trials": 0}, "campaign.trials must be >= 1, got 0"),
+        ({"seed": -1}, "campaign.seed must be"),
+        ({"scenarios": ["rocky"]}, "campaign.scenarios[0] must be one of flat, debris"),
+        ({"planners": ["robust"]}, "campaign.planners[0].mode must be one of nominal, stochastic"),
+        ({"planners": [{"name": "a", "mode": "nominal", "extra": 1}]}, "unknown key(s)"),
+        (
+            {"planners": [{"name": "a", "mode": "nominal", "overrides": {"cost": {"com": -1}}}]},
+            "cost.com must be >= 0",
+        ),
+        ({"gaits": ["solo12_gallop"]}, "campaign.gaits[0]: unknown config 'solo12_gallop'"),
+        ({"gaits": []}, "campaign.gaits must be a non-empty list"),
+        ({"simulation": {"push_sigma": -1.0}}, "scenario.push_sigma must be in"),
+        ({"simulation": {"gravity": 1.0}}, "unknown key(s) in campaign.simulation: gravity"),
+        ({"batch_size": 0}, "campaign.batch_size must be"),
+        ({"workerz": 2}, "unknown campaign key(s): workerz"),
+        ({"name": "a b"}, "campaign.name must be a name"),
+    ],
+)
+def test_bad_spec_field_fails_before_any_work(tmp_path, change, message):
+    db = tmp_path / "bad.sqlite"
+    with pytest.raises(ConfigError) as info:
+        run_campaign(tiny_spec(**change), db, executor="serial", progress=False)
+    assert message in str(info.value)
+    assert not db.exists() and not list(tmp_path.iterdir())
+
+
+def test_bad_run_options_fail_before_any_work(tmp_path):
+    db = tmp_path / "bad.sqlite"
+    with pytest.raises(ConfigError, match="executor must be one of local, serial, ray"):
+        run_campaign(tiny_spec(), db, executor="slurm", progress=False)
+    with pytest.raises(ConfigError, match="workers must be"):
+        run_campaign(tiny_spec(), db, workers=0, progress=False)
+    with pytest.raises(ConfigError, match="campaign.trials must be"):
+        run_campaign(tiny_spec(), db, trials=-3, progress=False)
+    assert not db.exists()
+
+
+_KILLED_SCRIPT = """
+import json, sys
+from robust_centroidal.campaign import default_planner, run_campaign, synthetic_planner
+planner = synthetic_planner if sys.argv[3] == "synthetic" else default_planner
+run_campaign(json.loads(sys.argv[1]), sys.argv[2], executor="local", workers=1,
+             planner=planner, progress=False)
+"""
+
+
+def _count_rows(db: Path) -> int:
+    if not db.exists():
+        return 0
+    try:
+        with sqlite3.connect(db, timeout=1.0) as conn:
+            return conn.execute("SELECT COUNT(*) FROM trials").fetchone()[0]
+    except sqlite3.OperationalError:  # schema not created yet
+        return 0
+
+
+def _run_until_rows(spec: dict, db: Path, timeout_s: float = 60.0) -> int:
+    """Start a campaign in a subprocess and SIGKILL it once some rows exist; rows at the kill."""
+    proc = subprocess.Popen(
+        [sys.executable, "-c", _KILLED_SCRIPT, json.dumps(spec), str(db), PLANNER_NAME],
+        start_new_session=True,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+    )
+    try:
+        deadline = time.monotonic() + timeout_s
+        while (rows := _count_rows(db)) == 0 and proc.poll() is None:
+            assert time.monotonic() < deadline, "no trial stored in time"
+            time.sleep(0.02)
+        os.kill(proc.pid, signal.SIGKILL)
+        proc.wait(timeout=10)
+        assert proc.returncode == -signal.SIGKILL, proc.stderr.read().decode()
+        return rows
+    finally:
+        try:  # the pool worker exits by itself (it watches its parent); make sure anyway
+            os.killpg(proc.pid, signal.SIGKILL)
+        except ProcessLookupError:
+            pass
+        proc.stderr.close()
+
+
+def test_sigkill_mid_campaign_then_resume(tmp_path):
+    spec = tiny_spec("killed", trials=8, batch_size=1)
+    db = tmp_path / "results.sqlite"
+    rows_at_kill = _run_until_rows(spec, db)
+    total = 2 * spec["trials"]
+    assert 0 < rows_at_kill < total
+
+    status = campaign_status(db)["campaigns"][0]
+    assert status["name"] == "killed" and 0 < status["totals"]["missing"] < total
+    with pytest.raises(CampaignError, match="resume"):
+        run_campaign(spec, db, executor="serial", planner=PLANNER, progress=False)
+
+    summary = run_campaign(
+        spec, db, executor="serial", resume=True, planner=PLANNER, progress=False
+    )
+    assert summary.ran + summary.skipped == total and summary.ran < total
+    assert not any(p.planned for p in summary.plans), "resume must reuse the stored plans"
+    assert_complete(db, spec)
+    assert not list(tmp_path.rglob("*.tmp.npz"))
+
+    again = run_campaign(spec, db, resume=True, planner=PLANNER, progress=False)
+    assert again.ran == 0 and again.skipped == total
+    status = campaign_status(db)["campaigns"][0]
+    assert status["totals"] == {
+        "trials": total, "done": total, "missing": 0,
+        "ok": status["totals"]["ok"], "fell": status["totals"]["fell"], "error": 0,
+    }  # fmt: skip
+
+
+def test_executors_give_the_same_metrics(tmp_path):
+    spec = tiny_spec("same", trials=2, batch_size=1)
+    serial, local = tmp_path / "serial.sqlite", tmp_path / "local.sqlite"
+    run_campaign(spec, serial, executor="serial", planner=PLANNER, progress=False)
+    events = []
+    run_campaign(spec, local, executor="local", workers=2, planner=PLANNER, progress=events.append)
+    assert_complete(local, spec)
+    assert events[-1].done == events[-1].total == 4
+    reference = metrics_by_key(serial)
+    assert metrics_by_key(local) == reference
+
+    # Common random numbers: trial i of both planners met the same push.
+    pushes = {}
+    for row in rows_of(local):
+        with np.load(local.parent / row["series_path"]) as data:
+            meta = json.loads(str(data["meta"]))
+        pushes.setdefault(row["trial"], []).append(meta["disturbance"]["push"])
+    assert all(p[0] == p[1] for p in pushes.values())
+    assert pushes[0] != pushes[1]
+
+    pytest.importorskip("ray", reason="ray is not installed: the Ray executor is not tested")
+    ray_db = tmp_path / "ray.sqlite"
+    run_campaign(spec, ray_db, executor="ray", workers=2, planner=PLANNER, progress=False)
+    assert metrics_by_key(ray_db) == reference
+
+
+def _fragile_planner(config, mode):
+    """Plans that break: a planner that raises, and a plan whose nq does not fit the robot."""
+    if config.gait.step_height == 0.05:
+        raise RuntimeError("planner exploded")
+    plan = synthetic_planner(config, mode)
+    if mode == "stochastic":
+        import dataclasses
+
+        pad = lambda a: np.hstack([a, np.zeros((a.shape[0], 1))])  # noqa: E731
+        plan = dataclasses.replace(plan, q=pad(plan.q), v=pad(plan.v), tau=pad(plan.tau))
+    return plan
+
+
+def test_errors_are_recorded_and_the_campaign_finishes(tmp_path):
+    crash = {"gait": {**SHORT_GAIT["gait"], "step_height": 0.05}}
+    spec = tiny_spec("fragile", trials=2)
+    spec["planners"].append({"name": "crash", "mode": "nominal", "overrides": crash})
+    db = tmp_path / "fragile.sqlite"
+    summary = run_campaign(spec, db, executor="serial", planner=_fragile_planner, progress=False)
+    assert summary.ran == 6 and summary.counts["error"] == 4
+    by_planner = {}
+    for row in rows_of(db):
+        by_planner.setdefault(row["planner"], []).append(row)
+    assert {r["status"] for r in by_planner["nominal"]} <= {"ok", "fell"}
+    for row in by_planner["stochastic"]:
+        assert row["status"] == "error" and "nq=19" in row["error"]
+        assert row["series_path"] is None and row["slippage"] is None
+    for row in by_planner["crash"]:
+        assert row["status"] == "error" and "planner exploded" in row["error"]
+    plans = {p["planner"]: p for p in campaign_status(db)["plans"]}
+    assert plans["crash"]["status"] == "error" and plans["nominal"]["status"] == "converged"
+
+    status = campaign_status(db)
+    cells = {c["planner"]: c for c in status["campaigns"][0]["cells"]}
+    assert cells["stochastic"]["error"] == 2 and cells["stochastic"]["missing"] == 0
+    assert cells["nominal"]["ok"] + cells["nominal"]["fell"] == 2
+    assert cells["nominal"]["mean_slippage"] is not None
+    table = format_status(status)
+    assert "campaign fragile" in table and "crash" in table and "6/6 trials" in table
