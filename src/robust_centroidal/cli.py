@@ -137,6 +137,133 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def _add_campaign(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "campaign",
+        help="run (or resume) a Monte Carlo campaign into an SQLite database",
+        description=(
+            "Plan every (gait, planner) of a campaign spec once, simulate its trials in every "
+            "scenario with common random numbers, and store one row per trial in an SQLite "
+            "database (time series in .npz files beside it). Interrupted campaigns resume with "
+            "--resume without redoing or duplicating finished trials. With --status, print what "
+            "a database holds and what is missing."
+        ),
+    )
+    p.add_argument("spec", nargs="?", help="campaign spec YAML, or a shipped name (paper)")
+    p.add_argument("--out", type=Path, help="database to write (results.sqlite)")
+    p.add_argument("--trials", type=int, help="trials per cell (default: the spec's)")
+    p.add_argument("--workers", type=int, help="worker processes (default: CPU count)")
+    p.add_argument("--executor", choices=["local", "ray", "serial"], default="local")
+    p.add_argument("--address", help="Ray cluster address (with --executor ray)")
+    p.add_argument("--resume", action="store_true", help="finish a campaign already in --out")
+    p.add_argument("--status", type=Path, metavar="DB", help="print the state of a database")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.set_defaults(func=_cmd_campaign)
+
+
+def _cmd_campaign(args: argparse.Namespace) -> int:
+    from .campaign import campaign_status, format_status, run_campaign
+    from .errors import ConfigError
+
+    if args.status is not None:
+        print(format_status(campaign_status(args.status)))
+        return EXIT_OK
+    if args.spec is None or args.out is None:
+        raise ConfigError("campaign needs a SPEC and --out DB (or --status DB)")
+    summary = run_campaign(
+        args.spec,
+        args.out,
+        trials=args.trials,
+        workers=args.workers,
+        executor=args.executor,
+        address=args.address,
+        resume=args.resume,
+        progress=not args.no_progress,
+    )
+    c = summary.counts
+    print(
+        f"campaign {summary.name}: {summary.ran} trials run ({summary.skipped} already done), "
+        f"{c.get('ok', 0)} ok, {c.get('fell', 0)} fell, {c.get('error', 0)} error, "
+        f"{summary.wall_s:.1f} s"
+    )
+    print(format_status(campaign_status(args.out)))
+    return EXIT_OK
+
+
+def _add_report(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "report",
+        help="figures and tables of a campaign database",
+        description=(
+            "Write the paper's figures (force ratios of the plans, normalized cumulative "
+            "slippage and tracking cost of the trials), outcome counts, a summary table with "
+            "paired statistics (summary.md, summary.csv) and an index.md that ties them together."
+        ),
+    )
+    p.add_argument("db", type=Path, help="campaign database (results.sqlite)")
+    p.add_argument("--out", type=Path, required=True, help="report folder")
+    p.set_defaults(func=_cmd_report)
+
+
+def _cmd_report(args: argparse.Namespace) -> int:
+    from .report import build_report
+
+    index = build_report(args.db, args.out)
+    print((args.out / "summary.md").read_text(), end="")
+    print(f"wrote {index}")
+    return EXIT_OK
+
+
+def _add_reproduce(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "reproduce",
+        help="plan, simulate and report the paper's study in one command",
+        description=(
+            "Reproduce the study of Gazar et al. 2022 (§4): trot and bound, nominal and "
+            "stochastic SCP, flat ground with pushes and debris with pushes. Writes "
+            "OUT/results.sqlite and the report in OUT/report/. Running it again on the same "
+            "folder finishes what is missing."
+        ),
+    )
+    p.add_argument("--out", type=Path, required=True, help="study folder")
+    p.add_argument("--trials", type=int, default=100, help="trials per cell (default: 100)")
+    p.add_argument("--workers", type=int, help="worker processes (default: CPU count)")
+    p.add_argument("--seed", type=int, help="base seed (default: the paper spec's)")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.set_defaults(func=_cmd_reproduce)
+
+
+def _cmd_reproduce(args: argparse.Namespace) -> int:
+    import dataclasses
+
+    from .campaign import campaign_status, format_status, load_campaign_spec, run_campaign
+    from .config import check_int
+    from .report import build_report
+
+    spec = load_campaign_spec("paper")
+    if args.seed is not None:
+        spec = dataclasses.replace(spec, seed=check_int("--seed", args.seed, 0))
+    spec = spec.with_trials(args.trials)
+    args.out.mkdir(parents=True, exist_ok=True)
+    db = args.out / "results.sqlite"
+    summary = run_campaign(
+        spec,
+        db,
+        workers=args.workers,
+        resume=db.exists(),
+        progress=not args.no_progress,
+    )
+    print(
+        f"campaign: {summary.ran} trials run, {summary.skipped} already done, "
+        f"{summary.wall_s:.1f} s"
+    )
+    print(format_status(campaign_status(db)))
+    index = build_report(db, args.out / "report")
+    print((args.out / "report" / "summary.md").read_text(), end="")
+    print(f"report: {index}")
+    return EXIT_OK
+
+
 def build_parser() -> argparse.ArgumentParser:
     from . import __version__
 
@@ -152,12 +279,10 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     _add_plan(sub)
     _add_simulate(sub)
-    for extra in _EXTRA_COMMANDS:
-        extra(sub)
+    _add_campaign(sub)
+    _add_report(sub)
+    _add_reproduce(sub)
     return parser
-
-
-_EXTRA_COMMANDS: list = []
 
 
 def main(argv: Sequence[str] | None = None) -> int:
