@@ -150,12 +150,15 @@ class ScpSettings:
     ``|kappa - kappa^j|`` over ``trust_radius`` (15, 16g). A step is accepted when the ratio of
     actual to predicted merit decrease exceeds ``ratio_accept``; the radius grows by
     ``radius_grow`` when it exceeds ``ratio_good`` and shrinks by ``radius_shrink`` on rejection.
-    Converged: dynamics defect <= ``defect_tol`` and relative predicted decrease <= ``cost_tol``.
+    Converged: dynamics defect <= ``defect_tol``, summed violation of the friction and
+    reachability rows (with their back-offs) <= ``constraint_tol`` (N and m), and relative
+    predicted decrease <= ``cost_tol``.
     """
 
     max_iterations: int = 30
     defect_tol: float = 1e-9
     cost_tol: float = 1e-6
+    constraint_tol: float = 1e-6
     trust_radius: float = 0.05
     trust_weight: float = 1e2
     ratio_accept: float = 0.1
@@ -169,6 +172,7 @@ class ScpSettings:
         check_int("scp.max_iterations", self.max_iterations, 1, 10000)
         check_range("scp.defect_tol", self.defect_tol, 0.0, 1.0, lo_open=True)
         check_range("scp.cost_tol", self.cost_tol, 0.0, 1.0, lo_open=True)
+        check_range("scp.constraint_tol", self.constraint_tol, 0.0, 1.0, lo_open=True)
         check_range("scp.trust_radius", self.trust_radius, 0.0, lo_open=True)
         check_range("scp.trust_weight", self.trust_weight, 0.0, lo_open=True)
         check_range("scp.ratio_accept", self.ratio_accept, 0.0, 1.0, hi_open=True)

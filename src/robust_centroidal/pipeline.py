@@ -144,7 +144,8 @@ def wholebody_options(config: PlannerConfig) -> WholeBodyOptions:
     unknown = sorted(set(data) - set(_WB_KEYS))
     if unknown:
         raise ConfigError(
-            f"unknown key(s) in 'wholebody': {', '.join(unknown)}; valid keys: {', '.join(_WB_KEYS)}"
+            f"unknown key(s) in 'wholebody': {', '.join(unknown)}; "
+            f"valid keys: {', '.join(_WB_KEYS)}"
         )
     base = WholeBodyWeights.for_gait(config.gait.type)
     weights = WholeBodyWeights.from_dict(data.get("weights") or {}, base)
@@ -193,8 +194,10 @@ def _plan_whole_body(
             }
         )
         log.info("alternation round %d: consensus %s", r + 1, consensus)
-        if best is not None and best[2] is not None and (
-            consensus["com_rms"] >= best[3]["com_rms"]
+        if (
+            best is not None
+            and best[2] is not None
+            and (consensus["com_rms"] >= best[3]["com_rms"])
         ):
             break
         best = (ocp, scp, track, consensus)

@@ -231,7 +231,7 @@ def solve_scp(
             if ratio >= settings.ratio_good:
                 radius *= settings.radius_grow
                 prox = prox / 10.0 if prox > 1e-6 else 0.0
-            if small and dmax_c <= settings.defect_tol and viol_c <= settings.defect_tol:
+            if small and dmax_c <= settings.defect_tol and viol_c <= settings.constraint_tol:
                 status, message = ScpStatus.CONVERGED, "converged"
                 break
         else:

@@ -36,6 +36,9 @@ from .uncertainty import (
     propagate_covariance,
 )
 
+#: relative cost / absolute constraint tolerance of the frozen phase before exact iterations
+WARMUP_TOL = 1e-4
+
 
 def stochastic_model_from_config(
     config: PlannerConfig, contacts: ContactPlan | None = None
@@ -113,14 +116,22 @@ def solve_stochastic(
     """Chance-constrained SCP of ``ocp`` (noise model from ``params`` or the config)."""
     params = params or ocp.stochastic or stochastic_model_from_config(config)
     t0 = time.perf_counter()
+    exact = params.backoff_gradient == "exact"
+    settings = config.scp
+    if exact:  # the frozen phase only brings the iterate near the solution
+        settings = dataclasses.replace(
+            settings,
+            cost_tol=max(settings.cost_tol, WARMUP_TOL),
+            constraint_tol=max(settings.constraint_tol, WARMUP_TOL),
+        )
     frozen = solve_scp(
         ocp,
         guess,
-        config.scp,
+        settings,
         linearizer=StochasticLinearizer(ocp, params, exact=False),
         callback=callback,
     )
-    if params.backoff_gradient == "frozen" or frozen.status is not ScpStatus.CONVERGED:
+    if not exact or frozen.status is not ScpStatus.CONVERGED:
         return frozen
     gains = frozen.stochastic["feedback_gains"]
     exact = solve_scp(
