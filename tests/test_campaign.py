@@ -32,6 +32,7 @@ from robust_centroidal.campaign import (
     trial_seed,
     whole_body_available,
 )
+from robust_centroidal.campaign.executor import _PLAN_CACHE
 from robust_centroidal.errors import ConfigError
 
 pytestmark = pytest.mark.integration
@@ -190,13 +191,26 @@ def _run_until_rows(spec: dict, db: Path, timeout_s: float = 60.0) -> int:
         os.kill(proc.pid, signal.SIGKILL)
         proc.wait(timeout=10)
         assert proc.returncode == -signal.SIGKILL, proc.stderr.read().decode()
+        assert _group_exits(proc.pid, timeout_s=10.0), "orphaned workers still run"
         return rows
     finally:
-        try:  # the pool worker exits by itself (it watches its parent); make sure anyway
+        try:
             os.killpg(proc.pid, signal.SIGKILL)
         except ProcessLookupError:
             pass
         proc.stderr.close()
+
+
+def _group_exits(pgid: int, timeout_s: float) -> bool:
+    """Whether every process of the group ends (pool workers watch their parent) in time."""
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        try:
+            os.killpg(pgid, 0)
+        except ProcessLookupError:
+            return True
+        time.sleep(0.1)
+    return False
 
 
 def test_sigkill_mid_campaign_then_resume(tmp_path):
@@ -221,6 +235,8 @@ def test_sigkill_mid_campaign_then_resume(tmp_path):
 
     again = run_campaign(spec, db, resume=True, planner=PLANNER, progress=False)
     assert again.ran == 0 and again.skipped == total
+    with pytest.raises(ConfigError, match="run with other seed"):
+        run_campaign({**spec, "seed": 8}, db, resume=True, planner=PLANNER, progress=False)
     status = campaign_status(db)["campaigns"][0]
     assert status["totals"] == {
         "trials": total, "done": total, "missing": 0,
@@ -232,6 +248,10 @@ def test_executors_give_the_same_metrics(tmp_path):
     spec = tiny_spec("same", trials=2, batch_size=1)
     serial, local = tmp_path / "serial.sqlite", tmp_path / "local.sqlite"
     run_campaign(spec, serial, executor="serial", planner=PLANNER, progress=False)
+    plan_paths = {
+        str((serial.parent / p["path"]).resolve()) for p in campaign_status(serial)["plans"]
+    }
+    assert plan_paths <= set(_PLAN_CACHE), "plans are cached per process"
     events = []
     run_campaign(spec, local, executor="local", workers=2, planner=PLANNER, progress=events.append)
     assert_complete(local, spec)

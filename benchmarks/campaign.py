@@ -1,0 +1,149 @@
+"""Time a Monte Carlo campaign of the paper's shape: wall time, trials/s, parallel efficiency.
+
+Usage::
+
+    .venv/bin/python benchmarks/campaign.py [--trials 100] [--workers 2] [--synthetic]
+        [--executor local|ray|serial] [--sample 8] [--spec paper] [--keep DIR] [--quiet]
+
+The campaign (default: the shipped ``paper`` spec, 2 gaits x 2 planners x 2 scenarios x
+``--trials``) runs into a temporary folder, planning included. ``--synthetic`` plans standing
+motions instead of running the planners (for a machine without the whole-body stage).
+
+Parallel efficiency = serial time per trial / (workers x parallel time per trial), where the
+serial time is measured on ``--sample`` trials of the campaign's own plans and cells, run one
+after the other in this process with the same work as a worker (simulate, save the series), and
+the parallel time per trial is the campaign's wall time less its planning time, over the trials.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import resource
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+from robust_centroidal.campaign import (
+    campaign_status,
+    default_planner,
+    format_status,
+    load_campaign_spec,
+    run_campaign,
+    synthetic_planner,
+    trial_seed,
+    whole_body_available,
+)
+from robust_centroidal.campaign.executor import BatchTask, quiet_import_pybullet, run_batch
+
+
+def parse_args() -> argparse.Namespace:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--spec", default="paper", help="campaign spec name or YAML path")
+    parser.add_argument("--trials", type=int, default=100, help="trials per cell")
+    parser.add_argument("--workers", type=int, default=2)
+    parser.add_argument("--executor", default="local", choices=("local", "ray", "serial"))
+    parser.add_argument("--synthetic", action="store_true", help="standing plans, no planners")
+    parser.add_argument("--sample", type=int, default=8, help="trials timed serially")
+    parser.add_argument("--keep", type=Path, help="write the results here instead of a temp dir")
+    parser.add_argument("--quiet", action="store_true", help="no progress bar")
+    return parser.parse_args()
+
+
+def serial_sample(spec, summary, n: int, scratch: Path) -> tuple[float, float]:
+    """Mean wall and CPU time per trial of ``n`` trials run one by one here (after a warm-up)."""
+    plans = {(p.gait, p.planner): p for p in summary.plans if p.status != "error"}
+    cells = [c for c in spec.cells() if (c[0].name, c[1].name) in plans]
+    quiet_import_pybullet()
+
+    def task(k: int) -> BatchTask:
+        gait, planner, scenario = cells[k % len(cells)]
+        plan = plans[(gait.name, planner.name)]
+        index = k // len(cells)
+        return BatchTask(
+            campaign=spec.name,
+            gait=gait.name,
+            planner=planner.name,
+            scenario=spec.scenario(gait, scenario),
+            config_hash=plan.config_hash,
+            plan_path=str(plan.path),
+            trials=((index, trial_seed(spec.seed, index)),),
+            series_dir=str(scratch / f"{gait.name}_{planner.name}_{scenario}"),
+        )
+
+    run_batch(task(0))  # imports, robot model, plan cache
+    start, start_cpu = time.perf_counter(), time.process_time()
+    for k in range(n):
+        run_batch(task(k))
+    return (time.perf_counter() - start) / n, (time.process_time() - start_cpu) / n
+
+
+def report(args, spec, summary, serial: tuple[float, float], cpu: dict[str, float]) -> None:
+    serial_s, serial_cpu = serial
+    n = summary.ran
+    trials_wall = summary.wall_s - summary.planning_s
+    parallel_s = trials_wall / n
+    efficiency = serial_s / (summary.workers * parallel_s)
+    print(
+        f"campaign {spec.name}: {len(spec.cells())} cells x {spec.trials} trials = {n} trials, "
+        f"{summary.executor} executor, {summary.workers} workers, batches {summary.batch_sizes}"
+    )
+    print(f"planner: {'synthetic standing plans' if args.synthetic else 'default pipeline'}")
+    print(f"outcomes: {summary.counts}")
+    print(f"wall time, planning included: {summary.wall_s:.1f} s ({summary.wall_s / 60:.2f} min)")
+    print(f"planning: {summary.planning_s:.1f} s; trials: {trials_wall:.1f} s")
+    print(f"throughput: {n / summary.wall_s:.2f} trials/s overall, {n / trials_wall:.2f} trials/s")
+    print(f"mean trial time in the workers: {summary.trial_runtime_s / n:.3f} s")
+    sampled = f"serial time per trial ({args.sample} sampled)"
+    print(f"{sampled}: {serial_s:.3f} s (CPU {serial_cpu:.3f} s)")
+    print(f"parallel time per trial: {parallel_s:.3f} s")
+    print(f"parallel efficiency: {100 * efficiency:.1f} %")
+    if cpu["workers"] > 0:
+        share = (cpu["workers"] + cpu["main"]) / (summary.workers * summary.wall_s)
+        work = serial_cpu * n / cpu["workers"]
+        print(
+            f"CPU: workers {cpu['workers']:.1f} s, main process {cpu['main']:.1f} s; CPU share "
+            f"obtained {100 * share:.0f} % of {summary.workers} cores (less: other load); "
+            f"CPU work efficiency {100 * work:.1f} %"
+        )
+    print(f"load average before / after: {cpu['load_before']:.2f} / {cpu['load_after']:.2f}")
+
+
+def main() -> int:
+    args = parse_args()
+    if not args.synthetic and not whole_body_available():
+        print("whole-body planning is not available: run with --synthetic", file=sys.stderr)
+        return 2
+    spec = load_campaign_spec(args.spec).with_trials(args.trials)
+    planner = synthetic_planner if args.synthetic else default_planner
+    with tempfile.TemporaryDirectory(prefix="campaign_bench_") as tmp:
+        root = args.keep or Path(tmp)
+        db = root / "results.sqlite"
+        load_before = os.getloadavg()[0]
+        children = resource.getrusage(resource.RUSAGE_CHILDREN)
+        main_cpu = time.process_time()
+        summary = run_campaign(
+            spec,
+            db,
+            workers=args.workers,
+            executor=args.executor,
+            planner=planner,
+            progress=not args.quiet,
+        )
+        after = resource.getrusage(resource.RUSAGE_CHILDREN)
+        cpu = {
+            "workers": after.ru_utime + after.ru_stime - children.ru_utime - children.ru_stime,
+            "main": time.process_time() - main_cpu,
+            "load_before": load_before,
+            "load_after": os.getloadavg()[0],
+        }
+        serial = serial_sample(spec, summary, args.sample, Path(tmp) / "serial")
+        report(args, spec, summary, serial, cpu)
+        if args.keep:
+            print(format_status(campaign_status(db)))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
