@@ -45,6 +45,8 @@ class QpProblem:
     x_hi: np.ndarray
     #: largest number of variables of one stage (knot) of a stage-wise ordered problem
     stage_size: int = 0
+    #: ``P`` holds its upper triangle only (with a fixed pattern), e.g. a diagonal
+    P_upper: bool = False
 
     @property
     def n(self) -> int:
@@ -116,25 +118,38 @@ def _failed(problem: QpProblem, status: QpStatus, iters: int, t: float) -> QpRes
 
 
 class PiqpBackend:
-    """PIQP sparse solver (default)."""
+    """PIQP sparse solver (default).
+
+    One backend object keeps its PIQP solver between calls: a problem with the same sparsity
+    pattern as the previous one (the SCP's subproblems) is passed to ``update`` and reuses the
+    symbolic factorization, instead of a new ``setup``.
+    """
+
+    def __init__(self) -> None:
+        self._solver = None
+        self._signature: tuple | None = None
+
+    @staticmethod
+    def _pattern(problem: QpProblem, kkt: str) -> tuple:
+        return (
+            kkt,
+            problem.n,
+            problem.P.nnz,
+            problem.A.shape,
+            problem.A.nnz,
+            problem.G.shape,
+            problem.G.nnz,
+        )
 
     def solve(self, problem: QpProblem, settings: QpSettings) -> QpResult:
         import piqp
 
         t0 = time.perf_counter()
-        solver = piqp.SparseSolver()
-        s = solver.settings
-        s.eps_abs = settings.eps_abs
-        s.eps_rel = settings.eps_rel
-        s.max_iter = settings.max_iter
-        s.verbose = False
-        s.compute_timings = False
         kkt = settings.kkt_solver
         if kkt == "auto":
             kkt = "sparse_multistage" if problem.stage_size > 30 else "sparse_ldlt"
-        s.kkt_solver = getattr(piqp.KKTSolver, kkt)
-        solver.setup(
-            sp.triu(problem.P, format="csc"),
+        P = problem.P if problem.P_upper else sp.triu(problem.P, format="csc")
+        args = (
             problem.q,
             problem.A,
             problem.b,
@@ -144,6 +159,21 @@ class PiqpBackend:
             problem.x_lo,
             problem.x_hi,
         )
+        signature = self._pattern(problem, kkt) + (settings,)
+        solver = self._solver
+        if solver is not None and signature == self._signature:
+            solver.update(P, *args)
+        else:
+            solver = piqp.SparseSolver()
+            s = solver.settings
+            s.eps_abs = settings.eps_abs
+            s.eps_rel = settings.eps_rel
+            s.max_iter = settings.max_iter
+            s.verbose = False
+            s.compute_timings = False
+            s.kkt_solver = getattr(piqp.KKTSolver, kkt)
+            solver.setup(P, *args)
+            self._solver, self._signature = solver, signature
         status = solver.solve()
         elapsed = time.perf_counter() - t0
         res = solver.result
@@ -237,10 +267,18 @@ KKT_SOLVERS = ("auto", "sparse_multistage", "sparse_ldlt")
 BACKENDS: dict[str, type] = {"piqp": PiqpBackend, "clarabel": ClarabelBackend}
 
 
-def solve_qp(problem: QpProblem, settings: QpSettings | None = None) -> QpResult:
-    """Solve ``problem`` with the backend named in ``settings``."""
+def make_backend(settings: QpSettings | None = None) -> QpBackend:
+    """A backend object for repeated solves (keeps solver state between problems)."""
+    return BACKENDS[(settings or QpSettings()).solver]()
+
+
+def solve_qp(
+    problem: QpProblem, settings: QpSettings | None = None, backend: QpBackend | None = None
+) -> QpResult:
+    """Solve ``problem`` with the backend named in ``settings`` (or the given backend object)."""
     settings = settings or QpSettings()
-    return BACKENDS[settings.solver]().solve(problem, settings)
+    backend = backend if backend is not None else make_backend(settings)
+    return backend.solve(problem, settings)
 
 
 def kkt_residuals(problem: QpProblem, result: QpResult) -> dict[str, float]:

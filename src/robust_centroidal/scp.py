@@ -29,7 +29,7 @@ import numpy as np
 from . import dynamics
 from .config import ScpSettings
 from .problem import CentroidalOCP, Trajectory, simple_guess
-from .qp import QpStatus, solve_qp
+from .qp import QpStatus, make_backend, solve_qp
 from .transcription import Linearization, QpLayout, friction_faces
 
 
@@ -138,6 +138,7 @@ def solve_scp(
     traj = guess if guess is not None else simple_guess(ocp)
     _check_guess(ocp, traj)
     layout = QpLayout(ocp, lifted=lifted)
+    backend = make_backend(settings.qp)  # keeps the QP solver's factorization pattern
     radius, weight = settings.trust_radius, settings.trust_weight
     lam, lam_c = 1.0, 1.0
     prox = 0.0
@@ -157,7 +158,7 @@ def solve_scp(
         t0 = time.perf_counter()
         qp = layout.assemble(traj, lin, radius, weight, prox)
         t_asm = time.perf_counter() - t0
-        res = solve_qp(qp, settings.qp)
+        res = solve_qp(qp, settings.qp, backend)
         if res.status is not QpStatus.SOLVED:
             phi, c, dmax, v = merit(traj, lin)
             history.append(

@@ -230,7 +230,8 @@ class QpLayout:
         q[self.ix] = 2 * wx * (X - ocp.X_ref)
         q[self.iF] = 2 * wf * F[k, i]
         q[self.it] = weight
-        P = sp.diags(diag, format="csc")
+        idx = np.arange(self.n + 1)
+        P = sp.csc_matrix((diag, idx[:-1], idx), shape=(self.n, self.n))  # fixed diagonal pattern
         # ---- equalities
         Am = lin.A[:, self.A_rows, self.A_cols]
         Bm = lin.B.reshape(N, 9, self.n_f, 3)[k, :, i, :][:, self.B_rows, self.B_cols]
@@ -270,7 +271,17 @@ class QpLayout:
         x_hi = np.full(self.n, np.inf)
         x_lo[self.it] = 0.0
         return QpProblem(
-            P, q, Aeq, b, G, g_lo, g_hi, x_lo, x_hi, stage_size=int(self.stage_sizes.max())
+            P,
+            q,
+            Aeq,
+            b,
+            G,
+            g_lo,
+            g_hi,
+            x_lo,
+            x_hi,
+            stage_size=int(self.stage_sizes.max()),
+            P_upper=True,
         )
 
     def unpack(self, traj: Trajectory, d: np.ndarray) -> tuple[Trajectory, np.ndarray]:
