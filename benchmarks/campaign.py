@@ -9,10 +9,13 @@ The campaign (default: the shipped ``paper`` spec, 2 gaits x 2 planners x 2 scen
 ``--trials``) runs into a temporary folder, planning included. ``--synthetic`` plans standing
 motions instead of running the planners (for a machine without the whole-body stage).
 
-Parallel efficiency = serial time per trial / (workers x parallel time per trial), where the
-serial time is measured on ``--sample`` trials of the campaign's own plans and cells, run one
-after the other in this process with the same work as a worker (simulate, save the series), and
-the parallel time per trial is the campaign's wall time less its planning time, over the trials.
+Parallel efficiency = serial time per trial / (workers x parallel time per trial). The serial
+time is measured on ``--sample`` trials of the campaign's own plans and cells, run one after the
+other in this process with the same work as a worker (simulate, save the series), per control
+step (a trial that falls stops early) times the campaign's mean steps per trial; the parallel time
+per trial is the campaign's wall time less its planning time, over the trials. On a shared
+machine other processes' load lowers it: the CPU share the campaign obtained and its CPU work
+efficiency (serial CPU time / the workers' CPU time) are printed too.
 """
 
 from __future__ import annotations
@@ -26,6 +29,7 @@ import time
 from pathlib import Path
 
 from robust_centroidal.campaign import (
+    CampaignStore,
     campaign_status,
     default_planner,
     format_status,
@@ -45,14 +49,18 @@ def parse_args() -> argparse.Namespace:
     parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("--executor", default="local", choices=("local", "ray", "serial"))
     parser.add_argument("--synthetic", action="store_true", help="standing plans, no planners")
-    parser.add_argument("--sample", type=int, default=8, help="trials timed serially")
+    parser.add_argument("--sample", type=int, default=16, help="trials timed serially")
     parser.add_argument("--keep", type=Path, help="write the results here instead of a temp dir")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
     return parser.parse_args()
 
 
 def serial_sample(spec, summary, n: int, scratch: Path) -> tuple[float, float]:
-    """Mean wall and CPU time per trial of ``n`` trials run one by one here (after a warm-up)."""
+    """Wall and CPU time per simulated control step of ``n`` trials run one by one here.
+
+    The trials are spread over the cells and trial indices; one warm-up trial (imports, robot
+    model, plan cache) is not counted. Per step, because a trial that falls ends early.
+    """
     plans = {(p.gait, p.planner): p for p in summary.plans if p.status != "error"}
     cells = [c for c in spec.cells() if (c[0].name, c[1].name) in plans]
     quiet_import_pybullet()
@@ -60,7 +68,7 @@ def serial_sample(spec, summary, n: int, scratch: Path) -> tuple[float, float]:
     def task(k: int) -> BatchTask:
         gait, planner, scenario = cells[k % len(cells)]
         plan = plans[(gait.name, planner.name)]
-        index = k // len(cells)
+        index = (k * 37) % spec.trials
         return BatchTask(
             campaign=spec.name,
             gait=gait.name,
@@ -72,21 +80,28 @@ def serial_sample(spec, summary, n: int, scratch: Path) -> tuple[float, float]:
             series_dir=str(scratch / f"{gait.name}_{planner.name}_{scenario}"),
         )
 
-    run_batch(task(0))  # imports, robot model, plan cache
+    run_batch(task(0))
+    steps = 0
     start, start_cpu = time.perf_counter(), time.process_time()
     for k in range(n):
-        run_batch(task(k))
-    return (time.perf_counter() - start) / n, (time.process_time() - start_cpu) / n
+        steps += sum(t.metrics.get("n_steps", 0) for t in run_batch(task(k)).trials)
+    return (time.perf_counter() - start) / steps, (time.process_time() - start_cpu) / steps
 
 
-def report(args, spec, summary, serial: tuple[float, float], cpu: dict[str, float]) -> None:
-    serial_s, serial_cpu = serial
+def campaign_steps(db: Path, name: str) -> int:
+    """Control steps simulated by the campaign's trials."""
+    with CampaignStore(db, create=False) as store:
+        return sum(int(r["n_steps"] or 0) for r in store.trials(name))
+
+
+def report(args, summary, serial: tuple[float, float], steps: int, cpu: dict) -> None:
     n = summary.ran
     trials_wall = summary.wall_s - summary.planning_s
+    serial_s, serial_cpu = (per_step * steps / n for per_step in serial)
     parallel_s = trials_wall / n
     efficiency = serial_s / (summary.workers * parallel_s)
     print(
-        f"campaign {spec.name}: {len(spec.cells())} cells x {spec.trials} trials = {n} trials, "
+        f"campaign {summary.name}: {n} trials ({summary.trials_per_cell} per cell), "
         f"{summary.executor} executor, {summary.workers} workers, batches {summary.batch_sizes}"
     )
     print(f"planner: {'synthetic standing plans' if args.synthetic else 'default pipeline'}")
@@ -95,8 +110,10 @@ def report(args, spec, summary, serial: tuple[float, float], cpu: dict[str, floa
     print(f"planning: {summary.planning_s:.1f} s; trials: {trials_wall:.1f} s")
     print(f"throughput: {n / summary.wall_s:.2f} trials/s overall, {n / trials_wall:.2f} trials/s")
     print(f"mean trial time in the workers: {summary.trial_runtime_s / n:.3f} s")
-    sampled = f"serial time per trial ({args.sample} sampled)"
-    print(f"{sampled}: {serial_s:.3f} s (CPU {serial_cpu:.3f} s)")
+    print(
+        f"serial time per trial ({args.sample} trials timed, weighted by the campaign's "
+        f"{steps} steps): {serial_s:.3f} s (CPU {serial_cpu:.3f} s)"
+    )
     print(f"parallel time per trial: {parallel_s:.3f} s")
     print(f"parallel efficiency: {100 * efficiency:.1f} %")
     if cpu["workers"] > 0:
@@ -139,7 +156,7 @@ def main() -> int:
             "load_after": os.getloadavg()[0],
         }
         serial = serial_sample(spec, summary, args.sample, Path(tmp) / "serial")
-        report(args, spec, summary, serial, cpu)
+        report(args, summary, serial, campaign_steps(db, spec.name), cpu)
         if args.keep:
             print(format_status(campaign_status(db)))
     return 0

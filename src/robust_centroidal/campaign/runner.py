@@ -16,6 +16,7 @@ import os
 import sys
 import time
 from collections.abc import Callable, Iterable, Mapping
+from contextlib import ExitStack
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -28,6 +29,7 @@ from .executor import (
     BatchOutcome,
     BatchTask,
     Executor,
+    SerialExecutor,
     check_executor,
     describe_error,
     make_executor,
@@ -310,38 +312,61 @@ def _plan_duration(arrays: Mapping[str, Any]) -> float:
     return float(np.asarray(arrays["tau"]).shape[0] * float(np.asarray(arrays["dt"])))
 
 
-def _make_plan(run: _Run, gait: GaitSpec, planner: PlannerSpec) -> PlanInfo:
-    """The (gait, planner) plan: from the store when its config hash is there, else planned."""
+def _plan_info(info: dict[str, Any], arrays: Mapping[str, Any], **kwargs: Any) -> PlanInfo:
+    return PlanInfo(**info, **kwargs, arrays=arrays, duration_s=_plan_duration(arrays))
+
+
+def _plan_and_save(run: _Run, config: PlannerConfig, mode: str, path: Path, label: str) -> tuple:
+    """Run the planner, check that the simulator can use its plan, write the plan file."""
     from ..sim import SimPlan
 
+    arrays, converged = plan_arrays_of(run.planner(config, mode))
+    SimPlan.from_mapping(arrays, source=f"{label} plan")
+    atomic_write(path, lambda tmp: np.savez(tmp, **arrays))
+    return arrays, converged
+
+
+def _make_plan(run: _Run, gait: GaitSpec, planner: PlannerSpec) -> PlanInfo:
+    """The (gait, planner) plan: from the store when its config hash is there, else planned."""
     config = run.spec.planner_config(gait, planner)
     key = config_hash(config, planner.mode, run.planner)
     path = plans_dir(run.db) / f"{key}.npz"
     record = run.store.plan(gait.name, planner.name, key)
     info = {"gait": gait.name, "planner": planner.name, "config_hash": key, "path": path}
     if record is not None and record["status"] != "error" and path.is_file():
-        arrays = _load_arrays(path)
-        return PlanInfo(**info, status=record["status"], planned=False, arrays=arrays,
-                        duration_s=_plan_duration(arrays))  # fmt: skip
-    run.progress.set_stage(f"planning {gait.name}/{planner.name}")
+        return _plan_info(info, _load_arrays(path), status=record["status"], planned=False)
+    label = f"{gait.name}/{planner.name}"
+    run.progress.set_stage(f"planning {label}")
     start = time.perf_counter()
     try:
-        arrays, converged = plan_arrays_of(run.planner(config, planner.mode))
-        SimPlan.from_mapping(arrays, source=f"{gait.name}/{planner.name} plan")
-        atomic_write(path, lambda tmp: np.savez(tmp, **arrays))
+        arrays, converged = _plan_and_save(run, config, planner.mode, path, label)
     except Exception as exc:
         elapsed = time.perf_counter() - start
         message = f"planning failed: {describe_error(exc)}"
-        run.store.save_plan(gait.name, planner.name, key, path=None, status="error",
-                            version=run.version, error=message, planning_s=elapsed)  # fmt: skip
+        run.store.save_plan(
+            gait.name,
+            planner.name,
+            key,
+            path=None,
+            status="error",
+            error=message,
+            planning_s=elapsed,
+            version=run.version,
+        )
         return PlanInfo(**info, status="error", planned=True, planning_s=elapsed, error=message)
     elapsed = time.perf_counter() - start
     status = "converged" if converged else "not_converged"
     rel = path.relative_to(run.db.parent).as_posix()
-    run.store.save_plan(gait.name, planner.name, key, path=rel, status=status,
-                        version=run.version, planning_s=elapsed)  # fmt: skip
-    return PlanInfo(**info, status=status, planned=True, planning_s=elapsed, arrays=arrays,
-                    duration_s=_plan_duration(arrays))  # fmt: skip
+    run.store.save_plan(
+        gait.name,
+        planner.name,
+        key,
+        path=rel,
+        status=status,
+        planning_s=elapsed,
+        version=run.version,
+    )
+    return _plan_info(info, arrays, status=status, planned=True, planning_s=elapsed)
 
 
 def auto_batch_size(
@@ -414,8 +439,9 @@ def _rows_of(run: _Run, outcome: BatchOutcome) -> list[TrialRow]:
 
     task, rows = outcome.task, []
     for trial in outcome.trials:
-        rel = series_relpath(run.db, task.campaign, task.gait, task.planner, task.scenario.name,
-                             trial.trial)  # fmt: skip
+        rel = series_relpath(
+            run.db, task.campaign, task.gait, task.planner, task.scenario.name, trial.trial
+        )
         if trial.status != "error" and not trial.written:
             result = trial.result
             atomic_write(run.db.parent / rel, lambda tmp, r=result: save_trial(r, tmp))
@@ -512,39 +538,36 @@ def run_campaign(
     n_workers = _resolve_workers(spec, workers, executor)
     db = Path(db_path)
     start = time.perf_counter()
-    with CampaignStore(db) as store:
+    with CampaignStore(db) as store, ExitStack() as stack:
         _register(store, spec, resume, __version__)
         remove_stale_temporaries(db)
         store.drop_rows_without_series(spec.name)
         todo = _missing(spec, store.done_keys(spec.name))
         total = sum(len(ix) for cells in todo.values() for ix in cells.values())
-        skipped = len(spec.cells()) * spec.trials - total
         bar = _Progress(progress, total, spec.name)
-        run = None
-        try:
-            pool = make_executor(executor, n_workers, address) if total else None
-            try:
-                run = _Run(spec, db, store, planner or default_planner, pool, bar, __version__,
-                           todo)  # fmt: skip
-                if total:
-                    _execute(run)
-            finally:
-                if pool is not None:
-                    pool.close()
-        finally:
-            bar.close()
+        stack.callback(bar.close)
+        pool = make_executor(executor, n_workers, address) if total else SerialExecutor()
+        stack.callback(pool.close)
+        run = _Run(spec, db, store, planner or default_planner, pool, bar, __version__, todo)
+        if total:
+            _execute(run)
+    return _summary(run, executor, n_workers, time.perf_counter() - start)
+
+
+def _summary(run: _Run, executor: str, workers: int, wall_s: float) -> CampaignSummary:
+    ran = run.progress.done
     return CampaignSummary(
-        name=spec.name,
-        db_path=db,
+        name=run.spec.name,
+        db_path=run.db,
         executor=executor,
-        workers=n_workers,
-        trials_per_cell=spec.trials,
-        ran=bar.done,
-        skipped=skipped,
-        counts=dict(bar.counts),
-        plans=tuple(run.plans) if run else (),
-        planning_s=sum(p.planning_s for p in run.plans) if run else 0.0,
-        wall_s=time.perf_counter() - start,
-        trial_runtime_s=run.runtime_s if run else 0.0,
-        batch_sizes=tuple(run.batch_sizes) if run else (),
+        workers=workers,
+        trials_per_cell=run.spec.trials,
+        ran=ran,
+        skipped=len(run.spec.cells()) * run.spec.trials - run.progress.total,
+        counts=dict(run.progress.counts),
+        plans=tuple(run.plans),
+        planning_s=sum(p.planning_s for p in run.plans),
+        wall_s=wall_s,
+        trial_runtime_s=run.runtime_s,
+        batch_sizes=tuple(run.batch_sizes),
     )

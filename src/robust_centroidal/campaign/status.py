@@ -95,8 +95,18 @@ def format_status(status: dict[str, Any]) -> str:
     if not status["campaigns"]:
         return f"{status['db']}: no campaign"
     blocks = []
-    head = ["gait", "planner", "scenario", "done", "ok", "fell", "error", "missing",
-            "slippage", "tracking"]  # fmt: skip
+    head = [
+        "gait",
+        "planner",
+        "scenario",
+        "done",
+        "ok",
+        "fell",
+        "error",
+        "missing",
+        "slippage",
+        "tracking",
+    ]
     for campaign in status["campaigns"]:
         t = campaign["totals"]
         title = (
