@@ -61,25 +61,25 @@ def tiny_spec(name: str = "tiny", trials: int = 2, **extra: object) -> dict:
     return spec
 
 
-def rows_of(db: Path) -> list[dict]:
+def rows_of(db: Path, campaign: str | None = None) -> list[dict]:
     with CampaignStore(db, create=False) as store:
-        return store.trials()
+        return store.trials(campaign)
 
 
-def metrics_by_key(db: Path) -> dict[tuple, tuple]:
+def metrics_by_key(db: Path, campaign: str) -> dict[tuple, tuple]:
     return {
         (r["gait"], r["planner"], r["scenario"], r["trial"]): (
             r["status"],
             r["seed"],
             *(r[m] for m in METRIC_NAMES),
         )
-        for r in rows_of(db)
+        for r in rows_of(db, campaign)
     }
 
 
 def assert_complete(db: Path, spec: dict) -> None:
     """Every trial once, complete rows, every series file present and loadable."""
-    rows = rows_of(db)
+    rows = rows_of(db, spec["name"])
     n_cells = len(spec["gaits"]) * len(spec["planners"]) * len(spec["scenarios"])
     keys = [(r["gait"], r["planner"], r["scenario"], r["trial"]) for r in rows]
     assert len(keys) == len(set(keys)) == n_cells * spec["trials"]
@@ -245,33 +245,38 @@ def test_sigkill_mid_campaign_then_resume(tmp_path):
 
 
 def test_executors_give_the_same_metrics(tmp_path):
-    spec = tiny_spec("same", trials=2, batch_size=1)
-    serial, local = tmp_path / "serial.sqlite", tmp_path / "local.sqlite"
-    run_campaign(spec, serial, executor="serial", planner=PLANNER, progress=False)
-    plan_paths = {
-        str((serial.parent / p["path"]).resolve()) for p in campaign_status(serial)["plans"]
-    }
+    """Serial, local pool and Ray runs of one spec, as three campaigns of one store."""
+    db = tmp_path / "same.sqlite"
+    spec = tiny_spec("serial", trials=2, batch_size=1)
+    run_campaign(spec, db, executor="serial", planner=PLANNER, progress=False)
+    plan_paths = {str((db.parent / p["path"]).resolve()) for p in campaign_status(db)["plans"]}
     assert plan_paths <= set(_PLAN_CACHE), "plans are cached per process"
+    reference = metrics_by_key(db, "serial")
+
     events = []
-    run_campaign(spec, local, executor="local", workers=2, planner=PLANNER, progress=events.append)
-    assert_complete(local, spec)
+    spec["name"] = "local"
+    summary = run_campaign(
+        spec, db, executor="local", workers=2, planner=PLANNER, progress=events.append
+    )
+    assert not any(p.planned for p in summary.plans), "plans are shared by the store"
+    assert_complete(db, spec)
     assert events[-1].done == events[-1].total == 4
-    reference = metrics_by_key(serial)
-    assert metrics_by_key(local) == reference
+    assert metrics_by_key(db, "local") == reference
 
     # Common random numbers: trial i of both planners met the same push.
     pushes = {}
-    for row in rows_of(local):
-        with np.load(local.parent / row["series_path"]) as data:
+    for row in rows_of(db, "local"):
+        with np.load(db.parent / row["series_path"]) as data:
             meta = json.loads(str(data["meta"]))
         pushes.setdefault(row["trial"], []).append(meta["disturbance"]["push"])
     assert all(p[0] == p[1] for p in pushes.values())
     assert pushes[0] != pushes[1]
 
     pytest.importorskip("ray", reason="ray is not installed: the Ray executor is not tested")
-    ray_db = tmp_path / "ray.sqlite"
-    run_campaign(spec, ray_db, executor="ray", workers=2, planner=PLANNER, progress=False)
-    assert metrics_by_key(ray_db) == reference
+    spec["name"] = "ray"
+    run_campaign(spec, db, executor="ray", workers=2, planner=PLANNER, progress=False)
+    assert metrics_by_key(db, "ray") == reference
+    assert [c["name"] for c in campaign_status(db)["campaigns"]] == ["serial", "local", "ray"]
 
 
 def _fragile_planner(config, mode):

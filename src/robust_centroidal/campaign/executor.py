@@ -30,6 +30,7 @@ from pathlib import Path
 from typing import Any, Protocol
 
 from ..errors import ConfigError
+from ..sim.scenario import ScenarioConfig
 from .spec import CampaignError
 from .store import atomic_write
 
@@ -66,7 +67,7 @@ class BatchTask:
     campaign: str
     gait: str
     planner: str
-    scenario: Any
+    scenario: ScenarioConfig
     config_hash: str
     plan_path: str
     trials: tuple[tuple[int, int], ...]

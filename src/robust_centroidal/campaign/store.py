@@ -316,10 +316,10 @@ class CampaignStore:
     # -- campaigns ---------------------------------------------------------------------------
 
     def campaigns(self) -> list[dict[str, Any]]:
-        """Every campaign row, the spec parsed, in creation order."""
+        """Every campaign row, the spec parsed, in the order they were first stored."""
         if not self.has_table("campaigns"):
             return []
-        rows = self.conn.execute("SELECT * FROM campaigns ORDER BY created, name").fetchall()
+        rows = self.conn.execute("SELECT * FROM campaigns ORDER BY rowid").fetchall()
         return [{**dict(r), "spec": json.loads(r["spec"])} for r in rows]
 
     def campaign(self, name: str) -> dict[str, Any] | None:
