@@ -237,11 +237,16 @@ def test_sigkill_mid_campaign_then_resume(tmp_path):
     assert again.ran == 0 and again.skipped == total
     with pytest.raises(ConfigError, match="run with other seed"):
         run_campaign({**spec, "seed": 8}, db, resume=True, planner=PLANNER, progress=False)
-    status = campaign_status(db)["campaigns"][0]
-    assert status["totals"] == {
-        "trials": total, "done": total, "missing": 0,
-        "ok": status["totals"]["ok"], "fell": status["totals"]["fell"], "error": 0,
-    }  # fmt: skip
+    totals = campaign_status(db)["campaigns"][0]["totals"]
+    assert [totals[k] for k in ("trials", "done", "missing", "error")] == [total, total, 0, 0]
+    assert totals["ok"] + totals["fell"] == total
+
+    # More trials per cell: only the new indices run.
+    more = run_campaign(
+        spec, db, trials=9, executor="serial", resume=True, planner=PLANNER, progress=False
+    )
+    assert more.ran == 2 and more.skipped == total
+    assert_complete(db, {**spec, "trials": 9})
 
 
 def test_executors_give_the_same_metrics(tmp_path):
