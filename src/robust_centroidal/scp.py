@@ -27,10 +27,11 @@ from typing import Any
 import numpy as np
 
 from . import dynamics
+from .chance import friction_faces
 from .config import ScpSettings
 from .problem import CentroidalOCP, Trajectory, simple_guess
 from .qp import QpStatus, make_backend, solve_qp
-from .transcription import Linearization, QpLayout, friction_faces
+from .transcription import Linearization, QpLayout
 
 
 class ScpStatus(enum.Enum):

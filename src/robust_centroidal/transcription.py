@@ -26,24 +26,12 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.sparse as sp
 
+from .chance import friction_faces
 from .problem import CentroidalOCP, Trajectory
 from .qp import QpProblem
 
-N_FACES = 5
+N_FACES = 5  # faces of the friction pyramid, chance.friction_faces
 NSYM = 45
-
-
-def friction_faces(mu: float) -> np.ndarray:
-    """Rows g of the friction pyramid in the contact frame, ``g . f_local <= 0`` (5c-5d)."""
-    return np.array(
-        [
-            [1.0, 0.0, -mu],
-            [-1.0, 0.0, -mu],
-            [0.0, 1.0, -mu],
-            [0.0, -1.0, -mu],
-            [0.0, 0.0, -1.0],
-        ]
-    )
 
 
 @dataclass
