@@ -88,7 +88,7 @@ def _cmd_plan(args: argparse.Namespace) -> int:
 
         other = None
         if args.mode == "stochastic":
-            nominal = plan_motion(config, mode="nominal")
+            nominal = plan_motion(config, mode="nominal", whole_body=args.whole_body)
             other = nominal.plan
         print(f"wrote {plot_plan(outcome.plan, args.plot, other=other)}")
     return EXIT_OK if outcome.converged else EXIT_NOT_CONVERGED
