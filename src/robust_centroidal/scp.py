@@ -127,11 +127,13 @@ def solve_scp(
     linearizer: Linearizer | None = None,
     lifted: bool = False,
     callback: Callable[[IterationRecord], None] | None = None,
+    initial_prox: float = 0.0,
 ) -> ScpResult:
     """Solve the centroidal OCP by SCP from ``guess`` (the simple guess if None).
 
     ``linearizer`` computes the per-iteration workspace (defaults to the nominal problem);
     ``lifted`` says it provides the exact back-off derivative (extra QP variables).
+    ``initial_prox`` starts the proximal damping above zero (see the module docstring).
     """
     settings = settings or ScpSettings()
     linearizer = linearizer or linearize_nominal
@@ -142,7 +144,7 @@ def solve_scp(
     backend = make_backend(settings.qp)  # keeps the QP solver's factorization pattern
     radius, weight = settings.trust_radius, settings.trust_weight
     lam, lam_c = 1.0, 1.0
-    prox = 0.0
+    prox = float(initial_prox)
     t0 = time.perf_counter()
     lin, extra = linearizer(ocp, traj)
     t_lin = time.perf_counter() - t0
@@ -232,14 +234,17 @@ def solve_scp(
                 linearizer.on_accept(extra)
             if ratio >= settings.ratio_good:
                 radius *= settings.radius_grow
-                prox = prox / 10.0 if prox > 1e-6 else 0.0
+                # relax the damping and the trust penalty slowly: halving undoes two rejections'
+                # worth of growth only after two good steps, so accept/reject never cycles
+                prox = prox / 2.0 if prox > 1e-6 else 0.0
+                weight = max(settings.trust_weight, weight * settings.radius_shrink)
             if small and dmax_c <= settings.defect_tol and viol_c <= settings.constraint_tol:
                 status, message = ScpStatus.CONVERGED, "converged"
                 break
         else:
             radius *= settings.radius_shrink
             weight *= 1.0 / settings.radius_shrink
-            prox = max(10.0 * prox, 1e-2)
+            prox = max(4.0 * prox, 1e-2)
             if radius < settings.min_radius:
                 status = ScpStatus.TRUST_REGION_COLLAPSED
                 message = "trust region collapsed: no step improves the merit"

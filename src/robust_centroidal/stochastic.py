@@ -37,7 +37,10 @@ from .uncertainty import (
 )
 
 #: relative cost / absolute constraint tolerance of the frozen phase before exact iterations
-WARMUP_TOL = 1e-4
+WARMUP_TOL = 1e-3
+#: initial proximal damping of the exact phase: its first full steps overshoot the curvature of
+#: the back-offs (measured: three rejected steps on the bound without it)
+EXACT_PHASE_PROX = 1.0
 
 
 def stochastic_model_from_config(
@@ -141,6 +144,7 @@ def solve_stochastic(
         linearizer=StochasticLinearizer(ocp, params, exact=True, gains=gains),
         lifted=True,
         callback=callback,
+        initial_prox=EXACT_PHASE_PROX,
     )
     history = frozen.history + exact.history
     for n, record in enumerate(history, start=1):
