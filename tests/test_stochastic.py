@@ -119,6 +119,7 @@ def test_empirical_violation_rate_below_risk(plans):
     rates_nom = _violation_rates(
         _closed_loop_forces(nom, K_nom, sig_w, sig_t, rng), nom.contact_active, nom.mu
     )
+    print(f"{config.name}: nominal plan, worst rate {rates_nom.max():.4f}")
     assert rates_nom.max() > rates.max()
     if config.gait.type == "bound":  # the nominal bound saturates its pyramids (Fig. 4)
         assert rates_nom.max() > risk + margin
