@@ -95,10 +95,15 @@ def test_negative_weight_is_rejected_with_field_and_range() -> None:
         WholeBodyWeights.from_dict({"swing_foot": -1})
 
 
-@pytest.mark.parametrize("value", [float("nan"), float("inf"), "1e3", None, True])
+@pytest.mark.parametrize("value", [float("nan"), float("inf"), "lots", None, True])
 def test_non_numeric_weight_is_rejected(value) -> None:
     with pytest.raises(ConfigError, match=r"wholebody\.weights\.com_tracking"):
         WholeBodyWeights.from_dict({"com_tracking": value})
+
+
+def test_yaml_exponent_string_is_a_number() -> None:
+    """PyYAML (YAML 1.1) reads ``1e3`` as a string; the config accepts it as 1000."""
+    assert WholeBodyWeights.from_dict({"com_tracking": "1e3"}).com_tracking == 1000.0
 
 
 def test_unknown_weight_key_lists_valid_ones() -> None:

@@ -60,6 +60,7 @@ import crocoddyl
 import numpy as np
 import pinocchio as pin
 
+from .config import check_range, coerce_number
 from .contact.gaits import ContactPlan
 from .dynamics import NX
 from .errors import ConfigError
@@ -91,12 +92,7 @@ COM_PROFILES = ("linear", "smooth")
 
 def _check_number(section: str, name: str, value: Any, lo: float, lo_open: bool = False) -> float:
     """A finite real ``>= lo`` (``> lo`` if ``lo_open``) or a :class:`ConfigError`."""
-    op = ">" if lo_open else ">="
-    if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
-        raise ConfigError(f"{section}.{name} must be a finite number {op} {lo:g}, got {value!r}")
-    if value < lo or (lo_open and value == lo):
-        raise ConfigError(f"{section}.{name} must be {op} {lo:g}, got {value:g}")
-    return float(value)
+    return check_range(f"{section}.{name}", value, lo, lo_open=lo_open)
 
 
 def _check_int(section: str, name: str, value: Any, lo: int) -> int:
@@ -114,7 +110,8 @@ def _from_mapping(cls: type, section: str, d: Mapping[str, Any], base: Any) -> A
     if unknown:
         raise ConfigError(f"unknown key(s) {unknown} in {section}; valid keys: {valid}")
     values = {name: getattr(base, name) for name in valid} if base is not None else {}
-    values.update(d)
+    # YAML 1.1 reads "1e3" as a string: numeric strings count as numbers, as in every section
+    values.update({k: coerce_number(v) for k, v in d.items()})
     return cls(**values)
 
 

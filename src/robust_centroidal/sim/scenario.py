@@ -14,10 +14,10 @@ Every number the simulation uses lives here, so that the simulation code has non
 
 from __future__ import annotations
 
-import math
 from dataclasses import asdict, dataclass, replace
 from typing import Any
 
+from ..config import check_range
 from ..errors import ConfigError
 
 SCENARIO_NAMES = ("flat", "debris")
@@ -37,10 +37,7 @@ PAPER_DEBRIS_COUNT = 40
 
 
 def _check_range(name: str, value: float, low: float, high: float) -> None:
-    if not isinstance(value, int | float) or isinstance(value, bool) or math.isnan(value):
-        raise ConfigError(f"scenario.{name} must be a number in [{low}, {high}], got {value!r}")
-    if not low <= value <= high:
-        raise ConfigError(f"scenario.{name} must be in [{low}, {high}], got {value}")
+    check_range(f"scenario.{name}", value, low, high)
 
 
 def _check_interval(name: str, value: tuple[float, float], low: float, high: float) -> None:
