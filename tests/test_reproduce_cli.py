@@ -1,0 +1,33 @@
+"""End to end through the command line: reproduce, resume it with more trials, status, report."""
+
+import sqlite3
+
+from robust_centroidal.cli import main
+
+
+def test_reproduce_is_resumable(tmp_path, capsys):
+    out = tmp_path / "study"
+    assert main(["reproduce", "--out", str(out), "--trials", "1", "--no-progress"]) == 0
+    db = out / "results.sqlite"
+    con = sqlite3.connect(db)
+    first = con.execute("SELECT gait, planner, scenario, trial, created FROM trials").fetchall()
+    con.close()
+    assert len(first) == 8  # 2 gaits x 2 planners x 2 scenarios x 1 trial
+    assert (out / "report" / "index.md").is_file()
+    capsys.readouterr()
+
+    # running again on the same folder with more trials finishes only what is missing
+    assert main(["reproduce", "--out", str(out), "--trials", "2", "--no-progress"]) == 0
+    text = capsys.readouterr().out
+    assert "campaign: 8 trials run, 8 already done" in text
+    con = sqlite3.connect(db)
+    rows = con.execute("SELECT gait, planner, scenario, trial, created FROM trials").fetchall()
+    n_plans = con.execute("SELECT COUNT(*) FROM plans").fetchone()[0]
+    con.close()
+    assert len(rows) == 16 and len(set(r[:4] for r in rows)) == 16
+    assert set(first) <= set(rows)  # finished trials were kept, not redone
+    assert n_plans == 4  # each (gait, planner) planned once
+
+    assert main(["campaign", "--status", str(db)]) == 0
+    status = capsys.readouterr().out
+    assert "16/16 trials" in status and "0 missing" in status
