@@ -112,6 +112,22 @@ def test_warm_start_improves_starting_defect(solo12):
     assert np.abs(ocp.defects(guess)).max() < np.abs(ocp.defects(simple)).max()
 
 
+def test_scp_reference_option():
+    """With the gait's reference the SCP is decoupled from the DDP motion (and says so)."""
+    config = config_from_dict(
+        {"gait": {"n_steps": 1}, "wholebody": {"scp_reference": "gait"}}, name="short"
+    )
+    outcome = plan_motion(config, "nominal", whole_body=True)
+    assert outcome.converged
+    assert outcome.plan.meta["wholebody"]["scp_reference"] == "gait"
+    ocp = outcome.ocp
+    np.testing.assert_allclose(ocp.X_ref, simple_guess(ocp).X)
+    with pytest.raises(
+        ConfigError, match=r"wholebody.scp_reference must be one of \['ddp', 'gait'\]"
+    ):
+        wholebody_options(config_from_dict({"wholebody": {"scp_reference": "warm"}}))
+
+
 def test_wholebody_section_validation():
     config = config_from_dict({"wholebody": {"rounds": 0}})
     with pytest.raises(ConfigError, match=r"wholebody.rounds must be in \[1, 20\], got 0"):

@@ -120,7 +120,10 @@ def motion_plan_from(
 # whole-body alternation (paper Fig. 1)
 # --------------------------------------------------------------------------------------------
 
-_WB_KEYS = ("weights", "settings", "rounds")
+_WB_KEYS = ("weights", "settings", "rounds", "scp_reference")
+#: what the SCP tracks: the whole-body warm start's centroidal trajectory (paper Fig. 1, Table 2)
+#: or the gait's own reference (CoM over the supports, zero angular momentum; simple_guess)
+SCP_REFERENCES = ("ddp", "gait")
 
 
 @dataclass(frozen=True)
@@ -129,11 +132,16 @@ class WholeBodyOptions:
 
     ``rounds`` is the largest number of SCP -> tracking rounds; after the first, a round runs
     only while the consensus residual (CoM RMS between whole-body and SCP) keeps decreasing.
+    ``scp_reference``: ``ddp`` (paper: the SCP tracks the warm start's centroidal trajectory) or
+    ``gait`` (the SCP tracks the gait's reference and is only warm-started by the DDP). The DDP
+    warm start's motion is gentle, so with ``ddp`` the nominal plans rarely load the friction
+    cones and the chance constraints rarely bind; with ``gait`` they do (bound).
     """
 
     weights: Any
     settings: Any
     rounds: int = 1
+    scp_reference: str = "ddp"
 
 
 def wholebody_options(config: PlannerConfig) -> WholeBodyOptions:
@@ -151,7 +159,12 @@ def wholebody_options(config: PlannerConfig) -> WholeBodyOptions:
     weights = WholeBodyWeights.from_dict(data.get("weights") or {}, base)
     settings = WholeBodySettings.from_dict(data.get("settings") or {})
     rounds = check_int("wholebody.rounds", data.get("rounds", 1), 1, 20)
-    return WholeBodyOptions(weights, settings, rounds)
+    reference = data.get("scp_reference", "ddp")
+    if reference not in SCP_REFERENCES:
+        raise ConfigError(
+            f"wholebody.scp_reference must be one of {list(SCP_REFERENCES)}, got {reference!r}"
+        )
+    return WholeBodyOptions(weights, settings, rounds, reference)
 
 
 def _plan_whole_body(
@@ -168,8 +181,8 @@ def _plan_whole_body(
     opts = wholebody_options(config)
     warm = solve_warm_start(robot, contacts, opts.weights, opts.settings)
     log.info("whole-body warm start: %s in %d iterations", warm.status.value, warm.iterations)
-    reference = warm.X
     guess = Trajectory(X=warm.X.copy(), U=warm.forces.reshape(warm.forces.shape[0], -1))
+    reference = None if opts.scp_reference == "gait" else warm.X  # None: the gait's reference
     rounds: list[dict[str, Any]] = []
     best = None
     for r in range(opts.rounds):
@@ -201,7 +214,8 @@ def _plan_whole_body(
         ):
             break
         best = (ocp, scp, track, consensus)
-        reference = track.X
+        if opts.scp_reference == "ddp":
+            reference = track.X
         guess = scp.trajectory
     ocp, scp, track, consensus = best
     plan = motion_plan_from(config, mode, ocp, scp)
@@ -210,6 +224,7 @@ def _plan_whole_body(
         "warm_start": _wb_summary(warm),
         "rounds": rounds,
         "consensus": consensus,
+        "scp_reference": opts.scp_reference,
         "weights": dataclasses.asdict(opts.weights),
     }
     if track is not None:
