@@ -141,3 +141,16 @@ def test_bound_whole_body_converges():
     outcome = plan_motion(load_config("solo12_bound"), "stochastic", whole_body=True)
     assert outcome.converged
     assert outcome.plan.meta["wholebody"]["tracking"]["status"] == "converged"
+
+
+def test_simulated_trot_completes_without_push(trot_wb):
+    """The whole-body trot tracked in PyBullet (no push) walks its distance without falling."""
+    from robust_centroidal.sim import load_plan_for_sim, run_trial, scenario_for
+
+    _, path = trot_wb
+    plan = load_plan_for_sim(path)
+    result = run_trial(plan, scenario_for("trot", "flat").with_(push_sigma=0.0), seed=0)
+    assert not result.fell
+    advance = result.series["base_position"][-1, 0] - result.series["base_position"][0, 0]
+    assert advance >= 0.8 * 0.48  # 4 cycles of 0.12 m steps
+    assert result.metrics["slippage"] < 0.05
