@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import dataclasses
 import json
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -208,14 +207,22 @@ def test_sliding_on_ice_is_slip(short_stand):
     assert np.all(res.series["slip_velocities"][~res.series["in_contact"]] == 0.0)
 
 
-TROT_PLAN = Path("/tmp/wb_trot_nominal.npz")
+@pytest.fixture(scope="module")
+def trot_plan(tmp_path_factory):
+    """A real whole-body trot plan (DDP warm start, nominal SCP, DDP tracking)."""
+    from robust_centroidal.config import load_config
+    from robust_centroidal.io import save_plan
+    from robust_centroidal.pipeline import plan_motion
+
+    outcome = plan_motion(load_config("solo12_trot"), "nominal", whole_body=True)
+    assert outcome.converged
+    return load_plan_for_sim(save_plan(outcome.plan, tmp_path_factory.mktemp("p") / "trot.npz"))
 
 
 @pytest.mark.integration
-@pytest.mark.skipif(not TROT_PLAN.exists(), reason=f"no whole-body trot plan at {TROT_PLAN}")
-def test_trot_without_push_on_high_friction_hardly_slips():
+def test_trot_without_push_on_high_friction_hardly_slips(trot_plan):
     """The foot frames of a trot travel ~0.1 m in contact by rolling; the material slip is small."""
-    plan = load_plan_for_sim(TROT_PLAN)
+    plan = trot_plan
     sc = scenario_for("trot", "flat").with_(push_sigma=0.0, friction=1.0)
     res = run_trial(plan, sc, seed=1)
     assert not res.fell
