@@ -157,6 +157,16 @@ def solve_scp(
         v = constraint_violation(ocp, tr, ln)
         return c + lam * d + lam_c * v, c, float(np.abs(ln.defects).max(initial=0.0)), v
 
+    def record(
+        it: int, point: tuple, step: tuple, t_lin: float, t_asm: float, res
+    ) -> IterationRecord:
+        """History entry: point = (cost, defect, violation, merit) of the iterate it ends on,
+        step = (predicted, actual, ratio, accepted)."""
+        return IterationRecord(
+            it, *point, *step, radius, weight, res.status.value, res.iterations,
+            t_lin, t_asm, res.solve_time_s,
+        )  # fmt: skip
+
     for it in range(1, settings.max_iterations + 1):
         t0 = time.perf_counter()
         qp = layout.assemble(traj, lin, radius, weight, prox)
@@ -165,24 +175,7 @@ def solve_scp(
         if res.status is not QpStatus.SOLVED:
             phi, c, dmax, v = merit(traj, lin)
             history.append(
-                IterationRecord(
-                    it,
-                    c,
-                    dmax,
-                    v,
-                    phi,
-                    np.nan,
-                    np.nan,
-                    np.nan,
-                    False,
-                    radius,
-                    weight,
-                    res.status.value,
-                    res.iterations,
-                    t_lin,
-                    t_asm,
-                    res.solve_time_s,
-                )
+                record(it, (c, dmax, v, phi), (np.nan, np.nan, np.nan, False), t_lin, t_asm, res)
             )
             if res.status is QpStatus.PRIMAL_INFEASIBLE:
                 status = ScpStatus.INFEASIBLE
@@ -205,26 +198,8 @@ def solve_scp(
         ratio = actual / predicted if predicted > 0 else (1.0 if actual >= 0 else -np.inf)
         small = abs(predicted) <= settings.cost_tol * max(1.0, abs(c_now))
         accepted = ratio >= settings.ratio_accept or small
-        history.append(
-            IterationRecord(
-                it,
-                c_c,
-                dmax_c,
-                viol_c,
-                phi_c,
-                predicted,
-                actual,
-                float(ratio),
-                accepted,
-                radius,
-                weight,
-                res.status.value,
-                res.iterations,
-                t_lin,
-                t_asm,
-                res.solve_time_s,
-            )
-        )
+        step = (predicted, actual, float(ratio), accepted)
+        history.append(record(it, (c_c, dmax_c, viol_c, phi_c), step, t_lin, t_asm, res))
         if callback is not None:
             callback(history[-1])
         t_lin = t_lin_c
