@@ -323,3 +323,33 @@ def test_errors_are_recorded_and_the_campaign_finishes(tmp_path):
     assert cells["nominal"]["mean_slippage"] is not None
     table = format_status(status)
     assert "campaign fragile" in table and "crash" in table and "6/6 trials" in table
+
+
+def test_store_adds_metric_columns_to_an_older_database(tmp_path):
+    """A database written before a metric column existed gets it, NULL in its old rows."""
+    db = tmp_path / "old.sqlite"
+    con = sqlite3.connect(db)
+    con.executescript(_OLD_TRIALS_TABLE)
+    con.execute(
+        "INSERT INTO trials (campaign, gait, planner, scenario, trial, seed, status, slippage, "
+        "version, config_hash, created) VALUES ('c', 'g', 'p', 'flat', 0, 1, 'ok', 0.5, 'v', "
+        "'h', 'now')"
+    )
+    con.commit()
+    con.close()
+    with CampaignStore(db) as store:
+        rows = store.trials()
+        assert len(rows) == 1 and rows[0]["slippage"] == 0.5
+        assert rows[0]["slippage_outside_push"] is None
+        cols = {r["name"] for r in store.conn.execute("PRAGMA table_info(trials)")}
+        assert set(METRIC_NAMES) <= cols
+
+
+_OLD_TRIALS_TABLE = """
+CREATE TABLE trials (
+    id INTEGER PRIMARY KEY, campaign TEXT NOT NULL, gait TEXT NOT NULL, planner TEXT NOT NULL,
+    scenario TEXT NOT NULL, trial INTEGER NOT NULL, seed INTEGER NOT NULL,
+    status TEXT NOT NULL, error TEXT, fell INTEGER, slippage REAL, metrics TEXT,
+    runtime_s REAL, version TEXT NOT NULL, config_hash TEXT NOT NULL, series_path TEXT,
+    created TEXT NOT NULL, UNIQUE (campaign, gait, planner, scenario, trial));
+"""

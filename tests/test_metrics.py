@@ -67,6 +67,22 @@ def test_sliding_foot_gives_its_sliding_distance():
     assert M.slip_time(slip, contact, DT, speed_threshold=0.02) == pytest.approx(0.04)
 
 
+def test_push_window_and_slippage_outside_it():
+    # Pushed during samples 3-4 (dt 0.01), recovery 0.02 s: the window is samples 3-6.
+    push = np.zeros((10, 3))
+    push[3:5, 1] = 7.0
+    window = M.push_window(push, DT, recovery=0.02)
+    np.testing.assert_array_equal(np.flatnonzero(window), [3, 4, 5, 6])
+    inc = np.arange(20.0).reshape(10, 2)  # two feet
+    outside = [t for t in range(10) if t not in (3, 4, 5, 6)]
+    assert M.slippage_outside(inc, window) == pytest.approx(inc[outside].sum())
+    # No push: no window, everything counts.
+    assert not M.push_window(np.zeros((10, 3)), DT, 0.3).any()
+    assert M.slippage_outside(inc, M.push_window(np.zeros((10, 3)), DT, 0.3)) == inc.sum()
+    # A recovery past the end is cut at the last sample.
+    assert M.push_window(push, DT, recovery=1.0)[3:].all()
+
+
 def test_rolling_and_sliding_counts_the_sliding_only():
     # Rolling at 10 rad/s (0.16 m/s) while the contact point slides at 0.05 m/s: 5 samples in
     # contact slide 5 * 0.01 * 0.05 = 0.0025 m; the foot frame travels 0.21 * 0.04 = 0.0084 m.

@@ -46,14 +46,15 @@ def test_table_equals_independent_recomputation(report):
     db, out, _ = report
     con = sqlite3.connect(db)
     rows = con.execute(
-        "SELECT gait, scenario, planner, trial, status, slippage, tracking_cost FROM trials"
+        "SELECT gait, scenario, planner, trial, status, slippage, tracking_cost, "
+        "slippage_outside_push FROM trials"
     ).fetchall()
     con.close()
     with open(out / "summary.csv") as fh:
         table = list(csv.DictReader(fh))
-    assert len(table) == 4  # 1 gait x 2 scenarios x 2 metrics
+    assert len(table) == 6  # 1 gait x 2 scenarios x 3 metrics
     for line in table:
-        col = {"slippage": 5, "tracking_cost": 6}[line["metric"]]
+        col = {"slippage": 5, "tracking_cost": 6, "slippage_outside_push": 7}[line["metric"]]
         cell = {}
         for r in rows:
             if r[0] == line["gait"] and r[1] == line["scenario"] and r[4] != "error":

@@ -197,10 +197,14 @@ def test_rolling_feet_do_not_count_as_slip(short_stand):
 @pytest.mark.integration
 def test_sliding_on_ice_is_slip(short_stand):
     """On mu = 0.05 a 35 N push slides the robot: the slip is the path the feet slide along."""
-    sc = scenario_for("trot", "flat").with_(friction=0.05, push_sigma=30.0, push_start_min=0.1)
+    sc = scenario_for("trot", "flat").with_(
+        friction=0.05, push_sigma=30.0, push_start_min=0.1, push_recovery_time=60.0
+    )
     res = run_trial(short_stand, sc, seed=4)
     m = res.metrics
     assert not m["fell"] and m["slippage"] > 0.5
+    # all of it from the push on: the window (push + recovery to the end) explains the slip
+    assert m["slippage_outside_push"] < 1e-3 * m["slippage"]
     assert m["slippage"] == pytest.approx(_frame_path(res), rel=0.05)
     assert m["slip_time"] > 0.5
     assert res.series["slip_velocities"].shape == res.series["contact_points"].shape
@@ -228,6 +232,7 @@ def test_trot_without_push_on_high_friction_hardly_slips(trot_plan):
     assert not res.fell
     assert _frame_path(res) > 0.05
     assert res.metrics["slippage"] < 0.01
+    assert res.metrics["slippage_outside_push"] == res.metrics["slippage"]  # nothing pushed
 
 
 @pytest.mark.integration

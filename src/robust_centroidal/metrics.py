@@ -18,6 +18,9 @@ the ground (normal ``n`` removed). Rolling without slipping gives ``v_s = 0``.
   during sample t;
 * ``total_slippage`` = sum over t and over ALL feet of s[t, i] [m]: the length of the path the feet
   slide along while in contact (= the integral of the slip speed);
+* ``slippage_outside`` = the same sum over the samples outside the push window (the push and
+  ``recovery`` seconds after it, :func:`push_window`): the part of the slip the push does not
+  explain;
 * ``slip_displacements`` d[t, i] = ||dt sum of v_s over the samples of the contact phase up to t||
   while in contact, 0 otherwise: how far the slip has carried the foot from where it would be had
   it stuck since touchdown (the paper's contact position deviation, with rolling removed). A
@@ -108,6 +111,29 @@ def slip_increments(slip_vel: np.ndarray, contact: np.ndarray, dt: float) -> np.
 def total_slippage(slip_vel: np.ndarray, contact: np.ndarray, dt: float) -> float:
     """Sum over samples and all feet of :func:`slip_increments` [m]."""
     return float(slip_increments(slip_vel, contact, dt).sum())
+
+
+def push_window(push_force: np.ndarray, dt: float, recovery: float) -> np.ndarray:
+    """Samples [T] bool from the first to the last sample with a non-zero push, plus ``recovery``
+    seconds after it (the push and the recovery from it); all False when nothing pushes.
+
+    Args:
+        push_force: external force applied at each sample [T, 3] [N].
+        dt: sample period [s].
+        recovery: time after the push's last sample that still counts as its window [s].
+    """
+    pushed = np.flatnonzero(np.any(np.asarray(push_force, dtype=float) != 0.0, axis=-1))
+    window = np.zeros(len(push_force), dtype=bool)
+    if pushed.size:
+        end = pushed[-1] + 1 + int(round(recovery / dt))
+        window[pushed[0] : end] = True
+    return window
+
+
+def slippage_outside(increments: np.ndarray, window: np.ndarray) -> float:
+    """Sum of the slip increments [T, n_f] over the samples outside ``window`` [T] [m]: the slip
+    that the motion itself causes, not the push (see :func:`push_window`)."""
+    return float(np.asarray(increments, dtype=float)[~np.asarray(window, dtype=bool)].sum())
 
 
 def slip_displacements(slip_vel: np.ndarray, contact: np.ndarray, dt: float) -> np.ndarray:

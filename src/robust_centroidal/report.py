@@ -10,7 +10,7 @@
   (paper Figs. 5-6);
 * ``outcomes.{png,svg}``: trials per status (ok / fell / error) per cell;
 * ``summary.csv`` and ``summary.md``: one row per gait x scenario x metric (slippage,
-  tracking_cost) with the means, the improvement (positive: stochastic better), its bootstrap
+  slippage_outside_push, tracking_cost) with the means, the improvement (positive: stochastic better), its bootstrap
   95 % interval and the paired p-value (:mod:`robust_centroidal.stats`), over the trial pairs
   (same seed) in which neither trial ended in an error;
 * ``index.md``: the table, the figures and what they mean.
@@ -30,7 +30,9 @@ import numpy as np
 from .errors import PlanFileError
 from .stats import compare_paired
 
-METRICS = ("slippage", "tracking_cost")
+#: The table's metrics: total slippage, the slippage outside the push window (the slip the plan
+#: causes, see :func:`robust_centroidal.metrics.push_window`) and the centroidal tracking cost.
+METRICS = ("slippage", "slippage_outside_push", "tracking_cost")
 SUMMARY_COLUMNS = (
     "gait",
     "scenario",
@@ -320,6 +322,9 @@ def _write_index(out: Path, table, figures, rows, db_path: Path) -> Path:
         "Means over trial pairs (same seed: the same push and debris for both plans). "
         "Improvement = (nominal - stochastic) / nominal; positive means the stochastic plan is "
         "better. 95 % CI: bootstrap over pairs; p: two-sided Wilcoxon signed-rank test.",
+        "`slippage` is the length the feet slid [m]; `slippage_outside_push` the part of it "
+        "outside the push and its recovery window, i.e. the slip that the motion causes and the "
+        "push does not explain; `tracking_cost` the centroidal tracking cost.",
         "",
         (out / "summary.md").read_text(),
         "## Outcomes",

@@ -23,7 +23,8 @@ Schema (paths are relative to the database's folder)::
            status TEXT,                            -- ok | fell | error
            error TEXT,                             -- exception type and message (error rows)
            fell INTEGER, fall_time REAL,           -- fall_time NULL unless the robot fell
-           slippage REAL, slip_deviation_integral REAL, slip_ncs_final REAL,
+           slippage REAL, slippage_outside_push REAL,
+           slip_deviation_integral REAL, slip_ncs_final REAL,
            tracking_cost REAL, tracking_ncs_final REAL, max_tangential_ratio REAL,
            slip_time REAL, non_foot_contact INTEGER, n_steps INTEGER,
            knots_tracked INTEGER, knots_planned INTEGER,   -- TrialResult.metrics, one column each
@@ -58,6 +59,7 @@ METRIC_COLUMNS: tuple[tuple[str, str], ...] = (
     ("fell", "INTEGER"),
     ("fall_time", "REAL"),
     ("slippage", "REAL"),
+    ("slippage_outside_push", "REAL"),
     ("slip_deviation_integral", "REAL"),
     ("slip_ncs_final", "REAL"),
     ("tracking_cost", "REAL"),
@@ -286,6 +288,14 @@ class CampaignStore:
         self.conn.execute("PRAGMA synchronous=NORMAL")
         if create:
             self.conn.executescript(_SCHEMA)
+            self._add_missing_metric_columns()
+
+    def _add_missing_metric_columns(self) -> None:
+        """Databases written before a metric column existed get it (NULL in their old rows)."""
+        have = {row["name"] for row in self.conn.execute("PRAGMA table_info(trials)")}
+        for name, kind in METRIC_COLUMNS:
+            if name not in have:
+                self.conn.execute(f"ALTER TABLE trials ADD COLUMN {name} {kind}")
 
     def close(self) -> None:
         self.conn.close()

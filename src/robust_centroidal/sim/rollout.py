@@ -75,11 +75,14 @@ class TrialResult:
         ground_height: z of the floor [m] (see :mod:`robust_centroidal.sim.world`).
         plan_dt: knot period of the plan [s].
         series: time series (see the module docstring for keys and shapes).
-        metrics: ``fell``, ``fall_time``, ``slippage``, ``slip_deviation_integral``,
+        metrics: ``fell``, ``fall_time``, ``slippage``, ``slippage_outside_push``,
+            ``slip_deviation_integral``,
             ``slip_ncs_final``, ``tracking_cost``, ``tracking_ncs_final``,
             ``max_tangential_ratio``, ``slip_time``, ``non_foot_contact``, ``n_steps``,
             ``knots_tracked``, ``knots_planned``. ``slippage`` is the length the feet's material
             contact points slid along the ground [m] (the sum of the ``slip_increments`` series),
+            ``slippage_outside_push`` the part of it outside the push and the
+            ``scenario.push_recovery_time`` after it (the slip the push does not explain),
             ``slip_time`` the foot-seconds with a slip speed above ``scenario.slip_speed``,
             ``slip_deviation_integral`` and ``slip_ncs_final`` the integral and the final
             normalized cumulative sum of the summed ``slip_displacements``. After a fall the
@@ -366,6 +369,10 @@ def _metrics(
         "fell": fell_step is not None,
         "fall_time": float(fell_step * dt) if fell_step is not None else None,
         "slippage": float(series["slip_increments"].sum()),
+        "slippage_outside_push": M.slippage_outside(
+            series["slip_increments"],
+            M.push_window(series["push_force"], dt, scenario.push_recovery_time),
+        ),
         "slip_deviation_integral": float(series["slip_displacements"].sum() * dt),
         "slip_ncs_final": float(ncs[-1]) if ncs.size else 0.0,
         "tracking_cost": float(tracking.sum()),

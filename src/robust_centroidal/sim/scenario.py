@@ -62,6 +62,8 @@ class ScenarioConfig:
         push_sigma: standard deviation of the x and y push components [N] (paper 15).
         push_duration: push length [s] (paper 0.2).
         push_start_min: earliest push start [s] (paper: after the first second).
+        push_recovery_time: how long after the push ends its window lasts for the metric
+            ``slippage_outside_push`` (slip outside the push and this recovery time) [s].
         debris_count: number of debris boxes (0 for ``flat``).
         debris_height: (min, max) box thickness [m] (paper 0.02-0.03).
         debris_tilt_deg: (min, max) absolute tilt about x and about y [deg] (paper 0-17).
@@ -93,6 +95,7 @@ class ScenarioConfig:
     push_sigma: float = 15.0
     push_duration: float = 0.2
     push_start_min: float = 1.0
+    push_recovery_time: float = 0.3
     debris_count: int = 0
     debris_height: tuple[float, float] = (0.02, 0.03)
     debris_tilt_deg: tuple[float, float] = (0.0, 17.0)
@@ -124,6 +127,7 @@ class ScenarioConfig:
         _check_range("push_sigma", self.push_sigma, 0.0, 1e4)
         _check_range("push_duration", self.push_duration, 0.0, 10.0)
         _check_range("push_start_min", self.push_start_min, 0.0, 1e3)
+        _check_range("push_recovery_time", self.push_recovery_time, 0.0, 60.0)
         if not isinstance(self.debris_count, int) or isinstance(self.debris_count, bool):
             raise ConfigError(
                 f"scenario.debris_count must be an integer, got {self.debris_count!r}"
