@@ -10,9 +10,9 @@
   (paper Figs. 5-6);
 * ``outcomes.{png,svg}``: trials per status (ok / fell / error) per cell;
 * ``summary.csv`` and ``summary.md``: one row per gait x scenario x metric (slippage,
-  slippage_outside_push, tracking_cost) with the means, the improvement (positive: stochastic better), its bootstrap
-  95 % interval and the paired p-value (:mod:`robust_centroidal.stats`), over the trial pairs
-  (same seed) in which neither trial ended in an error;
+  slippage_outside_push, tracking_cost) with the means, the improvement (positive: stochastic
+  better), its bootstrap 95 % interval and the paired p-value (:mod:`robust_centroidal.stats`),
+  over the trial pairs (same seed) in which neither trial ended in an error;
 * ``index.md``: the table, the figures and what they mean.
 """
 
