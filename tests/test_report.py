@@ -35,10 +35,12 @@ def report(tmp_path_factory):
 def test_report_files(report):
     _, out, index = report
     assert index.is_file()
-    for stem in ("fig4_force_ratio", "fig_solo12_trot_flat", "fig_solo12_trot_debris", "outcomes"):
+    stems = ("fig4_force_ratio", "fig_solo12_trot_flat", "fig_solo12_trot_debris", "outcomes")
+    for stem in (*stems, "slip_split"):
         for ext in ("png", "svg"):
             assert (out / f"{stem}.{ext}").stat().st_size > 1000
     text = index.read_text()
+    assert "slip_split.png" in text
     assert "fig_solo12_trot_debris.png" in text and "| solo12_trot | flat | slippage |" in text
 
 

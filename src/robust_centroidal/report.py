@@ -9,6 +9,8 @@
   cost against time, mean and one standard deviation over trials, nominal against stochastic
   (paper Figs. 5-6);
 * ``outcomes.{png,svg}``: trials per status (ok / fell / error) per cell;
+* ``slip_split.{png,svg}``: mean slippage per cell and planner, inside and outside the push
+  window;
 * ``summary.csv`` and ``summary.md``: one row per gait x scenario x metric (slippage,
   slippage_outside_push, tracking_cost) with the means, the improvement (positive: stochastic
   better), its bootstrap 95 % interval and the paired p-value (:mod:`robust_centroidal.stats`),
@@ -289,6 +291,31 @@ def _fig_outcomes(rows: list[dict[str, Any]], out: Path) -> list[str]:
     return _save(fig, out, "outcomes")
 
 
+def _fig_slip_split(rows: list[dict[str, Any]], out: Path) -> list[str]:
+    """Mean slippage per cell and planner, split into the push window and the rest."""
+    plt = _pyplot()
+    cells: dict[tuple[str, str, str], list[tuple[float, float]]] = defaultdict(list)
+    for r in rows:
+        if r["status"] != "error" and r.get("slippage_outside_push") is not None:
+            key = (r["gait"], r["scenario"], r["planner"])
+            cells[key].append((r["slippage_outside_push"], r["slippage"]))
+    if not cells:
+        return []
+    keys = sorted(cells)
+    outside = np.array([np.mean([v[0] for v in cells[k]]) for k in keys])
+    total = np.array([np.mean([v[1] for v in cells[k]]) for k in keys])
+    fig, ax = plt.subplots(figsize=(max(6, 1.1 * len(keys)), 3.4))
+    x = np.arange(len(keys))
+    ax.bar(x, outside, color="tab:blue", label="outside the push window")
+    ax.bar(x, total - outside, bottom=outside, color="tab:gray", label="push + recovery window")
+    ax.set_xticks(x, ["\n".join(k) for k in keys], fontsize=7)
+    ax.set_ylabel("mean slippage per trial [m]")
+    ax.set_ylim(0, 1.35 * max(float(total.max()), 1e-9))  # room for the legend above the bars
+    ax.legend(fontsize=8, loc="upper center", ncol=2)
+    fig.tight_layout()
+    return _save(fig, out, "slip_split")
+
+
 def build_report(db_path: str | Path, out: str | Path) -> Path:
     """Write the figures, tables and ``index.md`` of a campaign database; returns the index."""
     db_path, out = Path(db_path), Path(out)
@@ -304,6 +331,7 @@ def build_report(db_path: str | Path, out: str | Path) -> Path:
     for gait, scenario in cells:
         figures[f"{gait}/{scenario}"] = _fig_cell(rows, db_path, out, gait, scenario, roles)
     figures["outcomes"] = _fig_outcomes(rows, out)
+    figures["slip_split"] = _fig_slip_split(rows, out)
     (out / "report.json").write_text(
         json.dumps({"summary": table, "figures": figures}, indent=2, default=float)
     )
@@ -337,6 +365,17 @@ def _write_index(out: Path, table, figures, rows, db_path: Path) -> Path:
     lines += ["", f"![outcomes]({figures['outcomes'][0]})", "", "## Planned forces (Fig. 4)", ""]
     if figures["fig4"]:
         lines.append(f"![force ratio]({figures['fig4'][0]})")
+    if figures["slip_split"]:
+        lines += [
+            "",
+            "## Where the slip happens",
+            "",
+            "Mean slippage per trial, split into the push and its recovery window and the rest "
+            "of the motion. Slip inside the window is the push's; slip outside it is what the "
+            "plan itself causes, the part a better plan can remove.",
+            "",
+            f"![slip split]({figures['slip_split'][0]})",
+        ]
     lines += ["", "## Slippage and tracking (Figs. 5-6)", ""]
     for key, names in figures.items():
         if "/" in key:
