@@ -192,3 +192,31 @@ def test_bad_uncertainty_values(trot_config, changes, match):
 
     with pytest.raises(ConfigError, match=match):
         plan_motion(_with_uncertainty(trot_config, **changes), "stochastic")
+
+
+def test_stationary_terminal_gains_hold_to_the_end_and_certify(trot_config):
+    """lqr_terminal: stationary keeps the feedback at full strength on the last knots (with the
+    stage weight it fades there), and the plan still meets its risk under its own noise model."""
+    config = _with_uncertainty(trot_config, lqr_terminal="stationary")
+    out = plan_motion(config, mode="stochastic")
+    assert out.scp.status is ScpStatus.CONVERGED
+    plan = out.plan
+    norms = np.linalg.norm(plan.stochastic["feedback_gains"], axis=(1, 2))
+    assert norms[-1] >= 0.8 * np.median(norms)
+    stage = plan_motion(_with_uncertainty(trot_config, lqr_terminal="stage"), "stochastic").plan
+    stage_norms = np.linalg.norm(stage.stochastic["feedback_gains"], axis=(1, 2))
+    assert stage_norms[-1] < 0.5 * np.median(stage_norms)
+    params = UncertaintyParams.from_dict(config.extra["uncertainty"])
+    rates = _violation_rates(
+        _closed_loop_forces(
+            plan,
+            plan.stochastic["feedback_gains"],
+            params.sigma_w,
+            params.sigma_theta,
+            np.random.default_rng(8),
+        ),
+        plan.contact_active,
+        plan.mu,
+    )
+    risk = params.friction_risk
+    assert rates.max() <= risk + 4.0 * np.sqrt(risk * (1 - risk) / N_SAMPLES)

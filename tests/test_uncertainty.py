@@ -103,10 +103,12 @@ def test_from_dict_round_trip_and_shapes() -> None:
             "sigma_w": [0.1] * 9,
             "sigma_theta": np.diag([1e-4, 1e-4, 4e-4]).tolist(),
             "lqr_r": [1, 2, 3],
+            "lqr_terminal": "stationary",
         }
     )
     np.testing.assert_allclose(p.sigma_w, 0.01 * np.eye(9))
     q = unc.UncertaintyParams.from_dict(p.to_dict())
+    assert q.lqr_terminal == "stationary"
     for name in ("sigma_w", "sigma_theta", "lqr_q", "lqr_r"):
         np.testing.assert_array_equal(getattr(q, name), getattr(p, name))
     Q, R = p.lqr_weights(4)
@@ -140,6 +142,7 @@ def test_from_dict_round_trip_and_shapes() -> None:
         ({"lqr_q": [1.0] * 8}, "uncertainty.lqr_q must have 9 entries"),
         ({"lqr_r": 0.0}, "uncertainty.lqr_r entries must be finite and > 0"),
         ({"backoff_gradient": "auto"}, r"backoff_gradient must be one of \['exact', 'frozen'\]"),
+        ({"lqr_terminal": "riccati"}, r"lqr_terminal must be one of \['stage', 'stationary'\]"),
         ({"sigma": 1.0}, r"unknown key\(s\) \['sigma'\] in uncertainty; valid keys: \['sigma_w'"),
     ],
 )
@@ -184,6 +187,30 @@ def test_lqr_matches_the_discrete_are_for_a_long_time_invariant_horizon() -> Non
     Kinf = -np.linalg.solve(Rr + Br.T @ Pinf @ Br, Br.T @ Pinf @ A)
     np.testing.assert_allclose(K[0, :3], Kinf, rtol=1e-8, atol=1e-10)
     assert np.all(K[:, 3:] == 0.0)
+
+
+def test_stationary_terminal_weight_holds_the_gains_to_the_end() -> None:
+    """Time-invariant stance: with the stationary terminal weight every gain is the infinite-
+    horizon gain (the Riccati recursion starts at its fixed point); with Q they fade at the end."""
+    rng = np.random.default_rng(4)
+    N, nu = 60, 6
+    A = np.eye(9) + 0.05 * rng.standard_normal((9, 9))
+    B = 0.1 * rng.standard_normal((9, nu))
+    Q, R = np.diag(rng.uniform(0.5, 2.0, 9)), np.diag(rng.uniform(0.5, 2.0, nu))
+    active = np.ones((N, 2), dtype=bool)
+    As, Bs = np.tile(A, (N, 1, 1)), np.tile(B, (N, 1, 1))
+    P = unc.stationary_terminal_weight(As, Bs, active, Q, R)
+    # P solves the Riccati equation (checked directly, not through the solver)
+    G = np.linalg.solve(R + B.T @ P @ B, B.T @ P @ A)
+    np.testing.assert_allclose(A.T @ P @ A - A.T @ P @ B @ G + Q, P, rtol=1e-9, atol=1e-9)
+    K = unc.lqr_gains(As, Bs, active, Q, R, Qf=P)
+    np.testing.assert_allclose(K, np.broadcast_to(-G, K.shape), rtol=1e-8, atol=1e-10)
+    K_stage = unc.lqr_gains(As, Bs, active, Q, R)
+    assert np.linalg.norm(K_stage[-1]) < 0.9 * np.linalg.norm(K_stage[0])
+    no_contact = active.copy()
+    no_contact[-1] = False
+    with pytest.raises(np.linalg.LinAlgError, match="no foot in contact"):
+        unc.stationary_terminal_weight(As, Bs, no_contact, Q, R)
 
 
 # ----------------------------------------------------------------------------- propagation

@@ -34,6 +34,7 @@ from .uncertainty import (
     covariance_tangent,
     lqr_gains,
     propagate_covariance,
+    stationary_terminal_weight,
 )
 
 #: relative cost / absolute constraint tolerance of the frozen phase before exact iterations
@@ -78,13 +79,19 @@ class StochasticLinearizer:
         if self.K is None and self.accepted >= self.params.gain_updates:
             self.K = extra["feedback_gains"]
 
+    def _gains(self, A: np.ndarray, B: np.ndarray, active: np.ndarray) -> np.ndarray:
+        Qf = None
+        if self.params.lqr_terminal == "stationary":
+            Qf = stationary_terminal_weight(A, B, active, self.Q, self.R)
+        return lqr_gains(A, B, active, self.Q, self.R, Qf)
+
     def __call__(
         self, problem: CentroidalOCP, traj: Trajectory
     ) -> tuple[Linearization, dict[str, np.ndarray]]:
         p, N = self.params, self.N
         Xk = traj.X[:-1]
         A, B, C = dynamics.jacobians(Xk, traj.U, problem.positions, problem.mass, problem.dt)
-        K = self.K if self.K is not None else lqr_gains(A, B, problem.active, self.Q, self.R)
+        K = self.K if self.K is not None else self._gains(A, B, problem.active)
         Sigma = propagate_covariance(A, B, K, C, p.sigma_w, self.St)
         eta_f, E_f = friction_backoffs_and_gradient(
             K, Sigma, problem.orientations, problem.active, problem.mu, p.friction_risk

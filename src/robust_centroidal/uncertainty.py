@@ -61,6 +61,9 @@ DEFAULT_LQR_Q = (1e3, 1e3, 1e3, 1e1, 1e1, 1e1, 1e1, 1e1, 1e1)
 DEFAULT_LQR_R = (1e-2,)
 
 BACKOFF_GRADIENTS = ("exact", "frozen")
+#: terminal weight of the feedback LQR: ``Q`` itself, or the stationary Riccati solution of the
+#: final knot's dynamics (the feedback that holds the final stance indefinitely)
+LQR_TERMINALS = ("stage", "stationary")
 
 
 # --------------------------------------------------------------------------------------------
@@ -185,6 +188,13 @@ class UncertaintyParams:
             own sparse linear recursion; ``"frozen"`` keeps the back-offs constant within an SCP
             iteration. ``"exact"`` first converges with frozen back-offs (cheap iterations),
             then finishes with exact ones, so its result is a KKT point of Problem 3.
+        lqr_terminal: terminal weight of the LQR. ``"stage"``: ``Q``, so the gains fade out
+            towards the end of the horizon (less future to protect) and with them the force
+            back-offs; ``"stationary"``: the stationary Riccati solution of the final knot's
+            dynamics (:func:`stationary_terminal_weight`), the policy that keeps holding the
+            final stance after the plan ends, so the gains stay at full strength to the end
+            (default; the back-offs then also guard the final deceleration, where the plans
+            load their friction cones most).
         gain_updates: the LQR gains are recomputed at the linearization of each of the first
             ``gain_updates`` accepted SCP iterates and then held: the policy ``u = v + K (x - s)``
             the plan reports is the one its covariance and back-offs were computed with, and
@@ -198,6 +208,7 @@ class UncertaintyParams:
     lqr_q: np.ndarray = DEFAULT_LQR_Q  # type: ignore[assignment]
     lqr_r: np.ndarray = DEFAULT_LQR_R  # type: ignore[assignment]
     backoff_gradient: str = "exact"
+    lqr_terminal: str = "stationary"
     gain_updates: int = 3
 
     def __post_init__(self) -> None:
@@ -211,6 +222,11 @@ class UncertaintyParams:
         g = self.gain_updates
         if isinstance(g, bool) or not isinstance(g, int) or not 0 <= g <= 1000:
             raise _fail("gain_updates", f"must be an integer in [0, 1000], got {g!r}")
+        if self.lqr_terminal not in LQR_TERMINALS:
+            raise _fail(
+                "lqr_terminal",
+                f"must be one of {list(LQR_TERMINALS)}, got {self.lqr_terminal!r}",
+            )
         if self.backoff_gradient not in BACKOFF_GRADIENTS:
             raise _fail(
                 "backoff_gradient",
@@ -237,6 +253,7 @@ class UncertaintyParams:
             "lqr_q": self.lqr_q.tolist(),
             "lqr_r": self.lqr_r.tolist(),
             "backoff_gradient": self.backoff_gradient,
+            "lqr_terminal": self.lqr_terminal,
             "gain_updates": self.gain_updates,
         }
 
@@ -365,6 +382,32 @@ def lqr_gains(
     np.negative(K, out=K)
     K *= mask[:, :, None]
     return K
+
+
+def stationary_terminal_weight(
+    A: np.ndarray, B: np.ndarray, active: np.ndarray, Q: np.ndarray, R: np.ndarray | float
+) -> np.ndarray:
+    """Stationary Riccati solution ``P`` [9, 9] of the final knot (discrete algebraic Riccati
+    equation of ``A[-1]`` and the columns of ``B[-1]`` of the feet in contact at the last
+    interval): as terminal weight of :func:`lqr_gains`, the gains near the end equal those that
+    hold the final stance indefinitely.
+
+    Raises:
+        numpy.linalg.LinAlgError: the final contacts cannot stabilize the state (no foot in
+            contact, or the Riccati equation has no stabilizing solution).
+    """
+    from scipy.linalg import solve_discrete_are  # lazy: keeps the package import light
+
+    nx, nu = A.shape[-1], B.shape[-1]
+    Qm, Rm = _as_square(Q, nx, "Q"), _as_square(R, nu, "R")
+    cols = force_mask(np.asarray(active)[-1:])[0].astype(bool)
+    if not cols.any():
+        raise np.linalg.LinAlgError("stationary LQR terminal weight: no foot in contact at the end")
+    try:
+        P = solve_discrete_are(A[-1], B[-1][:, cols], Qm, Rm[np.ix_(cols, cols)])
+    except (ValueError, np.linalg.LinAlgError) as exc:
+        raise np.linalg.LinAlgError(f"stationary LQR terminal weight: {exc}") from None
+    return 0.5 * (P + P.T)
 
 
 def closed_loop(A: np.ndarray, B: np.ndarray, K: np.ndarray) -> np.ndarray:

@@ -41,4 +41,5 @@ uncertainty:            # stochastic mode (paper §3, §4)
   reachability_risk: 0.1  # the same for one foot's CoM reachability box
   lqr_q: [1.0e3, 1.0e3, 1.0e3, 1.0e1, 1.0e1, 1.0e1, 1.0e1, 1.0e1, 1.0e1]  # feedback LQR, state
   lqr_r: [0.1]            # feedback LQR, force components
+  lqr_terminal: stationary  # LQR terminal weight: stationary (holds the final stance) | stage (Q)
   backoff_gradient: exact # exact (16e-16f, 18) | frozen
