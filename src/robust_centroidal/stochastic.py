@@ -39,6 +39,10 @@ from .uncertainty import (
 
 #: relative cost / absolute constraint tolerance of the frozen phase before exact iterations
 WARMUP_TOL = 1e-3
+#: at most this many frozen iterations before the exact ones: with frozen back-offs the
+#: violation can creep down linearly (measured on the bound: x0.8 per iteration, 27 iterations
+#: to reach WARMUP_TOL), while the exact phase converges from there in a few iterations
+WARMUP_MAX_ITERATIONS = 8
 #: initial proximal damping of the exact phase: its first full steps overshoot the curvature of
 #: the back-offs (measured: three rejected steps on the bound without it)
 EXACT_PHASE_PROX = 1.0
@@ -133,6 +137,7 @@ def solve_stochastic(
             settings,
             cost_tol=max(settings.cost_tol, WARMUP_TOL),
             constraint_tol=max(settings.constraint_tol, WARMUP_TOL),
+            max_iterations=min(settings.max_iterations, WARMUP_MAX_ITERATIONS),
         )
     frozen = solve_scp(
         ocp,
@@ -141,7 +146,8 @@ def solve_stochastic(
         linearizer=StochasticLinearizer(ocp, params, exact=False),
         callback=callback,
     )
-    if not exact or frozen.status is not ScpStatus.CONVERGED:
+    warmed_up = (ScpStatus.CONVERGED, ScpStatus.MAX_ITERATIONS)
+    if not exact or frozen.status not in warmed_up:
         return frozen
     gains = frozen.stochastic["feedback_gains"]
     exact = solve_scp(
