@@ -43,9 +43,10 @@ WARMUP_TOL = 1e-3
 #: violation can creep down linearly (measured on the bound: x0.8 per iteration, 27 iterations
 #: to reach WARMUP_TOL), while the exact phase converges from there in a few iterations
 WARMUP_MAX_ITERATIONS = 8
-#: initial proximal damping of the exact phase: its first full steps overshoot the curvature of
-#: the back-offs (measured: three rejected steps on the bound without it)
-EXACT_PHASE_PROX = 1.0
+#: initial proximal damping of the exact phase: undamped first steps can overshoot the curvature
+#: of the back-offs (measured with the uncapped warm-up: three rejected steps on the bound without
+#: it); after the capped warm-up 0.1 takes the fewest iterations (trot 6, bound 12; 1.0: 7, 14)
+EXACT_PHASE_PROX = 0.1
 
 
 def stochastic_model_from_config(
