@@ -9,7 +9,7 @@ from scipy.stats import wilcoxon
 
 from robust_centroidal.campaign import run_campaign
 from robust_centroidal.cli import main
-from robust_centroidal.report import build_report
+from robust_centroidal.report import build_report, paired_values
 from robust_centroidal.stats import bootstrap_improvement_ci, improvement_pct
 
 SPEC = {
@@ -59,12 +59,15 @@ def test_table_equals_independent_recomputation(report):
         col = {"slippage": 5, "tracking_cost": 6, "slippage_outside_push": 7}[line["metric"]]
         cell = {}
         for r in rows:
-            if r[0] == line["gait"] and r[1] == line["scenario"] and r[4] != "error":
+            if r[0] == line["gait"] and r[1] == line["scenario"] and r[4] == "ok":
                 cell.setdefault(r[3], {})[r[2]] = r[col]
         pairs = [(v["nominal"], v["stochastic"]) for _, v in sorted(cell.items()) if len(v) == 2]
         a = np.array([p[0] for p in pairs])
         b = np.array([p[1] for p in pairs])
-        assert int(line["n_pairs"]) == len(pairs) == 4
+        n_fell = sum(
+            1 for r in rows if r[0] == line["gait"] and r[1] == line["scenario"] and r[4] != "ok"
+        )
+        assert int(line["n_pairs"]) == len(pairs) >= 4 - n_fell
         assert float(line["nominal"]) == pytest.approx(a.mean(), rel=1e-12)
         assert float(line["stochastic"]) == pytest.approx(b.mean(), rel=1e-12)
         imp = 100 * (a.mean() - b.mean()) / a.mean()
@@ -74,6 +77,29 @@ def test_table_equals_independent_recomputation(report):
         assert float(line["p_value"]) == pytest.approx(p, rel=1e-9)
         lo, hi = float(line["ci_low"]), float(line["ci_high"])
         assert lo <= imp + 1e-9 and imp - 1e-9 <= hi
+
+
+def test_pairs_with_a_fall_or_an_error_are_left_out():
+    """A fallen trial's slip covers only the time before the fall: its pair does not count."""
+    rows = []
+    for trial, (nom, sto) in enumerate(
+        [("ok", "ok"), ("fell", "ok"), ("ok", "error"), ("ok", "ok")]
+    ):
+        for planner, status in (("nominal", nom), ("stochastic", sto)):
+            value = float(trial + 1) if planner == "nominal" else 0.5 * (trial + 1)
+            rows.append(
+                {
+                    "gait": "g",
+                    "scenario": "flat",
+                    "planner": planner,
+                    "trial": trial,
+                    "status": status,
+                    "slippage": value,
+                }
+            )
+    a, b = paired_values(rows, "g", "flat", "slippage", "nominal", "stochastic")
+    np.testing.assert_array_equal(a, [1.0, 4.0])
+    np.testing.assert_array_equal(b, [0.5, 2.0])
 
 
 def test_bootstrap_interval_by_hand():

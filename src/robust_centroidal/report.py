@@ -14,7 +14,8 @@
 * ``summary.csv`` and ``summary.md``: one row per gait x scenario x metric (slippage,
   slippage_outside_push, tracking_cost) with the means, the improvement (positive: stochastic
   better), its bootstrap 95 % interval and the paired p-value (:mod:`robust_centroidal.stats`),
-  over the trial pairs (same seed) in which neither trial ended in an error;
+  over the trial pairs (same seed) in which both trials completed (no fall, no error: a fallen
+  trial's metrics cover only the time before the fall);
 * ``index.md``: the table, the figures and what they mean.
 """
 
@@ -83,10 +84,15 @@ def _planner_roles(planners: set[str]) -> tuple[str, str]:
 def paired_values(
     rows: list[dict[str, Any]], gait: str, scenario: str, metric: str, nominal: str, stochastic: str
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Metric of the nominal and stochastic trials of one cell, paired by trial index."""
+    """Metric of the nominal and stochastic trials of one cell, paired by trial index.
+
+    Only pairs in which BOTH trials completed (status ``ok``) count: after a fall the slippage
+    and the tracking cost cover the time before the fall only, so a fall would pass for less
+    slip. Falls and errors are counted separately (:func:`status_counts`).
+    """
     by = defaultdict(dict)
     for r in rows:
-        if r["gait"] == gait and r["scenario"] == scenario and r["status"] != "error":
+        if r["gait"] == gait and r["scenario"] == scenario and r["status"] == "ok":
             by[r["trial"]][r["planner"]] = r[metric]
     pairs = [
         (v[nominal], v[stochastic])
@@ -347,7 +353,8 @@ def _write_index(out: Path, table, figures, rows, db_path: Path) -> Path:
         "",
         "## Summary",
         "",
-        "Means over trial pairs (same seed: the same push and debris for both plans). "
+        "Means over trial pairs (same seed: the same push and debris for both plans) in which "
+        "both trials completed; falls and errors are counted under Outcomes. "
         "Improvement = (nominal - stochastic) / nominal; positive means the stochastic plan is "
         "better. 95 % CI: bootstrap over pairs; p: two-sided Wilcoxon signed-rank test.",
         "`slippage` is the length the feet slid [m]; `slippage_outside_push` the part of it "
