@@ -173,12 +173,17 @@ def test_lqr_closed_loop_contracts_over_the_horizon(gait: str) -> None:
     assert np.max(np.abs(np.linalg.eigvals(Phi))) < 0.05
 
 
-def test_lqr_matches_the_discrete_are_for_a_long_time_invariant_horizon() -> None:
-    rng = np.random.default_rng(3)
-    N, nu = 400, 6
+def _random_stance(seed: int, nu: int = 6) -> tuple[np.ndarray, ...]:
+    """A random time-invariant (A [9, 9], B [9, nu]) with positive diagonal weights Q, R."""
+    rng = np.random.default_rng(seed)
     A = np.eye(9) + 0.05 * rng.standard_normal((9, 9))
     B = 0.1 * rng.standard_normal((9, nu))
-    Q, R = np.diag(rng.uniform(0.5, 2.0, 9)), np.diag(rng.uniform(0.5, 2.0, nu))
+    return A, B, np.diag(rng.uniform(0.5, 2.0, 9)), np.diag(rng.uniform(0.5, 2.0, nu))
+
+
+def test_lqr_matches_the_discrete_are_for_a_long_time_invariant_horizon() -> None:
+    N = 400
+    A, B, Q, R = _random_stance(3)
     active = np.ones((N, 2), dtype=bool)
     active[:, 1] = False  # the second "foot" is never in contact: its columns are dropped
     K = unc.lqr_gains(np.tile(A, (N, 1, 1)), np.tile(B, (N, 1, 1)), active, Q, R)
@@ -192,11 +197,8 @@ def test_lqr_matches_the_discrete_are_for_a_long_time_invariant_horizon() -> Non
 def test_stationary_terminal_weight_holds_the_gains_to_the_end() -> None:
     """Time-invariant stance: with the stationary terminal weight every gain is the infinite-
     horizon gain (the Riccati recursion starts at its fixed point); with Q they fade at the end."""
-    rng = np.random.default_rng(4)
-    N, nu = 60, 6
-    A = np.eye(9) + 0.05 * rng.standard_normal((9, 9))
-    B = 0.1 * rng.standard_normal((9, nu))
-    Q, R = np.diag(rng.uniform(0.5, 2.0, 9)), np.diag(rng.uniform(0.5, 2.0, nu))
+    N = 60
+    A, B, Q, R = _random_stance(4)
     active = np.ones((N, 2), dtype=bool)
     As, Bs = np.tile(A, (N, 1, 1)), np.tile(B, (N, 1, 1))
     P = unc.stationary_terminal_weight(As, Bs, active, Q, R)
