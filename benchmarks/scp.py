@@ -2,8 +2,9 @@
 
 Warm: the library already imported and the robot loaded; the best of ``--repeat`` solves.
 Cold: a fresh ``robust-centroidal plan`` process end to end (imports, robot loading, SCP, file).
-Stochastic rows (both back-off modes) and the stochastic / nominal time ratio are printed when
-the stochastic planner is available.
+Stochastic rows (both back-off modes, and the exact mode with the finite-horizon LQR terminal
+weight ``lqr_terminal: stage``) and the stochastic / nominal time ratio are printed when the
+stochastic planner is available.
 
     python benchmarks/scp.py [--repeat 5] [--no-cold]
 """
@@ -36,7 +37,7 @@ def warm(config_name: str, mode: str, repeat: int, **overrides) -> dict:
     n = max(r.iterations, 1)
     return {
         "config": config_name,
-        "mode": mode + (f" ({overrides['backoff_gradient']})" if overrides else ""),
+        "mode": mode + (f" ({', '.join(map(str, overrides.values()))})" if overrides else ""),
         "status": r.status.value,
         "iters": r.iterations,
         "defect": r.max_defect,
@@ -84,15 +85,19 @@ def main() -> None:
             continue
         for mode in ("exact", "frozen"):
             rows.append(warm(name, "stochastic", args.repeat, backoff_gradient=mode))
+        # the finite-horizon LQR terminal weight (the shipped configs use "stationary")
+        rows.append(
+            warm(name, "stochastic", args.repeat, backoff_gradient="exact", lqr_terminal="stage")
+        )
     head = (
-        f"{'config':<14}{'mode':<24}{'status':<16}{'iters':>6}{'defect':>10}"
+        f"{'config':<14}{'mode':<27}{'status':<16}{'iters':>6}{'defect':>10}"
         f"{'lin ms/it':>10}{'asm ms/it':>10}{'qp ms/it':>10}{'total s':>9}{'cost':>14}"
     )
     print(head)
     print("-" * len(head))
     for r in rows:
         print(
-            f"{r['config']:<14}{r['mode']:<24}{r['status']:<16}{r['iters']:>6}{r['defect']:>10.1e}"
+            f"{r['config']:<14}{r['mode']:<27}{r['status']:<16}{r['iters']:>6}{r['defect']:>10.1e}"
             f"{r['lin_ms']:>10.2f}{r['asm_ms']:>10.2f}{r['qp_ms']:>10.2f}{r['total_s']:>9.3f}"
             f"{r['cost']:>14.6g}"
         )
