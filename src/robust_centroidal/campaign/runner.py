@@ -225,8 +225,15 @@ class _Progress:
         if progress is True:
             from tqdm import tqdm
 
+            # to a log file (not a terminal) the bar is redrawn every 30 s, not on every trial
+            interval = 0.1 if sys.stderr.isatty() else 30.0
             self._bar = tqdm(
-                total=total, desc=name, unit="trial", file=sys.stderr, dynamic_ncols=True
+                total=total,
+                desc=name,
+                unit="trial",
+                file=sys.stderr,
+                dynamic_ncols=True,
+                mininterval=interval,
             )
 
     def set_stage(self, stage: str) -> None:
