@@ -220,3 +220,24 @@ def test_stationary_terminal_gains_hold_to_the_end_and_certify(trot_config):
     )
     risk = params.friction_risk
     assert rates.max() <= risk + 4.0 * np.sqrt(risk * (1 - risk) / N_SAMPLES)
+
+
+def test_stationary_terminal_without_final_contact_is_a_config_error(trot_config):
+    from robust_centroidal import dynamics
+    from robust_centroidal.contact.gaits import make_contact_plan
+    from robust_centroidal.errors import ConfigError
+    from robust_centroidal.problem import build_ocp, simple_guess
+    from robust_centroidal.robot import load_robot
+    from robust_centroidal.stochastic import StochasticLinearizer
+
+    robot = load_robot(trot_config.robot)
+    ocp = build_ocp(
+        trot_config, robot, make_contact_plan(trot_config.gait, robot.feet0, robot.feet)
+    )
+    traj = simple_guess(ocp)
+    A, B, _ = dynamics.jacobians(traj.X[:-1], traj.U, ocp.positions, ocp.mass, ocp.dt)
+    lin = StochasticLinearizer(ocp, UncertaintyParams(lqr_terminal="stationary"), exact=False)
+    flight = ocp.active.copy()
+    flight[-1] = False
+    with pytest.raises(ConfigError, match="uncertainty.lqr_terminal: stationary cannot be used"):
+        lin._gains(A, B, flight)

@@ -26,6 +26,7 @@ from . import dynamics
 from .chance import friction_backoffs_and_gradient, state_backoff_gradient, state_backoffs
 from .config import PlannerConfig
 from .contact.gaits import ContactPlan
+from .errors import ConfigError
 from .problem import CentroidalOCP, Trajectory
 from .scp import ScpResult, ScpStatus, solve_scp
 from .transcription import Linearization
@@ -87,7 +88,13 @@ class StochasticLinearizer:
     def _gains(self, A: np.ndarray, B: np.ndarray, active: np.ndarray) -> np.ndarray:
         Qf = None
         if self.params.lqr_terminal == "stationary":
-            Qf = stationary_terminal_weight(A, B, active, self.Q, self.R)
+            try:
+                Qf = stationary_terminal_weight(A, B, active, self.Q, self.R)
+            except np.linalg.LinAlgError as exc:
+                raise ConfigError(
+                    f"uncertainty.lqr_terminal: stationary cannot be used here ({exc}); "
+                    "use lqr_terminal: stage"
+                ) from None
         return lqr_gains(A, B, active, self.Q, self.R, Qf)
 
     def __call__(
