@@ -298,11 +298,12 @@ def _fig_outcomes(rows: list[dict[str, Any]], out: Path) -> list[str]:
 
 
 def _fig_slip_split(rows: list[dict[str, Any]], out: Path) -> list[str]:
-    """Mean slippage per cell and planner, split into the push window and the rest."""
+    """Mean slippage per cell and planner over its completed trials (as in the table), split into
+    the push window and the rest."""
     plt = _pyplot()
     cells: dict[tuple[str, str, str], list[tuple[float, float]]] = defaultdict(list)
     for r in rows:
-        if r["status"] != "error" and r.get("slippage_outside_push") is not None:
+        if r["status"] == "ok" and r.get("slippage_outside_push") is not None:
             key = (r["gait"], r["scenario"], r["planner"])
             cells[key].append((r["slippage_outside_push"], r["slippage"]))
     if not cells:
@@ -377,7 +378,8 @@ def _write_index(out: Path, table, figures, rows, db_path: Path) -> Path:
             "",
             "## Where the slip happens",
             "",
-            "Mean slippage per trial, split into the push and its recovery window and the rest "
+            "Mean slippage per completed trial, split into the push and its recovery window and "
+            "the rest "
             "of the motion. Slip inside the window is the push's; slip outside it is what the "
             "plan itself causes, the part a better plan can remove.",
             "",
