@@ -3,7 +3,9 @@
 A :class:`RobotModel` wraps a Pinocchio model loaded from example-robot-data together with what the
 centroidal planner needs: the total mass, the foot frames (ordered front-left, front-right,
 hind-left, hind-right), a nominal standing configuration with its CoM and foot positions, and the
-leg length used for the CoM reachability constraint (5e).
+leg length used for the CoM reachability constraint (5e). The per-robot facts that scale configs
+and scenarios from one robot to another (weight, leg length, nominal height, the Froude time
+``sqrt(leg_length / g)``, joint torque limits) are derived here from the model, never typed in.
 """
 
 from __future__ import annotations
@@ -42,6 +44,11 @@ class RobotModel:
             distance plus a multiple of the leg length).
         foot_radius: radius of the foot collision sphere in m (0 if none is found).
         urdf_path: the URDF file, for the physics simulator.
+        torque_limits: [nj] joint torque limits in Nm, the model's ``effortLimit`` of the
+            actuated joints (Pinocchio velocity order). Solo's URDFs state 1000 Nm.
+        links_without_inertia: URDF links that have no ``<inertial>`` element. Pinocchio gives
+            them no mass; PyBullet would give them 1 kg and a unit inertia (see
+            :mod:`robust_centroidal.sim.world`).
     """
 
     name: str
@@ -55,6 +62,8 @@ class RobotModel:
     hip_offset: np.ndarray
     foot_radius: float
     urdf_path: str
+    torque_limits: np.ndarray
+    links_without_inertia: tuple[str, ...]
     gravity: np.ndarray = field(default_factory=lambda: GRAVITY.copy())
 
     @property
@@ -68,6 +77,22 @@ class RobotModel:
     @property
     def n_joints(self) -> int:
         return self.model.nv - 6
+
+    @property
+    def weight(self) -> float:
+        """Weight m |g| in N."""
+        return float(self.mass * np.linalg.norm(self.gravity))
+
+    @property
+    def nominal_height(self) -> float:
+        """Height of the CoM above the ground at the nominal stance ``q0`` in m."""
+        return float(self.com0[2])
+
+    @property
+    def time_scale(self) -> float:
+        """Froude time ``sqrt(leg_length / |g|)`` in s: dynamically similar motions of two robots
+        take the same number of these units (same Froude number ``v^2 / (g L)``)."""
+        return float(np.sqrt(self.leg_length / np.linalg.norm(self.gravity)))
 
     def create_data(self) -> Any:
         return self.model.createData()
@@ -136,6 +161,19 @@ def _foot_radius(model_path: str, foot_link_names: list[str]) -> float:
     return 0.0
 
 
+def _links_without_inertia(model_path: str) -> tuple[str, ...]:
+    """Names of the URDF links without an ``<inertial>`` element (empty if unreadable)."""
+    import xml.etree.ElementTree as ET
+
+    try:
+        root = ET.parse(model_path).getroot()
+    except (OSError, ET.ParseError):
+        return ()
+    return tuple(
+        link.get("name", "") for link in root.iter("link") if link.find("inertial") is None
+    )
+
+
 @functools.lru_cache(maxsize=8)
 def load_robot(name: str = "solo12") -> RobotModel:
     """Load a quadruped from example-robot-data by name (config key ``robot``)."""
@@ -183,6 +221,8 @@ def load_robot(name: str = "solo12") -> RobotModel:
         hip_offset=_hip_offset(model, data, feet, com0),
         foot_radius=radius,
         urdf_path=urdf,
+        torque_limits=np.array(model.effortLimit[6:], dtype=float),
+        links_without_inertia=_links_without_inertia(urdf),
     )
 
 

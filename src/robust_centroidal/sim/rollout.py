@@ -488,7 +488,12 @@ def run_trial(
         client.setTimeStep(scenario.sim_dt)
         render = video_path is not None
         robot = load_robot_body(
-            client, model_robot.urdf_path, _pin_joint_names(model), feet, visual=render or gui
+            client,
+            model_robot.urdf_path,
+            _pin_joint_names(model),
+            feet,
+            visual=render or gui,
+            links_without_inertia=model_robot.links_without_inertia,
         )
         # The planners' floor z = 0 is where the feet are at the nominal stance q0.
         reset_robot(client, robot, model_robot.q0, np.zeros(model.nv))

@@ -14,11 +14,31 @@ starts that high above the floor.
 Friction. Bullet combines the lateral friction of two touching bodies as their product. Every link
 of the robot gets lateral friction 1 and the floor and debris get ``mu``, so each contact has
 friction ``mu`` whatever the URDF says (it gives the feet 1.0 already).
+
+Inertias. The robot is loaded with ``URDF_USE_INERTIA_FROM_FILE``: without it Bullet replaces the
+URDF's inertia tensors by those of the collision shapes (Solo12's base would get 0.0052 instead of
+0.0058 kg m^2 about x). Bullet keeps every URDF link, fixed joints included, as a link of its
+multibody; Pinocchio merges the links welded by fixed joints into one body per joint. The
+simulated rigid body of a joint (its link and the links welded to it) therefore has the mass,
+CoM and inertia of Pinocchio's ``model.inertias[joint]`` when every link's own inertial is
+loaded as written, which ``tests/test_sim.py`` checks for every robot. Two URDF features break
+that:
+
+* a link without ``<inertial>`` (A1's root link ``base``): Pinocchio gives it no mass, Bullet
+  1 kg and a unit inertia tensor (1 kg m^2, 60 times the A1 trunk's). Such links
+  (``RobotModel.links_without_inertia``) get :data:`MASSLESS_LINK_MASS` and a zero inertia here
+  (a mass of 0 would make the root link static);
+* ANYmal's and Go1's root link ``base`` is a placeholder (their real base inertia sits on a link
+  welded to it, ``base_inertia`` / ``trunk``) with mass 1e-6 kg and all six tensor entries 1e-6,
+  a singular tensor; Bullet rejects it ("Bad inertia tensor properties, setting inertia to zero
+  for link: base") and uses a zero tensor. That changes the base body's inertia by 3e-6 kg m^2
+  only: the warning is harmless.
 """
 
 from __future__ import annotations
 
 import functools
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -35,6 +55,9 @@ FLOOR_VISUAL_HALF_EXTENT = 20.0
 #: Colours (RGBA) of the floor and the debris in videos.
 FLOOR_COLOR = [0.55, 0.6, 0.65, 1.0]
 DEBRIS_COLOR = [0.6, 0.4, 0.2, 1.0]
+#: Mass given to a URDF link without inertial [kg]: the placeholder mass example-robot-data's own
+#: placeholder root links carry (Bullet makes a root link of mass 0 static).
+MASSLESS_LINK_MASS = 1e-6
 
 
 def quat_to_matrix(quat: np.ndarray) -> np.ndarray:
@@ -131,7 +154,12 @@ def connect(gravity: np.ndarray, gui: bool = False) -> Client:
 
 
 def load_robot_body(
-    client: Any, urdf_path: str, joint_names: list[str], feet: list[str], visual: bool = False
+    client: Any,
+    urdf_path: str,
+    joint_names: list[str],
+    feet: list[str],
+    visual: bool = False,
+    links_without_inertia: Sequence[str] = (),
 ) -> RobotHandles:
     """Load the URDF, disable the default velocity motors, and map joints and feet by name.
 
@@ -139,6 +167,9 @@ def load_robot_body(
         joint_names: Pinocchio's actuated joint names in velocity order.
         feet: foot frame names, which are the URDF's foot link names.
         visual: load the visual meshes too (only needed to render).
+        links_without_inertia: URDF links without ``<inertial>``; they get
+            :data:`MASSLESS_LINK_MASS` and no rotational inertia, as in Pinocchio (see the
+            module docstring).
     """
     flags = client.URDF_USE_INERTIA_FROM_FILE
     if not visual:
@@ -162,6 +193,11 @@ def load_robot_body(
     )
     for link in range(-1, client.getNumJoints(body)):
         client.changeDynamics(body, link, lateralFriction=1.0)
+    all_links = {client.getBodyInfo(body)[0].decode(): -1, **by_link}
+    for name in set(links_without_inertia) & set(all_links):
+        client.changeDynamics(
+            body, all_links[name], mass=MASSLESS_LINK_MASS, localInertiaDiagonal=[0.0] * 3
+        )
     dyn = client.getDynamicsInfo(body, -1)
     return RobotHandles(
         body=body,
