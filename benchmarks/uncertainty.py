@@ -10,14 +10,19 @@ of several repeats.
 from __future__ import annotations
 
 import argparse
+import sys
 import timeit
+from pathlib import Path
 
 import numpy as np
 
-from robust_centroidal import chance
 from robust_centroidal import dynamics as dyn
-from robust_centroidal import uncertainty as unc
 from robust_centroidal.contact import GaitParams, make_contact_plan
+from robust_centroidal.stochastic import chance
+from robust_centroidal.stochastic import covariance as unc
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
+import stochastic_reference as ref  # noqa: E402  (the tests' reference implementations)
 
 MASS = 2.5
 FEET0 = np.array([[0.2, 0.15, 0.0], [0.2, -0.15, 0.0], [-0.2, 0.15, 0.0], [-0.2, -0.15, 0.0]])
@@ -43,7 +48,7 @@ def main() -> None:
     parser.add_argument("--repeat", type=int, default=20)
     args = parser.parse_args()
     c = trot_case()
-    params = unc.PRACTICAL_DEFAULTS
+    params = ref.PRACTICAL_DEFAULTS
     Q, R = params.lqr_weights(4)
     St = params.sigma_theta_stacked(4)
     A, B, C = dyn.jacobians(c["X"][:-1], c["U"], c["P"], MASS, c["dt"])
@@ -51,21 +56,21 @@ def main() -> None:
     Sigma = unc.propagate_covariance(A, B, K, C, params.sigma_w, St)
     T, D = unc.covariance_tangent(A, B, K, C, Sigma, St, c["P"], c["X"], c["U"], c["dt"])
     Rot, act, mu, eps = c["plan"].orientations, c["act"], 0.5, params.friction_risk
-    _, E = chance.friction_backoffs_and_gradient(K, Sigma, Rot, act, mu, eps)
+    _, E = chance.friction_backoffs(K, Sigma, Rot, act, mu, eps, gradient=True)
     cases = {
         "lqr_gains": lambda: unc.lqr_gains(A, B, act, Q, R),
         "propagate_covariance": lambda: unc.propagate_covariance(A, B, K, C, params.sigma_w, St),
         "covariance_tangent": lambda: unc.covariance_tangent(
             A, B, K, C, Sigma, St, c["P"], c["X"], c["U"], c["dt"]
         ),
-        "friction back-offs + gradient": lambda: chance.friction_backoffs_and_gradient(
-            K, Sigma, Rot, act, mu, eps
+        "friction back-offs + gradient": lambda: chance.friction_backoffs(
+            K, Sigma, Rot, act, mu, eps, gradient=True
         ),
         "state back-offs + gradient": lambda: (
             chance.state_backoffs(Sigma, params.reachability_risk),
             chance.state_backoff_gradient(Sigma, params.reachability_risk),
         ),
-        "chain_sensitivity (dense)": lambda: unc.chain_sensitivity(T, D, E.reshape(len(E), -1, 45)),
+        "chain_sensitivity (dense)": lambda: ref.chain_sensitivity(T, D, E.reshape(len(E), -1, 45)),
     }
     print(f"N = {len(A)}, n_f = 4, best of 5 x {args.repeat} calls")
     for name, fn in cases.items():

@@ -7,10 +7,13 @@ import pytest
 from scipy.spatial.transform import Rotation
 from scipy.stats import norm
 
-from robust_centroidal import chance
+import stochastic_reference as ref
 from robust_centroidal import dynamics as dyn
-from robust_centroidal import uncertainty as unc
 from robust_centroidal.contact import GaitParams, make_contact_plan
+from robust_centroidal.problem import friction_faces
+from robust_centroidal.stochastic import chance
+from robust_centroidal.stochastic import covariance as cov
+from robust_centroidal.stochastic import symmetric as sv
 
 MASS = 2.5
 MU = 0.5
@@ -33,11 +36,11 @@ def make_case(gait: str = "trot", seed: int = 0, n_knots: int = 60) -> dict:
     U = (F * act[..., None]).reshape(N, 12)
     P = plan.positions[:N] + 0.01 * rng.standard_normal((N, 4, 3))
     R = Rotation.from_rotvec(0.2 * rng.standard_normal((N * 4, 3))).as_matrix().reshape(N, 4, 3, 3)
-    params = unc.PRACTICAL_DEFAULTS.scaled(0.1, 0.1)
+    params = ref.PRACTICAL_DEFAULTS.scaled(0.1, 0.1)
     A, B, C = dyn.jacobians(X[:-1], U, P, MASS, plan.dt)
-    K = unc.lqr_gains(A, B, act, *params.lqr_weights(4))
+    K = cov.lqr_gains(A, B, act, *params.lqr_weights(4))
     St = params.sigma_theta_stacked(4)
-    Sigma = unc.propagate_covariance(A, B, K, C, params.sigma_w, St)
+    Sigma = cov.propagate_covariance(A, B, K, C, params.sigma_w, St)
     return dict(
         N=N, act=act, X=X, U=U, P=P, R=R, A=A, B=B, C=C, K=K, Sw=params.sigma_w, St=St,
         Sigma=Sigma, dt=plan.dt,
@@ -63,7 +66,7 @@ def random_sym(rng, n: int) -> np.ndarray:
 
 
 def test_friction_faces_sign_conventions() -> None:
-    G = chance.friction_faces(MU)
+    G = friction_faces(MU)
     assert G.shape == (5, 3)
     assert np.all(G @ [0.0, 0.0, 1.0] < 0)  # pure normal force: strictly inside
     assert np.all(G @ [0.0, 0.0, 0.0] == 0)
@@ -76,7 +79,7 @@ def test_friction_faces_sign_conventions() -> None:
     assert np.all(G @ [0.0, 0.0, -1.0] > 0)  # pulling on the ground leaves every face
     assert np.flatnonzero(G @ [0.0, 0.0, -1e-3] == 1e-3).tolist() == [4]
     with pytest.raises(ValueError, match="mu must be > 0"):
-        chance.friction_faces(0.0)
+        friction_faces(0.0)
 
 
 def test_local_frame_convention_of_the_backoff_rows() -> None:
@@ -108,7 +111,7 @@ def test_friction_backoffs_match_the_definition(trot: dict) -> None:
     eta = chance.friction_backoffs(c["K"], c["Sigma"], c["R"], c["act"], MU, 0.1)
     assert eta.shape == (c["N"], 4, 5)
     z = norm.ppf(1 - 0.1 / 5)
-    G = chance.friction_faces(MU)
+    G = friction_faces(MU)
     for k, i in [(0, 0), (3, 1), (17, 2), (40, 3), (c["N"] - 1, 0)]:
         Ki = c["K"][k, 3 * i : 3 * i + 3]
         cov_local = c["R"][k, i].T @ Ki @ c["Sigma"][k] @ Ki.T @ c["R"][k, i]
@@ -123,21 +126,21 @@ def test_friction_backoff_gradient_against_differences(trot: dict) -> None:
     c = trot
     rng = np.random.default_rng(1)
     args = (c["R"], c["act"], MU, 0.1)
-    eta0, E = chance.friction_backoffs_and_gradient(c["K"], c["Sigma"], *args)
-    np.testing.assert_array_equal(E, chance.friction_backoff_gradient(c["K"], c["Sigma"], *args))
+    eta0, E = chance.friction_backoffs(c["K"], c["Sigma"], *args, gradient=True)
+    np.testing.assert_array_equal(eta0, chance.friction_backoffs(c["K"], c["Sigma"], *args))
     assert E.shape == (c["N"], 4, 5, 45)
     assert np.all(np.isfinite(E)) and np.all(E[0] == 0.0) and np.all(E[~c["act"]] == 0.0)
     for trial in range(5):
         # Many random points: the case's covariances and random PSD ones (kept well inside).
         base = c["Sigma"] if trial == 0 else random_psd(rng, c["N"] + 1) * 1e-3 + c["Sigma"]
-        eta_b, E_b = chance.friction_backoffs_and_gradient(c["K"], base, *args)
+        eta_b, E_b = chance.friction_backoffs(c["K"], base, *args, gradient=True)
         dS = random_sym(rng, c["N"] + 1) * 1e-3 * np.max(np.abs(base), axis=(1, 2))[:, None, None]
         h = 1e-4
         fd = (
             chance.friction_backoffs(c["K"], base + h * dS, *args)
             - chance.friction_backoffs(c["K"], base - h * dS, *args)
         ) / (2 * h)
-        lin = np.einsum("kijs,ks->kij", E_b, unc.symvec(dS[: c["N"]]))
+        lin = np.einsum("kijs,ks->kij", E_b, sv.symvec(dS[: c["N"]]))
         live = eta_b > 1e-6 * eta_b.max()
         np.testing.assert_allclose(lin[live], fd[live], rtol=1e-6, atol=1e-9 * eta_b.max())
 
@@ -156,7 +159,7 @@ def test_state_backoffs_and_gradient() -> None:
     fd = (
         chance.state_backoffs(Sigma + h * dS, 0.1) - chance.state_backoffs(Sigma - h * dS, 0.1)
     ) / (2 * h)
-    lin = np.einsum("kas,ks->ka", E, unc.symvec(dS))
+    lin = np.einsum("kas,ks->ka", E, sv.symvec(dS))
     np.testing.assert_allclose(lin[1:], fd[1:], rtol=1e-6)
     only = np.zeros(45, bool)
     only[[0, 9, 17]] = True  # symvec entries (0,0), (1,1), (2,2)
@@ -174,26 +177,26 @@ def test_chain_rule_of_the_backoffs_in_the_trajectory(trot: dict) -> None:
 
     def eta_of(X, U):
         A, B, C = dyn.jacobians(X[:-1], U, c["P"], MASS, c["dt"])
-        Sigma = unc.propagate_covariance(A, B, c["K"], C, c["Sw"], c["St"])
+        Sigma = cov.propagate_covariance(A, B, c["K"], C, c["Sw"], c["St"])
         return chance.friction_backoffs(c["K"], Sigma, *args)
 
     tangent_args = (c["A"], c["B"], c["K"], c["C"], c["Sigma"], c["St"], c["P"], c["X"], c["U"])
-    T, D = unc.covariance_tangent(*tangent_args, c["dt"])
-    eta0, E = chance.friction_backoffs_and_gradient(c["K"], c["Sigma"], *args)
+    T, D = cov.covariance_tangent(*tangent_args, c["dt"])
+    eta0, E = chance.friction_backoffs(c["K"], c["Sigma"], *args, gradient=True)
     N = c["N"]
-    J = unc.chain_sensitivity(T, D, E.reshape(N, -1, 45))
+    J = ref.chain_sensitivity(T, D, E.reshape(N, -1, 45))
     assert J.shape == (N, 20, N, 15)
     tri = np.arange(N)[:, None] <= np.arange(N)[None, :]  # j >= k: no influence
     assert not J.transpose(0, 2, 1, 3)[tri].any()
     for _ in range(3):
         dX = rng.standard_normal(c["X"].shape)
         dU = rng.standard_normal(c["U"].shape)
-        dz = unc.trajectory_direction(dX, dU)
+        dz = ref.trajectory_direction(dX, dU)
         h = 1e-5
         fd = (
             eta_of(c["X"] + h * dX, c["U"] + h * dU) - eta_of(c["X"] - h * dX, c["U"] - h * dU)
         ) / (2 * h)
-        dsig = unc.tangent_rollout(T, D, dz)
+        dsig = ref.tangent_rollout(T, D, dz)
         lin = np.einsum("kijs,ks->kij", E, dsig[:N])
         dense = np.einsum("krjm,jm->kr", J, dz).reshape(lin.shape)
         scale = np.max(np.abs(fd))
@@ -214,7 +217,7 @@ def test_tightened_forces_violate_at_most_the_allocated_risk() -> None:
     active = np.ones((1, n_f), bool)
     risk = 0.1
     eta = chance.friction_backoffs(K, Sigma, R, active, MU, risk)
-    G = chance.friction_faces(MU)
+    G = friction_faces(MU)
     # Local nominal force: face 0 exactly tightened (f_x = mu f_z - eta_0), far from the others.
     fz = 10.0 * (1 + eta[0].max(axis=-1))
     f_loc = np.stack([MU * fz - eta[0, :, 0], np.zeros(n_f), fz], axis=-1)

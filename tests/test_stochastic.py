@@ -15,7 +15,7 @@ from robust_centroidal.config import load_config
 from robust_centroidal.io import load_plan, save_plan
 from robust_centroidal.pipeline import plan_motion
 from robust_centroidal.scp import ScpStatus
-from robust_centroidal.uncertainty import UncertaintyParams, lqr_gains
+from robust_centroidal.stochastic import UncertaintyParams, lqr_gains
 
 N_SAMPLES = 4000
 

@@ -6,10 +6,13 @@ import numpy as np
 import pytest
 import scipy.linalg
 
+import stochastic_reference as ref
 from robust_centroidal import dynamics as dyn
-from robust_centroidal import uncertainty as unc
 from robust_centroidal.contact import GaitParams, make_contact_plan
 from robust_centroidal.errors import ConfigError
+from robust_centroidal.stochastic import covariance as cov
+from robust_centroidal.stochastic import params as prm
+from robust_centroidal.stochastic import symmetric as sv
 
 MASS = 2.5
 FEET0 = np.array([[0.2, 0.15, 0.0], [0.2, -0.15, 0.0], [-0.2, 0.15, 0.0], [-0.2, -0.15, 0.0]])
@@ -32,11 +35,11 @@ def make_case(gait: str = "trot", seed: int = 0, n_knots: int | None = None) -> 
     U = (F * act[..., None]).reshape(N, 12)
     P = plan.positions[:N] + 0.01 * rng.standard_normal((N, 4, 3))
     A, B, C = dyn.jacobians(X[:-1], U, P, MASS, plan.dt)
-    params = unc.PRACTICAL_DEFAULTS
+    params = ref.PRACTICAL_DEFAULTS
     Q, R = params.lqr_weights(4)
-    K = unc.lqr_gains(A, B, act, Q, R)
+    K = cov.lqr_gains(A, B, act, Q, R)
     St = params.sigma_theta_stacked(4)
-    Sigma = unc.propagate_covariance(A, B, K, C, params.sigma_w, St)
+    Sigma = cov.propagate_covariance(A, B, K, C, params.sigma_w, St)
     return dict(
         plan=plan, N=N, act=act, X=X, U=U, P=P, A=A, B=B, C=C, K=K, Q=Q, R=R,
         Sw=params.sigma_w, St=St, Sigma=Sigma, dt=plan.dt,
@@ -46,7 +49,7 @@ def make_case(gait: str = "trot", seed: int = 0, n_knots: int | None = None) -> 
 def sigma_of(case: dict, X: np.ndarray, U: np.ndarray) -> np.ndarray:
     """Sigma [N+1, 9, 9] re-linearized at (X, U) with the case's gains held fixed."""
     A, B, C = dyn.jacobians(X[:-1], U, case["P"], MASS, case["dt"])
-    return unc.propagate_covariance(A, B, case["K"], C, case["Sw"], case["St"])
+    return cov.propagate_covariance(A, B, case["K"], C, case["Sw"], case["St"])
 
 
 def tangent_args(case: dict) -> tuple:
@@ -66,12 +69,12 @@ def test_symvec_order_and_round_trip() -> None:
     rng = np.random.default_rng(1)
     S = rng.standard_normal((4, 9, 9))
     S = S + np.swapaxes(S, 1, 2)
-    v = unc.symvec(S)
+    v = sv.symvec(S)
     assert v.shape == (4, 45)
     assert v[0, 0] == S[0, 0, 0] and v[0, 1] == S[0, 0, 1] and v[0, 8] == S[0, 0, 8]
     assert v[0, 9] == S[0, 1, 1] and v[0, 44] == S[0, 8, 8]
-    np.testing.assert_array_equal(unc.unsymvec(v), S)
-    np.testing.assert_array_equal(unc.symvec(unc.unsymvec(v)), v)
+    np.testing.assert_array_equal(sv.unsymvec(v), S)
+    np.testing.assert_array_equal(sv.symvec(sv.unsymvec(v)), v)
 
 
 def test_symvec_grad_pairs_with_symmetric_perturbations() -> None:
@@ -80,7 +83,7 @@ def test_symvec_grad_pairs_with_symmetric_perturbations() -> None:
     dS = rng.standard_normal((3, 9, 9))
     dS = dS + np.swapaxes(dS, 1, 2)
     lhs = np.einsum("kab,kab->k", G, dS)
-    rhs = np.einsum("ki,ki->k", unc.symvec_grad(G), unc.symvec(dS))
+    rhs = np.einsum("ki,ki->k", sv.symvec_grad(G), sv.symvec(dS))
     np.testing.assert_allclose(rhs, lhs, rtol=1e-12)
 
 
@@ -88,17 +91,17 @@ def test_symvec_grad_pairs_with_symmetric_perturbations() -> None:
 
 
 def test_defaults_are_the_paper_values() -> None:
-    p = unc.UncertaintyParams()
+    p = prm.UncertaintyParams()
     np.testing.assert_allclose(p.sigma_theta, 0.16 * np.eye(3))
-    np.testing.assert_allclose(np.sqrt(np.diag(p.sigma_w)), unc.PAPER_SIGMA_W_TROT_STD)
+    np.testing.assert_allclose(np.sqrt(np.diag(p.sigma_w)), prm.PAPER_SIGMA_W_TROT_STD)
     assert p.friction_risk == 0.1 and p.backoff_gradient == "exact"
-    practical = unc.PRACTICAL_DEFAULTS
+    practical = ref.PRACTICAL_DEFAULTS
     np.testing.assert_allclose(practical.sigma_w, 0.01 * p.sigma_w)
     np.testing.assert_allclose(practical.sigma_theta, 0.01 * p.sigma_theta)
 
 
 def test_from_dict_round_trip_and_shapes() -> None:
-    p = unc.UncertaintyParams.from_dict(
+    p = prm.UncertaintyParams.from_dict(
         {
             "sigma_w": [0.1] * 9,
             "sigma_theta": np.diag([1e-4, 1e-4, 4e-4]).tolist(),
@@ -107,7 +110,7 @@ def test_from_dict_round_trip_and_shapes() -> None:
         }
     )
     np.testing.assert_allclose(p.sigma_w, 0.01 * np.eye(9))
-    q = unc.UncertaintyParams.from_dict(p.to_dict())
+    q = prm.UncertaintyParams.from_dict(p.to_dict())
     assert q.lqr_terminal == "stationary"
     for name in ("sigma_w", "sigma_theta", "lqr_q", "lqr_r"):
         np.testing.assert_array_equal(getattr(q, name), getattr(p, name))
@@ -117,7 +120,7 @@ def test_from_dict_round_trip_and_shapes() -> None:
     assert St.shape == (12, 12)
     np.testing.assert_array_equal(St[9:, 9:], p.sigma_theta)
     assert not St[:3, 3:].any()
-    per_foot = unc.UncertaintyParams(sigma_theta=np.stack([np.eye(3) * (i + 1) for i in range(4)]))
+    per_foot = prm.UncertaintyParams(sigma_theta=np.stack([np.eye(3) * (i + 1) for i in range(4)]))
     np.testing.assert_array_equal(
         np.diag(per_foot.sigma_theta_stacked(4)), np.repeat([1, 2, 3, 4], 3)
     )
@@ -148,7 +151,7 @@ def test_from_dict_round_trip_and_shapes() -> None:
 )
 def test_validation_errors(d: dict, message: str) -> None:
     with pytest.raises(ConfigError, match=message):
-        unc.UncertaintyParams.from_dict(d)
+        prm.UncertaintyParams.from_dict(d)
 
 
 # ----------------------------------------------------------------------------- LQR
@@ -165,7 +168,7 @@ def test_lqr_rows_of_swing_feet_are_exactly_zero(trot: dict) -> None:
 @pytest.mark.parametrize("gait", ["stand", "trot"])
 def test_lqr_closed_loop_contracts_over_the_horizon(gait: str) -> None:
     case = make_case(gait)
-    Acl = unc.closed_loop(case["A"], case["B"], case["K"])
+    Acl = cov.closed_loop(case["A"], case["B"], case["K"])
     Phi = np.eye(9)
     for k in range(case["N"]):
         Phi = Acl[k] @ Phi
@@ -186,7 +189,7 @@ def test_lqr_matches_the_discrete_are_for_a_long_time_invariant_horizon() -> Non
     A, B, Q, R = _random_stance(3)
     active = np.ones((N, 2), dtype=bool)
     active[:, 1] = False  # the second "foot" is never in contact: its columns are dropped
-    K = unc.lqr_gains(np.tile(A, (N, 1, 1)), np.tile(B, (N, 1, 1)), active, Q, R)
+    K = cov.lqr_gains(np.tile(A, (N, 1, 1)), np.tile(B, (N, 1, 1)), active, Q, R)
     Br, Rr = B[:, :3], R[:3, :3]
     Pinf = scipy.linalg.solve_discrete_are(A, Br, Q, Rr)
     Kinf = -np.linalg.solve(Rr + Br.T @ Pinf @ Br, Br.T @ Pinf @ A)
@@ -201,18 +204,18 @@ def test_stationary_terminal_weight_holds_the_gains_to_the_end() -> None:
     A, B, Q, R = _random_stance(4)
     active = np.ones((N, 2), dtype=bool)
     As, Bs = np.tile(A, (N, 1, 1)), np.tile(B, (N, 1, 1))
-    P = unc.stationary_terminal_weight(As, Bs, active, Q, R)
+    P = cov.stationary_terminal_weight(As, Bs, active, Q, R)
     # P solves the Riccati equation (checked directly, not through the solver)
     G = np.linalg.solve(R + B.T @ P @ B, B.T @ P @ A)
     np.testing.assert_allclose(A.T @ P @ A - A.T @ P @ B @ G + Q, P, rtol=1e-9, atol=1e-9)
-    K = unc.lqr_gains(As, Bs, active, Q, R, Qf=P)
+    K = cov.lqr_gains(As, Bs, active, Q, R, Qf=P)
     np.testing.assert_allclose(K, np.broadcast_to(-G, K.shape), rtol=1e-8, atol=1e-10)
-    K_stage = unc.lqr_gains(As, Bs, active, Q, R)
+    K_stage = cov.lqr_gains(As, Bs, active, Q, R)
     assert np.linalg.norm(K_stage[-1]) < 0.9 * np.linalg.norm(K_stage[0])
     no_contact = active.copy()
     no_contact[-1] = False
     with pytest.raises(np.linalg.LinAlgError, match="no foot in contact"):
-        unc.stationary_terminal_weight(As, Bs, no_contact, Q, R)
+        cov.stationary_terminal_weight(As, Bs, no_contact, Q, R)
 
 
 # ----------------------------------------------------------------------------- propagation
@@ -260,7 +263,7 @@ def test_propagation_matches_monte_carlo_on_a_random_linear_system() -> None:
     M = rng.standard_normal((9, 9))
     Sw = M @ M.T / 9 + 0.01 * np.eye(9)
     St = scipy.linalg.block_diag(np.diag([0.2, 0.3, 0.1]), np.diag([0.1, 0.1, 0.4]))
-    Sigma = unc.propagate_covariance(A, B, K, C, Sw, St)
+    Sigma = cov.propagate_covariance(A, B, K, C, Sw, St)
     assert np.all(Sigma[0] == 0.0)
     Shat = _sample_covariances(A + B @ K, C, Sw, St, 20_000, rng)
     _assert_matches_samples(Sigma, Shat, 20_000, n_sigma=5.5)
@@ -270,7 +273,7 @@ def test_propagation_matches_monte_carlo_on_a_random_linear_system() -> None:
 def test_propagation_matches_monte_carlo_on_centroidal_jacobians(gait: str, n_knots) -> None:
     case = make_case(gait, seed=5, n_knots=n_knots)
     rng = np.random.default_rng(6)
-    Acl = unc.closed_loop(case["A"], case["B"], case["K"])
+    Acl = cov.closed_loop(case["A"], case["B"], case["K"])
     Shat = _sample_covariances(Acl, case["C"], case["Sw"], case["St"], 20_000, rng)
     _assert_matches_samples(case["Sigma"], Shat, 20_000, n_sigma=5.5)
 
@@ -281,14 +284,14 @@ def test_propagation_matches_monte_carlo_on_centroidal_jacobians(gait: str, n_kn
 def test_congruence_operator_and_drive_of_one_step(trot: dict) -> None:
     """T_k and D_k against one step of (11b) with Sigma_k held fixed (central differences)."""
     rng = np.random.default_rng(7)
-    T, D = unc.covariance_tangent(*tangent_args(trot))
+    T, D = cov.covariance_tangent(*tangent_args(trot))
     N = trot["N"]
-    Acl = unc.closed_loop(trot["A"], trot["B"], trot["K"])
+    Acl = cov.closed_loop(trot["A"], trot["B"], trot["K"])
     S = rng.standard_normal((N, 9, 9))
     S = S + np.swapaxes(S, 1, 2)
     np.testing.assert_allclose(
-        np.einsum("kij,kj->ki", T, unc.symvec(S)),
-        unc.symvec(Acl @ S @ np.swapaxes(Acl, 1, 2)),
+        np.einsum("kij,kj->ki", T, sv.symvec(S)),
+        sv.symvec(Acl @ S @ np.swapaxes(Acl, 1, 2)),
         rtol=1e-12,
         atol=1e-12,
     )
@@ -310,7 +313,7 @@ def test_congruence_operator_and_drive_of_one_step(trot: dict) -> None:
         X, U = trot["X"], trot["U"]
         fd = (one_step(X + h * dX, U + h * dU) - one_step(X - h * dX, U - h * dU)) / (2 * h)
         scale = np.max(np.abs(fd)) + 1e-300
-        np.testing.assert_allclose(D[:, :, j] / scale, unc.symvec(fd) / scale, atol=1e-8)
+        np.testing.assert_allclose(D[:, :, j] / scale, sv.symvec(fd) / scale, atol=1e-8)
 
 
 @pytest.mark.parametrize("seed", range(4))
@@ -319,7 +322,7 @@ def test_covariance_jvp_against_central_differences(seed: int) -> None:
     rng = np.random.default_rng(seed)
     dX = rng.standard_normal(case["X"].shape)
     dU = rng.standard_normal(case["U"].shape)
-    jvp = unc.covariance_jvp(*tangent_args(case), dX, dU)
+    jvp = ref.covariance_jvp(*tangent_args(case), dX, dU)
     h = 1e-5
     X, U = case["X"], case["U"]
     fd = (sigma_of(case, X + h * dX, U + h * dU) - sigma_of(case, X - h * dX, U - h * dU)) / (2 * h)
@@ -368,5 +371,5 @@ def test_covariance_jvp_against_jax() -> None:
         dU = rng.standard_normal(case["U"].shape)
         S_jax, dS_jax = jvp(case["X"], case["U"], dX, dU)
         np.testing.assert_allclose(np.asarray(S_jax), case["Sigma"], rtol=1e-10, atol=1e-14)
-        dS = unc.covariance_jvp(*tangent_args(case), dX, dU)
+        dS = ref.covariance_jvp(*tangent_args(case), dX, dU)
         np.testing.assert_allclose(dS, np.asarray(dS_jax), rtol=1e-9, atol=1e-12)

@@ -78,7 +78,7 @@ def plan_motion(
     if mode == "stochastic":
         from .stochastic import stochastic_model_from_config
 
-        stochastic_model = stochastic_model_from_config(config, contacts)
+        stochastic_model = stochastic_model_from_config(config)
     if whole_body:
         return _plan_whole_body(config, mode, robot, contacts, stochastic_model, callback)
     ocp = build_ocp(config, robot, contacts, stochastic=stochastic_model)

@@ -18,6 +18,39 @@ from .contact.gaits import ContactPlan, make_contact_plan
 from .errors import ConfigError
 from .robot import RobotModel
 
+#: Faces of the linearized friction pyramid, the unilateral one included (5c-5d).
+N_FRICTION_FACES = 5
+#: Faces of the CoM reachability box of one foot: a lower and an upper side per axis (5e).
+N_REACH_FACES = 6
+
+
+def friction_faces(mu: float) -> np.ndarray:
+    """Faces G [5, 3] of the linearized friction cone, ``G @ f_local <= 0`` (5c-5d).
+
+    Rows: ``+x - mu z``, ``-x - mu z``, ``+y - mu z``, ``-y - mu z``, ``-z`` (local frame:
+    tangent x, tangent y, normal).
+    """
+    if not mu > 0:
+        raise ValueError(f"mu must be > 0, got {mu}")
+    return np.array(
+        [
+            [1.0, 0.0, -mu],
+            [-1.0, 0.0, -mu],
+            [0.0, 1.0, -mu],
+            [0.0, -1.0, -mu],
+            [0.0, 0.0, -1.0],
+        ]
+    )
+
+
+def friction_rows(mu: float, orientations: np.ndarray) -> np.ndarray:
+    """Rows ``g R'`` [..., 5, 3] of the friction pyramid on world-frame forces (5c-5d).
+
+    ``orientations`` [..., 3, 3] are contact frames (columns: tangent x, tangent y, normal), so
+    ``f_local = R' f_world`` and face ``g`` reads ``g R' f_world <= 0``.
+    """
+    return np.einsum("ja,...ba->...jb", friction_faces(mu), orientations)
+
 
 @dataclass(frozen=True, eq=False)
 class Trajectory:
@@ -39,6 +72,10 @@ class CentroidalOCP:
     [N, n_f, 3, 3], ``X_ref`` [N+1, 9], ``state_weights`` [9], ``force_weights`` [3].
     ``reach`` [3] is the CoM reachability half-width per axis in m (5e).
     ``stochastic`` holds the noise model of Problem 3 (None for the nominal problem).
+    ``U_ref`` [N, 3 n_f] is the force reference of the regularization term (None: zero forces).
+    ``terminal_weight`` [9, 9] (symmetric PSD), when given, replaces the fixed final state (5g)
+    by the terminal cost ``(x_N - X_ref_N)' W (x_N - X_ref_N)`` (receding-horizon problems);
+    ``x_final`` is then unused.
     """
 
     mass: float
@@ -57,6 +94,8 @@ class CentroidalOCP:
     force_weights: np.ndarray
     stochastic: Any = None
     contact_plan: ContactPlan | None = field(default=None, repr=False)
+    U_ref: np.ndarray | None = None
+    terminal_weight: np.ndarray | None = None
 
     @property
     def n_knots(self) -> int:
@@ -75,10 +114,14 @@ class CentroidalOCP:
         return dynamics.defects(traj.X, traj.U, self.positions, self.mass, self.dt, self.gravity)
 
     def cost(self, traj: Trajectory) -> float:
-        """Tracking and force-regularization cost (5a) of a trajectory."""
+        """Tracking and force-regularization cost (5a) of a trajectory (plus the terminal cost)."""
         dx = traj.X - self.X_ref
-        f = traj.forces
-        return float(np.sum(dx**2 * self.state_weights) + np.sum(f**2 * self.force_weights))
+        df = traj.U if self.U_ref is None else traj.U - self.U_ref
+        f = df.reshape(df.shape[0], -1, 3)
+        total = np.sum(dx**2 * self.state_weights) + np.sum(f**2 * self.force_weights)
+        if self.terminal_weight is not None:
+            total += dx[-1] @ self.terminal_weight @ dx[-1]
+        return float(total)
 
 
 def boundary_states(robot: RobotModel, plan: ContactPlan) -> tuple[np.ndarray, np.ndarray]:

@@ -27,10 +27,9 @@ from typing import Any
 import numpy as np
 
 from . import dynamics
-from .chance import friction_faces
 from .config import ScpSettings
-from .problem import CentroidalOCP, Trajectory, simple_guess
-from .qp import QpStatus, make_backend, solve_qp
+from .problem import N_FRICTION_FACES, CentroidalOCP, Trajectory, friction_rows, simple_guess
+from .qp import QpBackend, QpStatus, make_backend, solve_qp
 from .transcription import Linearization, QpLayout
 
 
@@ -103,7 +102,7 @@ def linearize_nominal(
     A, B, _ = dynamics.jacobians(Xk, traj.U, ocp.positions, ocp.mass, ocp.dt)
     d = ocp.defects(traj)
     N, n_f = ocp.n_knots, ocp.n_feet
-    lin = Linearization(d, A, B, np.zeros((N, n_f, 5)), np.zeros((N, 3)))
+    lin = Linearization(d, A, B, np.zeros((N, n_f, N_FRICTION_FACES)), np.zeros((N, 3)))
     return lin, {}
 
 
@@ -111,9 +110,8 @@ def constraint_violation(ocp: CentroidalOCP, traj: Trajectory, lin: Linearizatio
     """Sum of violations of the friction and reachability rows (with back-offs) at ``traj``."""
     k, i = np.nonzero(ocp.active)
     F = traj.forces[k, i]
-    R = ocp.orientations[k, i]
-    faces = friction_faces(ocp.mu)
-    g = np.einsum("fa,nba,nb->nf", faces, R, F) + lin.eta_f[k, i]
+    GR = friction_rows(ocp.mu, ocp.orientations[k, i])
+    g = np.einsum("nfb,nb->nf", GR, F) + lin.eta_f[k, i]
     lever = np.abs(traj.X[k, :3] - ocp.positions[k, i]) + lin.eta_r[k]
     reach = lever - ocp.reach
     swing = np.abs(traj.forces[~ocp.active]).sum()
@@ -128,20 +126,28 @@ def solve_scp(
     lifted: bool = False,
     callback: Callable[[IterationRecord], None] | None = None,
     initial_prox: float = 0.0,
+    layout: QpLayout | None = None,
+    backend: QpBackend | None = None,
 ) -> ScpResult:
     """Solve the centroidal OCP by SCP from ``guess`` (the simple guess if None).
 
     ``linearizer`` computes the per-iteration workspace (defaults to the nominal problem);
     ``lifted`` says it provides the exact back-off derivative (extra QP variables).
     ``initial_prox`` starts the proximal damping above zero (see the module docstring).
+    ``layout`` and ``backend`` (optional) are kept by a caller that solves many problems of one
+    structure (receding horizon): the layout rebound to ``ocp``, the backend with its QP solver.
     """
     settings = settings or ScpSettings()
     linearizer = linearizer or linearize_nominal
     t_start = time.perf_counter()
     traj = guess if guess is not None else simple_guess(ocp)
     _check_guess(ocp, traj)
-    layout = QpLayout(ocp, lifted=lifted)
-    backend = make_backend(settings.qp)  # keeps the QP solver's factorization pattern
+    if layout is None:
+        layout = QpLayout(ocp, lifted=lifted)
+    elif layout.ocp is not ocp or layout.lifted != lifted:
+        raise ValueError("solve_scp: the layout must be built (or rebound) for this problem")
+    if backend is None:  # keeps the QP solver's factorization pattern between iterations
+        backend = make_backend(settings.qp)
     radius, weight = settings.trust_radius, settings.trust_weight
     lam, lam_c = 1.0, 1.0
     prox = float(initial_prox)

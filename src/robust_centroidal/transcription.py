@@ -15,23 +15,25 @@ is ``d = (dX, dF, t, ds)`` with
 Constraints: initial and final states (16h-16i), linearized dynamics (16b), the friction pyramid of
 every active foot with its back-off (5c-5d, 12b, 16f), CoM reachability boxes with back-offs (5e,
 12a, 16e), and the trust-region rows ``|dkappa_k| - Omega <= t_k`` with ``t >= 0``.
+With a ``terminal_weight`` in the OCP the final-state rows are replaced by the terminal cost.
+``all_feet=True`` gives every (knot, foot) a force variable and its rows, whatever the contact
+schedule: the values of swing feet are zero (decoupled variables, no bounds), so problems of the
+same size share one sparsity pattern (a receding horizon whose schedule shifts).
 The index arrays are built once per problem (:class:`QpLayout`); each SCP iteration only computes
 the numerical values, in vectorized form, and scatters them into fixed CSC patterns.
 """
 
 from __future__ import annotations
 
+import copy
 from dataclasses import dataclass
 
 import numpy as np
 import scipy.sparse as sp
 
-from .chance import friction_faces
-from .problem import CentroidalOCP, Trajectory
+from .problem import N_FRICTION_FACES, N_REACH_FACES, CentroidalOCP, Trajectory, friction_rows
 from .qp import QpProblem
-
-N_FACES = 5  # faces of the friction pyramid, chance.friction_faces
-NSYM = 45
+from .stochastic.symmetric import NSYM
 
 
 @dataclass
@@ -94,12 +96,14 @@ class _Pattern:
 class QpLayout:
     """Index bookkeeping of the SCP subproblem for one CentroidalOCP (built once)."""
 
-    def __init__(self, ocp: CentroidalOCP, lifted: bool = False):
+    def __init__(self, ocp: CentroidalOCP, lifted: bool = False, all_feet: bool = False):
         self.ocp = ocp
         self.lifted = lifted
+        self.all_feet = all_feet
+        self.terminal = ocp.terminal_weight is not None
         N, n_f = ocp.n_knots, ocp.n_feet
         self.N, self.n_f = N, n_f
-        act = ocp.active
+        act = np.ones_like(ocp.active) if all_feet else ocp.active
         self.act_k, self.act_i = np.nonzero(act)  # active (knot, foot) pairs, knot-major
         n_act = self.act_k.size
         self.n_act = n_act
@@ -123,6 +127,13 @@ class QpLayout:
         if lifted:  # ds_k for k = 1..N, after t_k
             self.isig = (start[1:] + 12 + nf_k[1:])[:, None] + np.arange(NSYM)
         self.n = int(size.sum())
+        # ---- Hessian (upper triangle): the diagonal, and the terminal block's strict upper part
+        self.P_pat = _Pattern((self.n, self.n))
+        self.P_pat.add(np.arange(self.n), np.arange(self.n))
+        if self.terminal:
+            self.iu_term = np.triu_indices(9, 1)
+            self.P_pat.add(self.ix[N][self.iu_term[0]], self.ix[N][self.iu_term[1]])
+        self.P_pat.finalize()
         # ---- equality rows
         self._build_equalities()
         self._build_inequalities()
@@ -131,7 +142,8 @@ class QpLayout:
     def _build_equalities(self) -> None:
         N = self.N
         ix = self.ix
-        n_eq = 9 + 9 * N + 9 + (NSYM * N if self.lifted else 0)
+        n_fin = 0 if self.terminal else 9
+        n_eq = 9 + 9 * N + n_fin + (NSYM * N if self.lifted else 0)
         pat = _Pattern((n_eq, self.n))
         r = np.arange(9)
         pat.add(r, ix[0])  # slot 0: dx_0 = x_init - X_0
@@ -145,10 +157,11 @@ class QpLayout:
         bc = np.concatenate([np.arange(3), np.tile(np.arange(3), 3)])
         self.B_rows, self.B_cols = br, bc
         pat.add(rows_dyn[bk][:, br], self.iF[:, bc])
-        rows_fin = 9 + 9 * N + np.arange(9)
-        pat.add(rows_fin, ix[N])  # slot 4
+        if not self.terminal:
+            rows_fin = 9 + 9 * N + np.arange(9)
+            pat.add(rows_fin, ix[N])  # slot 4
         if self.lifted:
-            base = 18 + 9 * N
+            base = 9 + 9 * N + n_fin
             rows_sig = base + np.arange(NSYM * N).reshape(N, NSYM)
             self.rows_sig = rows_sig
             pat.add(rows_sig, self.isig)  # slot 5: + ds_{k+1} (row block k+1 -> index k)
@@ -165,11 +178,11 @@ class QpLayout:
     # -- inequalities: friction (5 per active), reachability (3 per active), trust region (6 per k)
     def _build_inequalities(self) -> None:
         N, n_act = self.N, self.n_act
-        n_fric = N_FACES * n_act
-        n_reach = 6 * n_act
+        n_fric = N_FRICTION_FACES * n_act
+        n_reach = N_REACH_FACES * n_act
         n_tr = 6 * (N + 1)
         m = n_fric + n_reach + n_tr
-        self.row_fric = np.arange(n_fric).reshape(n_act, N_FACES)
+        self.row_fric = np.arange(n_fric).reshape(n_act, N_FRICTION_FACES)
         self.row_reach = n_fric + np.arange(n_reach).reshape(n_act, 2, 3)  # upper, lower side
         self.row_tr = n_fric + n_reach + np.arange(n_tr).reshape(N + 1, 2, 3)
         pat = _Pattern((m, self.n))
@@ -213,40 +226,54 @@ class QpLayout:
         diag[self.iF] = 2 * wf
         # proximal (Levenberg-Marquardt) damping of the step, scaled by the cost's own weights:
         # it bounds the steps in c and f, where the exact back-offs are nonlinear too
-        diag *= 1.0 + prox
         q = np.zeros(self.n)
         q[self.ix] = 2 * wx * (X - ocp.X_ref)
-        q[self.iF] = 2 * wf * F[k, i]
+        F_ref = 0.0 if ocp.U_ref is None else ocp.U_ref.reshape(N, -1, 3)[k, i]
+        q[self.iF] = 2 * wf * (F[k, i] - F_ref)
         q[self.it] = weight
-        idx = np.arange(self.n + 1)
-        P = sp.csc_matrix((diag, idx[:-1], idx), shape=(self.n, self.n))  # fixed diagonal pattern
+        p_vals = [diag]
+        if self.terminal:
+            W = ocp.terminal_weight
+            diag[self.ix[N]] += 2 * np.diagonal(W)
+            q[self.ix[N]] += 2 * W @ (X[N] - ocp.X_ref[N])
+            p_vals.append(2 * (1.0 + prox) * W[self.iu_term])
+        diag *= 1.0 + prox
+        P = self.P_pat.build(p_vals)
         # ---- equalities
+        on = ocp.active[k, i].astype(float)  # all ones unless all_feet
         Am = lin.A[:, self.A_rows, self.A_cols]
         Bm = lin.B.reshape(N, 9, self.n_f, 3)[k, :, i, :][:, self.B_rows, self.B_cols]
-        vals = [np.ones(9), np.ones(9 * N), -Am, -Bm, np.ones(9)]
-        b = np.concatenate([ocp.x_init - X[0], -lin.defects.ravel(), ocp.x_final - X[N]])
+        Bm = Bm * on[:, None]
+        vals = [np.ones(9), np.ones(9 * N), -Am, -Bm]
+        b = [ocp.x_init - X[0], -lin.defects.ravel()]
+        if not self.terminal:
+            vals.append(np.ones(9))
+            b.append(ocp.x_final - X[N])
+        b = np.concatenate(b)
         if self.lifted:
             Dc = lin.D[:, :, :3]
-            Df = lin.D[:, :, 3:].reshape(N, NSYM, self.n_f, 3)[k, :, i, :]
+            Df = lin.D[:, :, 3:].reshape(N, NSYM, self.n_f, 3)[k, :, i, :] * on[:, None, None]
             vals += [np.ones(NSYM * N), -lin.T[1:], -Dc, -Df]
             b = np.concatenate([b, np.zeros(NSYM * N)])
         Aeq = self.eq.build(vals)
         # ---- inequalities
-        faces = friction_faces(ocp.mu)
-        R = ocp.orientations[k, i]  # [n_act, 3, 3]
-        GR = np.einsum("fa,nba->nfb", faces, R)  # g R^T  -> [n_act, 5, 3]
+        GR = friction_rows(ocp.mu, ocp.orientations[k, i])  # g R^T [n_act, 5, 3]
+        GR = GR * on[:, None, None]
         fric_hi = -np.einsum("nfb,nb->nf", GR, F[k, i]) - lin.eta_f[k, i]
+        fric_hi[on == 0] = np.inf
         lever = X[k, :3] - ocp.positions[k, i]
         reach = ocp.reach
-        reach_lo = -reach + lin.eta_r[k] - lever
-        reach_hi = reach - lin.eta_r[k] - lever
+        reach_lo = np.where(on[:, None] > 0, -reach + lin.eta_r[k] - lever, -np.inf)
+        reach_hi = np.where(on[:, None] > 0, reach - lin.eta_r[k] - lever, np.inf)
         ones = np.ones((N + 1, 3))
-        gvals = [GR, np.ones(self.n_reach), ones, -ones, ones, ones]
+        reach_vals = np.broadcast_to(on[:, None, None], (self.n_act, 2, 3))
+        gvals = [GR, reach_vals, ones, -ones, ones, ones]
         if self.lifted:
             sel = self.lift_sel
             ks = k[sel]
-            Er = lin.E_r[ks]  # [n_sel, 3, 45]
-            gvals += [lin.E_f[ks, i[sel]], np.stack([Er, -Er], axis=1)]
+            on_s = on[sel][:, None, None]
+            Er = lin.E_r[ks] * on_s  # [n_sel, 3, 45]
+            gvals += [lin.E_f[ks, i[sel]] * on_s, np.stack([Er, -Er], axis=1)]
         G = self.ineq.build(gvals)
         inf = np.full((N + 1) * 3, np.inf)
         om = np.full((N + 1) * 3, radius)
@@ -276,8 +303,26 @@ class QpLayout:
         """New trajectory ``(X^j + dX, U^j + dU)`` and the trust-region slacks [N+1, 3]."""
         X = traj.X + d[self.ix]
         F = traj.forces.copy()
-        F[self.act_k, self.act_i] += d[self.iF]
+        dF = d[self.iF]
+        if self.all_feet:  # swing feet keep their (zero) force
+            dF = dF * self.ocp.active[self.act_k, self.act_i][:, None]
+        F[self.act_k, self.act_i] += dF
         return Trajectory(X=X, U=F.reshape(self.N, -1)), d[self.it]
+
+    def rebind(self, ocp: CentroidalOCP) -> QpLayout:
+        """This layout for another problem of the same structure (same N, n_f and terminal
+        option; the same contact schedule unless ``all_feet``): no index is recomputed."""
+        same = (
+            ocp.n_knots == self.N
+            and ocp.n_feet == self.n_f
+            and (ocp.terminal_weight is not None) == self.terminal
+            and (self.all_feet or np.array_equal(ocp.active, self.ocp.active))
+        )
+        if not same:
+            raise ValueError("rebind: the problem does not have this layout's structure")
+        out = copy.copy(self)
+        out.ocp = ocp
+        return out
 
     def dynamics_duals(self, y: np.ndarray) -> np.ndarray:
         """Multipliers of the linearized dynamics rows [N, 9]."""

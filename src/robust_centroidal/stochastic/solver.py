@@ -22,21 +22,20 @@ from typing import Any
 
 import numpy as np
 
-from . import dynamics
-from .chance import friction_backoffs_and_gradient, state_backoff_gradient, state_backoffs
-from .config import PlannerConfig
-from .contact.gaits import ContactPlan
-from .errors import ConfigError
-from .problem import CentroidalOCP, Trajectory
-from .scp import ScpResult, ScpStatus, solve_scp
-from .transcription import Linearization
-from .uncertainty import (
-    UncertaintyParams,
+from .. import dynamics
+from ..config import PlannerConfig
+from ..errors import ConfigError
+from ..problem import CentroidalOCP, Trajectory
+from ..scp import ScpResult, ScpStatus, solve_scp
+from ..transcription import Linearization
+from .chance import friction_backoffs, state_backoff_gradient, state_backoffs
+from .covariance import (
     covariance_tangent,
     lqr_gains,
     propagate_covariance,
     stationary_terminal_weight,
 )
+from .params import UncertaintyParams
 
 #: relative cost / absolute constraint tolerance of the frozen phase before exact iterations
 WARMUP_TOL = 1e-3
@@ -50,9 +49,7 @@ WARMUP_MAX_ITERATIONS = 8
 EXACT_PHASE_PROX = 0.1
 
 
-def stochastic_model_from_config(
-    config: PlannerConfig, contacts: ContactPlan | None = None
-) -> UncertaintyParams:
+def stochastic_model_from_config(config: PlannerConfig) -> UncertaintyParams:
     """The validated noise model of a config (section ``uncertainty``; defaults if absent)."""
     return UncertaintyParams.from_dict(config.extra.get("uncertainty"))
 
@@ -105,8 +102,8 @@ class StochasticLinearizer:
         A, B, C = dynamics.jacobians(Xk, traj.U, problem.positions, problem.mass, problem.dt)
         K = self.K if self.K is not None else self._gains(A, B, problem.active)
         Sigma = propagate_covariance(A, B, K, C, p.sigma_w, self.St)
-        eta_f, E_f = friction_backoffs_and_gradient(
-            K, Sigma, problem.orientations, problem.active, problem.mu, p.friction_risk
+        eta_f, E_f = friction_backoffs(
+            K, Sigma, problem.orientations, problem.active, problem.mu, p.friction_risk, True
         )
         eta_r = state_backoffs(Sigma, p.reachability_risk)[:N]
         lin = Linearization(problem.defects(traj), A, B, eta_f, eta_r)

@@ -1,17 +1,15 @@
-"""Chance constraints: friction pyramid, risk allocation, back-offs and their linearization.
+"""Chance constraints: risk allocation, back-offs and their linearization (paper §3.3, 7-12, 17).
 
 A polytopic joint chance constraint with ``n`` faces and violation risk ``eps`` is made
 conservative by Boole's inequality (7-10): every face gets risk ``eps / n`` and is tightened by
 the back-off ``eta = Phi^-1(1 - eps / n) * sqrt(a Sigma a')`` (12), where ``a`` maps the state
 deviation to the face's left-hand side. Linearizing the back-off in the trajectory (16e-16f, 17)
-needs ``d eta / d Sigma``, returned here in the symmetric-vector coordinates of
-:func:`robust_centroidal.uncertainty.symvec`: for a symmetric perturbation ``dSigma``,
-``d eta = E . symvec(dSigma)``, the gradient of an off-diagonal entry counting both of the
-matrix entries it stands for.
+needs ``d eta / d Sigma``, returned here in the coordinates of
+:mod:`robust_centroidal.stochastic.symmetric`: ``d eta = E . symvec(dSigma)``.
 
 Friction (12b): the force of foot i during interval k is ``u_i = v_i + K_i (x_k - s_k)`` with
 ``K_i`` the rows ``3i:3i+3`` of ``K_k``; its covariance is ``K_i Sigma_k K_i'`` and face ``g``
-(in the contact frame, ``f_local = R' f_world``) has ``a = g R' K_i``.
+(rows ``g R'`` of :func:`robust_centroidal.problem.friction_rows`) has ``a = g R' K_i``.
 """
 
 from __future__ import annotations
@@ -20,35 +18,13 @@ from statistics import NormalDist
 
 import numpy as np
 
-from .dynamics import NX, SLICE_C
+from ..dynamics import NX, SLICE_C
+from ..problem import N_FRICTION_FACES, N_REACH_FACES, friction_rows
+from .symmetric import quadratic_form_grad
 
-_IU0, _IU1 = np.triu_indices(NX)  # symvec order of robust_centroidal.uncertainty.symvec
-_SYM_WEIGHT = np.where(_IU0 == _IU1, 1.0, 2.0)
-
-#: Number of faces of the friction pyramid incl. the unilateral one.
-N_FRICTION_FACES = 5
 #: Variance below which a back-off counts as zero and gets a zero gradient (sqrt is not
 #: differentiable at 0; this happens at knot 0 where Sigma_0 = 0).
 MIN_VARIANCE = 1e-18
-
-
-def friction_faces(mu: float) -> np.ndarray:
-    """Faces G [5, 3] of the linearized friction cone, ``G @ f_local <= 0`` (5c-5d).
-
-    Rows: ``+x - mu z``, ``-x - mu z``, ``+y - mu z``, ``-y - mu z``, ``-z`` (local frame:
-    tangent x, tangent y, normal).
-    """
-    if not mu > 0:
-        raise ValueError(f"mu must be > 0, got {mu}")
-    return np.array(
-        [
-            [1.0, 0.0, -mu],
-            [-1.0, 0.0, -mu],
-            [0.0, 1.0, -mu],
-            [0.0, -1.0, -mu],
-            [0.0, 0.0, -1.0],
-        ]
-    )
 
 
 def face_risk(risk: float, n_faces: int) -> float:
@@ -79,39 +55,18 @@ def _sqrt_and_grad(
         return eta, None
     ok = q > MIN_VARIANCE
     scale = np.where(ok, 0.5 * factor / np.sqrt(np.where(ok, q, 1.0)), 0.0)
-    # symvec gradient of scale * a Sigma a': scale * a_i a_j, off-diagonal entries twice
-    grad = (scale[..., None] * a[..., _IU0]) * (a[..., _IU1] * _SYM_WEIGHT)
-    return eta, grad
+    return eta, quadratic_form_grad(a, scale)
 
 
-def _friction_rows(
+def _friction_state_rows(
     K: np.ndarray, orientations: np.ndarray, active: np.ndarray, mu: float
 ) -> np.ndarray:
-    """Rows ``a = g R' K_i`` [N, n_f, 5, 9], zero for feet not in contact."""
+    """Rows ``a = g R' K_i`` [N, n_f, 5, 9] on the state deviation, zero for feet in swing."""
     N, nu, _ = K.shape
     n_f = nu // 3
     Ki = K.reshape(N, n_f, 3, NX)
-    GR = np.einsum("jb,kiab->kija", friction_faces(mu), orientations)  # g R' as rows
-    a = np.einsum("kija,kiac->kijc", GR, Ki)
+    a = np.einsum("kija,kiac->kijc", friction_rows(mu, orientations), Ki)
     return a * np.asarray(active, dtype=float)[:, :, None, None]
-
-
-def _friction(
-    K: np.ndarray,
-    Sigma: np.ndarray,
-    orientations: np.ndarray,
-    active: np.ndarray,
-    mu: float,
-    risk: float,
-    with_grad: bool,
-) -> tuple[np.ndarray, np.ndarray | None]:
-    N = K.shape[0]
-    a = _friction_rows(K, orientations, active, mu)
-    n_f = a.shape[1]
-    a2 = a.reshape(N, n_f * N_FRICTION_FACES, NX)
-    q = np.einsum("krc,krc->kr", a2 @ Sigma[:N], a2).reshape(N, n_f, N_FRICTION_FACES)
-    factor = backoff_factor(face_risk(risk, N_FRICTION_FACES))
-    return _sqrt_and_grad(q, a, factor, with_grad)
 
 
 def friction_backoffs(
@@ -121,50 +76,31 @@ def friction_backoffs(
     active: np.ndarray,
     mu: float,
     risk: float,
-) -> np.ndarray:
+    gradient: bool = False,
+) -> np.ndarray | tuple[np.ndarray, np.ndarray]:
     """Friction-pyramid back-offs eta [N, n_f, 5] (12b), zero for feet not in contact.
 
     ``eta[k, i, j] = Phi^-1(1 - risk / 5) * sqrt(g_j R' K_i Sigma_k K_i' R g_j')`` with the full
     state covariance; the tightened constraint is ``g_j R' v_i <= -eta``.
+
+    With ``gradient`` also ``E`` [N, n_f, 5, 45], the gradient wrt ``symvec(Sigma_k)`` with K
+    fixed: the linearized back-off (16f) is ``eta + E . symvec(dSigma_k)``. Where the variance
+    ``q <= MIN_VARIANCE`` (Sigma_0 = 0, or a foot in swing) the gradient is set to 0 instead of
+    the infinite one-sided slope of sqrt.
 
     Args:
         K: [N, 3 n_f, 9] gains; Sigma: [N+1, 9, 9] (or [N, ...]) state covariances.
         orientations: [N, n_f, 3, 3] contact frames (columns tangent x, tangent y, normal).
         active: [N, n_f] contact mask; mu: friction coefficient; risk: per foot and knot.
     """
-    return _friction(K, Sigma, orientations, active, mu, risk, with_grad=False)[0]
-
-
-def friction_backoff_gradient(
-    K: np.ndarray,
-    Sigma: np.ndarray,
-    orientations: np.ndarray,
-    active: np.ndarray,
-    mu: float,
-    risk: float,
-) -> np.ndarray:
-    """Gradient E [N, n_f, 5, 45] of :func:`friction_backoffs` wrt ``symvec(Sigma_k)``, K fixed.
-
-    The linearized back-off (16f) is ``eta + E . symvec(dSigma_k)``. ``E`` is
-    ``factor / (2 sqrt(q)) * a a'`` in symvec form with the off-diagonal entries doubled (as
-    :func:`~robust_centroidal.uncertainty.symvec_grad` folds a matrix gradient). Where the
-    variance ``q <= MIN_VARIANCE`` (Sigma_0 = 0, or a foot in swing) the gradient is set to 0
-    instead of the infinite one-sided slope of sqrt.
-    """
-    return _friction(K, Sigma, orientations, active, mu, risk, with_grad=True)[1]
-
-
-def friction_backoffs_and_gradient(
-    K: np.ndarray,
-    Sigma: np.ndarray,
-    orientations: np.ndarray,
-    active: np.ndarray,
-    mu: float,
-    risk: float,
-) -> tuple[np.ndarray, np.ndarray]:
-    """Both of :func:`friction_backoffs` and :func:`friction_backoff_gradient` in one pass."""
-    eta, E = _friction(K, Sigma, orientations, active, mu, risk, with_grad=True)
-    return eta, E  # type: ignore[return-value]
+    N = K.shape[0]
+    a = _friction_state_rows(K, orientations, active, mu)
+    n_f = a.shape[1]
+    a2 = a.reshape(N, n_f * N_FRICTION_FACES, NX)
+    q = np.einsum("krc,krc->kr", a2 @ Sigma[:N], a2).reshape(N, n_f, N_FRICTION_FACES)
+    factor = backoff_factor(face_risk(risk, N_FRICTION_FACES))
+    eta, E = _sqrt_and_grad(q, a, factor, gradient)
+    return (eta, E) if gradient else eta
 
 
 def _state(
@@ -178,7 +114,7 @@ def _state(
     return _sqrt_and_grad(q, a, factor, with_grad)
 
 
-def state_backoffs(Sigma: np.ndarray, risk: float, n_faces: int = 6) -> np.ndarray:
+def state_backoffs(Sigma: np.ndarray, risk: float, n_faces: int = N_REACH_FACES) -> np.ndarray:
     """Reachability back-offs eta [N+1, 3] (12a) of the box ``|c_a - p_ia| <= L_a``.
 
     ``eta[k, a] = Phi^-1(1 - risk / n_faces) * sqrt(Sigma_k[a, a])``, shared by the ``+`` and
@@ -189,7 +125,9 @@ def state_backoffs(Sigma: np.ndarray, risk: float, n_faces: int = 6) -> np.ndarr
     return _state(Sigma, risk, n_faces, with_grad=False)[0]
 
 
-def state_backoff_gradient(Sigma: np.ndarray, risk: float, n_faces: int = 6) -> np.ndarray:
+def state_backoff_gradient(
+    Sigma: np.ndarray, risk: float, n_faces: int = N_REACH_FACES
+) -> np.ndarray:
     """Gradient [N+1, 3, 45] of :func:`state_backoffs` wrt ``symvec(Sigma_k)`` (16e, 17).
 
     Nonzero only at the diagonal CoM entries; zero where ``Sigma_k[a, a] <= MIN_VARIANCE``.
@@ -209,24 +147,8 @@ def empirical_friction_violation(
     Args:
         forces_samples: [S, N, n_f, 3] world-frame forces of S sampled closed-loop rollouts.
         orientations: [N, n_f, 3, 3]; active: [N, n_f] (feet not in contact report 0).
-        mu: friction coefficient; tol: a face counts as violated when ``g . f_local > tol``.
+        mu: friction coefficient; tol: a face counts as violated when ``g R' f > tol``.
     """
-    f_local = np.einsum("kiab,skia->skib", orientations, forces_samples)
-    lhs = np.einsum("jb,skib->skij", friction_faces(mu), f_local)
+    lhs = np.einsum("kijb,skib->skij", friction_rows(mu, orientations), forces_samples)
     violated = np.any(lhs > tol, axis=-1)
     return violated.mean(axis=0) * np.asarray(active, dtype=float)
-
-
-__all__ = [
-    "MIN_VARIANCE",
-    "N_FRICTION_FACES",
-    "backoff_factor",
-    "empirical_friction_violation",
-    "face_risk",
-    "friction_backoff_gradient",
-    "friction_backoffs",
-    "friction_backoffs_and_gradient",
-    "friction_faces",
-    "state_backoff_gradient",
-    "state_backoffs",
-]

@@ -1,0 +1,60 @@
+"""The stochastic problem (paper §3): noise model, covariance propagation, chance constraints and
+the chance-constrained SCP.
+
+* :mod:`.params`: :class:`UncertaintyParams`, the validated config section ``uncertainty``;
+* :mod:`.symmetric`: the symmetric-vector layout of the covariances (``NSYM``, symvec, gradients);
+* :mod:`.covariance`: LQR feedback gains, covariance propagation (11b) and its tangent (18);
+* :mod:`.chance`: risk allocation and back-offs of the chance constraints (12) with gradients;
+* :mod:`.solver`: the per-iterate workspace and :func:`solve_stochastic`.
+
+The solver names are imported lazily (the solver imports the SCP, which imports the layout).
+"""
+
+from __future__ import annotations
+
+import importlib
+from typing import Any
+
+from .chance import (
+    backoff_factor,
+    empirical_friction_violation,
+    face_risk,
+    friction_backoffs,
+    state_backoffs,
+)
+from .covariance import (
+    covariance_tangent,
+    lqr_gains,
+    propagate_covariance,
+    stationary_terminal_weight,
+)
+from .params import UncertaintyParams
+from .symmetric import NSYM, symvec, unsymvec
+
+_SOLVER_NAMES = ("StochasticLinearizer", "solve_stochastic", "stochastic_model_from_config")
+
+
+def __getattr__(name: str) -> Any:
+    if name in _SOLVER_NAMES:
+        return getattr(importlib.import_module(".solver", __name__), name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
+__all__ = [
+    "NSYM",
+    "StochasticLinearizer",
+    "UncertaintyParams",
+    "backoff_factor",
+    "covariance_tangent",
+    "empirical_friction_violation",
+    "face_risk",
+    "friction_backoffs",
+    "lqr_gains",
+    "propagate_covariance",
+    "solve_stochastic",
+    "state_backoffs",
+    "stationary_terminal_weight",
+    "stochastic_model_from_config",
+    "symvec",
+    "unsymvec",
+]

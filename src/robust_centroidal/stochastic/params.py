@@ -1,0 +1,218 @@
+"""Noise model and chance-constraint settings of the stochastic problem (config ``uncertainty``).
+
+Units of the noise: ``sigma_w`` is the covariance of the additive noise ``w_k`` added to
+``x_{k+1}`` once PER EULER STEP (so it is in m^2, (kg m/s)^2, (kg m^2/s)^2 per knot, and changing
+``dt`` changes the noise per second). ``sigma_theta`` is the covariance of each contact position
+in m^2, drawn independently at every knot.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass, fields, replace
+from typing import Any
+
+import numpy as np
+from scipy.linalg import block_diag
+
+from ..dynamics import NX
+from ..errors import ConfigError
+
+#: Paper §4 additive-noise standard deviations (trot), per state component (c, l, kappa).
+PAPER_SIGMA_W_TROT_STD = (0.85, 0.4, 0.01, 0.75, 0.4, 0.01, 0.85, 0.4, 0.01)
+#: Paper §4 additive-noise standard deviations (bound).
+PAPER_SIGMA_W_BOUND_STD = (0.75, 0.4, 0.01, 0.85, 0.4, 0.01, 0.75, 0.4, 0.01)
+#: Paper §4 contact-position standard deviation per axis, in m.
+PAPER_SIGMA_THETA_STD = (0.4, 0.4, 0.4)
+
+#: Default LQR state weights (c, l, kappa) and force weight of the pre-stabilizing feedback.
+DEFAULT_LQR_Q = (1e3, 1e3, 1e3, 1e1, 1e1, 1e1, 1e1, 1e1, 1e1)
+DEFAULT_LQR_R = (1e-2,)
+
+BACKOFF_GRADIENTS = ("exact", "frozen")
+#: terminal weight of the feedback LQR: ``Q`` itself, or the stationary Riccati solution of the
+#: final knot's dynamics (the feedback that holds the final stance indefinitely)
+LQR_TERMINALS = ("stage", "stationary")
+
+
+def _fail(name: str, msg: str) -> ConfigError:
+    return ConfigError(f"uncertainty.{name} {msg}")
+
+
+def _check_psd(name: str, S: np.ndarray) -> None:
+    """Raise unless every matrix of ``S`` [..., n, n] is finite, symmetric and PSD."""
+    if not np.all(np.isfinite(S)):
+        raise _fail(name, "must be finite")
+    scale = max(float(np.max(np.abs(S))), np.finfo(float).tiny)
+    asym = float(np.max(np.abs(S - np.swapaxes(S, -1, -2))))
+    if asym > 1e-12 * scale:
+        raise _fail(name, f"must be symmetric, got an asymmetry of {asym:.3g}")
+    lam = float(np.min(np.linalg.eigvalsh(S)))
+    if lam < -1e-12 * scale:
+        raise _fail(name, f"must be positive semi-definite, got an eigenvalue {lam:.3g}")
+
+
+def _covariance(name: str, value: Any, n: int, allow_stack: bool) -> np.ndarray:
+    """A covariance from a list of ``n`` std devs, an [n, n] matrix or (optionally) [m, n, n]."""
+    try:
+        S = np.array(value, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise _fail(name, f"must be numeric, got {value!r}") from exc
+    if S.shape == (n,):
+        if not np.all(np.isfinite(S)) or np.any(S < 0):
+            raise _fail(name, f"standard deviations must be finite and >= 0, got {S.tolist()}")
+        S = np.diag(S**2)
+    elif not (S.shape == (n, n) or (allow_stack and S.ndim == 3 and S.shape[1:] == (n, n))):
+        shapes = f"{n} std devs or a {n}x{n} matrix" + (
+            f" or [n_f, {n}, {n}]" if allow_stack else ""
+        )
+        raise _fail(name, f"must be {shapes}, got shape {S.shape}")
+    _check_psd(name, S)
+    S.setflags(write=False)
+    return S
+
+
+def _risk(name: str, value: Any) -> float:
+    try:
+        r = float(value)
+    except (TypeError, ValueError) as exc:
+        raise _fail(name, f"must be a number in (0, 0.5), got {value!r}") from exc
+    if not 0.0 < r < 0.5:
+        raise _fail(name, f"must be in (0, 0.5), got {value}")
+    return r
+
+
+def _weights(name: str, value: Any, sizes: tuple[int, ...], positive: bool) -> np.ndarray:
+    w = np.atleast_1d(np.array(value, dtype=float))
+    if w.ndim != 1 or w.shape[0] not in sizes:
+        raise _fail(name, f"must have {' or '.join(map(str, sizes))} entries, got {value!r}")
+    bad = (w <= 0) if positive else (w < 0)
+    if not np.all(np.isfinite(w)) or np.any(bad):
+        rng = "> 0" if positive else ">= 0"
+        raise _fail(name, f"entries must be finite and {rng}, got {w.tolist()}")
+    w.setflags(write=False)
+    return w
+
+
+@dataclass(frozen=True, eq=False)
+class UncertaintyParams:
+    """Noise model and chance-constraint settings (config section ``uncertainty``).
+
+    Attributes:
+        sigma_w: [9, 9] covariance of the additive noise ``w_k`` on ``x_{k+1}`` PER EULER STEP
+            (state order c, l, kappa). Given as 9 standard deviations it means ``diag(std**2)``.
+            The default is the paper's trot value (§4) taken literally per step; it is far larger
+            than a per-step covariance of a 2.5 kg robot plausibly is (see :meth:`scaled`;
+            the shipped configs give per-step values).
+        sigma_theta: [3, 3] contact-position covariance in m^2, the same for every foot, or
+            [n_f, 3, 3] per foot (3 std devs also accepted); i.i.d. over knots.
+        friction_risk: allowed probability (in (0, 0.5)) that the friction pyramid of one foot
+            at one knot is violated (joint over its 5 faces, split by Boole's inequality (9-10)).
+            Paper: 0.1.
+        reachability_risk: the same for the CoM-to-foot box of one foot at one knot (6 faces).
+        lqr_q: 9 non-negative diagonal weights of the state in the feedback LQR.
+        lqr_r: positive diagonal weight of the force components: 1 value for all, or 3 for
+            (x, y, z) repeated over the feet.
+        backoff_gradient: ``"exact"`` linearizes every back-off exactly in the trajectory
+            (16e-16f, 17-18) by carrying the covariance perturbation as QP variables with its
+            own sparse linear recursion; ``"frozen"`` keeps the back-offs constant within an SCP
+            iteration. ``"exact"`` first converges with frozen back-offs (cheap iterations),
+            then finishes with exact ones, so its result is a KKT point of Problem 3.
+        lqr_terminal: terminal weight of the LQR. ``"stage"``: ``Q``, so the gains fade out
+            towards the end of the horizon (less future to protect) and with them the force
+            back-offs; ``"stationary"``: the stationary Riccati solution of the final knot's
+            dynamics (:func:`stationary_terminal_weight`), the policy that keeps holding the
+            final stance after the plan ends, so the gains stay at full strength to the end
+            (default; the back-offs then also guard the final deceleration, where the plans
+            load their friction cones most).
+        gain_updates: the LQR gains are recomputed at the linearization of each of the first
+            ``gain_updates`` accepted SCP iterates and then held: the policy ``u = v + K (x - s)``
+            the plan reports is the one its covariance and back-offs were computed with, and
+            the SCP then converges on a fixed problem instead of chasing moving gains.
+    """
+
+    sigma_w: np.ndarray = PAPER_SIGMA_W_TROT_STD  # type: ignore[assignment]
+    sigma_theta: np.ndarray = PAPER_SIGMA_THETA_STD  # type: ignore[assignment]
+    friction_risk: float = 0.1
+    reachability_risk: float = 0.1
+    lqr_q: np.ndarray = DEFAULT_LQR_Q  # type: ignore[assignment]
+    lqr_r: np.ndarray = DEFAULT_LQR_R  # type: ignore[assignment]
+    backoff_gradient: str = "exact"
+    lqr_terminal: str = "stationary"
+    gain_updates: int = 3
+
+    def __post_init__(self) -> None:
+        setattr_ = object.__setattr__
+        setattr_(self, "sigma_w", _covariance("sigma_w", self.sigma_w, NX, allow_stack=False))
+        setattr_(self, "sigma_theta", _covariance("sigma_theta", self.sigma_theta, 3, True))
+        setattr_(self, "friction_risk", _risk("friction_risk", self.friction_risk))
+        setattr_(self, "reachability_risk", _risk("reachability_risk", self.reachability_risk))
+        setattr_(self, "lqr_q", _weights("lqr_q", self.lqr_q, (NX,), positive=False))
+        setattr_(self, "lqr_r", _weights("lqr_r", self.lqr_r, (1, 3), positive=True))
+        g = self.gain_updates
+        if isinstance(g, bool) or not isinstance(g, int) or not 0 <= g <= 1000:
+            raise _fail("gain_updates", f"must be an integer in [0, 1000], got {g!r}")
+        if self.lqr_terminal not in LQR_TERMINALS:
+            raise _fail(
+                "lqr_terminal",
+                f"must be one of {list(LQR_TERMINALS)}, got {self.lqr_terminal!r}",
+            )
+        if self.backoff_gradient not in BACKOFF_GRADIENTS:
+            raise _fail(
+                "backoff_gradient",
+                f"must be one of {list(BACKOFF_GRADIENTS)}, got {self.backoff_gradient!r}",
+            )
+
+    @classmethod
+    def from_dict(cls, d: Mapping[str, Any] | None) -> UncertaintyParams:
+        """Validated parameters from a config mapping; unknown keys are rejected."""
+        d = dict(d or {})
+        valid = [f.name for f in fields(cls)]
+        unknown = sorted(set(d) - set(valid))
+        if unknown:
+            raise ConfigError(f"unknown key(s) {unknown} in uncertainty; valid keys: {valid}")
+        return cls(**d)
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain-Python mapping that :meth:`from_dict` reads back to equal parameters."""
+        return {
+            "sigma_w": self.sigma_w.tolist(),
+            "sigma_theta": self.sigma_theta.tolist(),
+            "friction_risk": self.friction_risk,
+            "reachability_risk": self.reachability_risk,
+            "lqr_q": self.lqr_q.tolist(),
+            "lqr_r": self.lqr_r.tolist(),
+            "backoff_gradient": self.backoff_gradient,
+            "lqr_terminal": self.lqr_terminal,
+            "gain_updates": self.gain_updates,
+        }
+
+    def scaled(self, factor_w: float, factor_theta: float) -> UncertaintyParams:
+        """Copy with ``sigma_w`` times ``factor_w`` and ``sigma_theta`` times ``factor_theta``.
+
+        The factors multiply COVARIANCES (std devs scale by their square roots). E.g. reading
+        the paper's ``sigma_w`` as a per-second intensity, ``scaled(dt, ...)`` gives per-step units.
+        """
+        for name, f in (("factor_w", factor_w), ("factor_theta", factor_theta)):
+            if not (np.isfinite(f) and f >= 0):
+                raise ConfigError(f"{name} must be finite and >= 0, got {f}")
+        return replace(
+            self, sigma_w=self.sigma_w * factor_w, sigma_theta=self.sigma_theta * factor_theta
+        )
+
+    def sigma_theta_stacked(self, n_f: int) -> np.ndarray:
+        """Block-diagonal contact-position covariance [3 n_f, 3 n_f] (feet ordered as in u)."""
+        blocks = self.sigma_theta
+        if blocks.ndim == 2:
+            blocks = np.broadcast_to(blocks, (n_f, 3, 3))
+        elif blocks.shape[0] != n_f:
+            raise ConfigError(
+                f"uncertainty.sigma_theta has {blocks.shape[0]} per-foot blocks, the robot has "
+                f"{n_f} feet"
+            )
+        return block_diag(*blocks)
+
+    def lqr_weights(self, n_f: int) -> tuple[np.ndarray, np.ndarray]:
+        """State and force weights ``Q`` [9, 9], ``R`` [3 n_f, 3 n_f] of :func:`lqr_gains`."""
+        r = np.broadcast_to(self.lqr_r, (3,))
+        return np.diag(self.lqr_q), np.diag(np.tile(r, n_f))
