@@ -264,6 +264,69 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+#: exit code of ``check`` when a chance constraint is violated beyond Monte Carlo error
+EXIT_RISK_EXCEEDED = 1
+
+
+def _add_check(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "check",
+        help="calibrate a plan's friction chance constraints by Monte Carlo",
+        description=(
+            "Sample the plan's own noise model (additive noise per Euler step, contact-position "
+            "noise) through the nonlinear centroidal dynamics under its feedback policy (TV-LQR "
+            "gains for plans without gains), and print per foot the sampled rate at which its "
+            "friction pyramid is violated (worst knot, mean over stance knots) against the "
+            "risk, and the linearized covariance against the sample covariance. Exit code 1 "
+            "when a rate exceeds the risk beyond Monte Carlo error."
+        ),
+    )
+    p.add_argument("plan", type=Path, help="plan file written by `plan`")
+    p.add_argument("--samples", default="4000", help="Monte Carlo samples (default: %(default)s)")
+    p.add_argument("--seed", default="0", help="random seed (default: %(default)s)")
+    p.add_argument("--json", action="store_true", help="print one JSON object instead of text")
+    p.add_argument("--plot", type=Path, help="also draw the rates and covariance errors (.png)")
+    p.set_defaults(func=_cmd_check)
+
+
+def _int_option(name: str, text: str, lo: int, hi: int) -> int:
+    from .config import check_int
+    from .errors import ConfigError
+
+    try:
+        value = int(text)
+    except ValueError:
+        raise ConfigError(f"{name} must be an integer in [{lo}, {hi}], got {text!r}") from None
+    return check_int(name, value, lo, hi)
+
+
+def _cmd_check(args: argparse.Namespace) -> int:
+    import json
+
+    from tqdm import tqdm
+
+    from .calibration import calibrate, closed_loop_model, format_calibration, plot_calibration
+    from .io import load_plan
+
+    samples = _int_option("--samples", args.samples, 100, 10_000_000)
+    seed = _int_option("--seed", args.seed, 0, 2**63 - 1)
+    plan = load_plan(args.plan)
+    model = closed_loop_model(plan)
+    with tqdm(total=samples, unit="sample", file=sys.stderr, disable=None, leave=False) as bar:
+        cal = calibrate(model, samples, seed, progress=lambda done: bar.update(done - bar.n))
+    plot = plot_calibration(cal, args.plot) if args.plot else None
+    if args.json:
+        out = {"plan": str(args.plan), "mode": plan.meta.get("mode"), **cal.to_dict()}
+        out["plot"] = str(plot) if plot else None
+        print(json.dumps(out))
+    else:
+        print(f"{args.plan} ({plan.meta.get('mode', '?')} plan)")
+        print(format_calibration(cal))
+        if plot:
+            print(f"wrote {plot}")
+    return EXIT_RISK_EXCEEDED if cal.exceeded.any() else EXIT_OK
+
+
 def build_parser() -> argparse.ArgumentParser:
     from . import __version__
 
@@ -282,6 +345,7 @@ def build_parser() -> argparse.ArgumentParser:
     _add_campaign(sub)
     _add_report(sub)
     _add_reproduce(sub)
+    _add_check(sub)
     return parser
 
 
