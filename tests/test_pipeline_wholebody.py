@@ -8,8 +8,9 @@ import pytest
 from robust_centroidal.cli import main
 from robust_centroidal.config import config_from_dict, load_config
 from robust_centroidal.errors import ConfigError
-from robust_centroidal.pipeline import plan_motion, wholebody_options
+from robust_centroidal.pipeline import plan_motion
 from robust_centroidal.problem import Trajectory, build_ocp, simple_guess
+from robust_centroidal.wholebody import wholebody_options
 
 
 @pytest.fixture(scope="module")

@@ -14,6 +14,7 @@ import pinocchio as pin  # noqa: E402
 
 from robust_centroidal.contact.gaits import GaitParams, make_contact_plan  # noqa: E402
 from robust_centroidal.errors import ConfigError  # noqa: E402
+from robust_centroidal.kinematics import centroidal_states  # noqa: E402
 from robust_centroidal.robot import load_robot  # noqa: E402
 from robust_centroidal.wholebody import (  # noqa: E402
     ProblemReferences,
@@ -22,7 +23,6 @@ from robust_centroidal.wholebody import (  # noqa: E402
     WholeBodyStatus,
     WholeBodyWeights,
     build_problem,
-    centroidal_from_wholebody,
     com_progression,
     consensus_residual,
     solve_tracking,
@@ -223,7 +223,9 @@ def test_centroidal_states_match_pinocchio(robot, warm) -> None:
         np.testing.assert_allclose(warm.X[k, 0:3], com, atol=1e-12)
         np.testing.assert_allclose(warm.X[k, 3:6], hg[:3], atol=1e-10)
         np.testing.assert_allclose(warm.X[k, 6:9], hg[3:], atol=1e-10)
-    np.testing.assert_allclose(centroidal_from_wholebody(robot, warm.q, warm.v), warm.X)
+    np.testing.assert_array_equal(centroidal_states(robot.model, warm.q, warm.v, False), warm.X)
+    # measured states are renormalized first: the same to rounding on these unit quaternions
+    np.testing.assert_allclose(centroidal_states(robot.model, warm.q, warm.v), warm.X, atol=1e-14)
 
 
 def test_swing_feet_clear_the_ground_and_stance_feet_stay(robot, plan, warm) -> None:
@@ -327,7 +329,7 @@ def test_consensus_residual_values() -> None:
         consensus_residual(X, X[:, :6])
 
 
-def test_centroidal_from_wholebody_rejects_mismatched_rows(robot) -> None:
+def test_centroidal_states_rejects_mismatched_rows(robot) -> None:
     q = np.tile(robot.q0, (3, 1))
     with pytest.raises(ConfigError):
-        centroidal_from_wholebody(robot, q, np.zeros((2, robot.model.nv)))
+        centroidal_states(robot.model, q, np.zeros((2, robot.model.nv)))

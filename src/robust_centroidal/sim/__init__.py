@@ -6,7 +6,7 @@ PyBullet is imported only when a trial runs.
 from .controller import JointReference, pd_torques, resample_plan
 from .disturbance import DebrisPiece, Push, draw_debris, draw_push, trial_streams
 from .plan import SimPlan, load_plan_for_sim
-from .rollout import TrialResult, centroidal_states, run_trial, save_trial
+from .rollout import TrialResult, run_trial, save_trial
 from .scenario import SCENARIO_NAMES, ScenarioConfig, scenario_for
 from .video import VideoConfig
 
@@ -19,7 +19,6 @@ __all__ = [
     "SimPlan",
     "TrialResult",
     "VideoConfig",
-    "centroidal_states",
     "draw_debris",
     "draw_push",
     "load_plan_for_sim",

@@ -44,6 +44,7 @@ import numpy as np
 
 from .. import metrics as M
 from ..errors import PlanFileError, SimulationError
+from ..kinematics import centroidal_states
 from .controller import JointReference, pd_torques, resample_plan
 from .disturbance import DebrisPiece, Push, clear_of, draw_debris, draw_push, trial_streams
 from .plan import SimPlan
@@ -338,22 +339,6 @@ def _knot_states(
     v_ang = np.einsum("tij,tj->ti", rot_t, base["base_angular_velocity"][idx])
     v = np.hstack([v_lin, v_ang, log.jv[idx]])
     return q, v
-
-
-def centroidal_states(model: Any, q: np.ndarray, v: np.ndarray) -> np.ndarray:
-    """Centroidal states (c, l, kappa) [K, 9] of configurations q [K, nq], velocities v [K, nv]."""
-    import pinocchio as pin
-
-    data = model.createData()
-    out = np.empty((q.shape[0], 9))
-    for k in range(q.shape[0]):
-        qk = q[k].copy()
-        qk[3:7] /= np.linalg.norm(qk[3:7])
-        pin.computeCentroidalMomentum(model, data, qk, v[k])
-        out[k, :3] = data.com[0]
-        out[k, 3:6] = data.hg.linear
-        out[k, 6:] = data.hg.angular
-    return out
 
 
 def _metrics(
