@@ -163,6 +163,19 @@ def simple_guess(ocp: CentroidalOCP) -> Trajectory:
     return Trajectory(X=X, U=F.reshape(N, 3 * n_f))
 
 
+def reach_limits(robot: RobotModel, reach: Any) -> np.ndarray:
+    """CoM reachability half-widths [3] in m (5e): the hip offset plus ``reach`` [3] leg lengths
+    (config ``constraints.reach``)."""
+    return robot.hip_offset + np.asarray(reach, dtype=float) * robot.leg_length
+
+
+def cost_weights(cost: Any) -> tuple[np.ndarray, np.ndarray]:
+    """State weights [9] (c, l, kappa) and force weights [3] (x, y, z) of a ``cost`` section."""
+    c = cost
+    state = np.repeat([c.com, c.linear_momentum, c.angular_momentum], 3).astype(float)
+    return state, np.array([c.force_x, c.force_y, c.force_z], dtype=float)
+
+
 def build_ocp(
     config: PlannerConfig,
     robot: RobotModel,
@@ -173,7 +186,7 @@ def build_ocp(
     """Assemble the problem of a config for a robot (reference: the simple guess if none)."""
     plan = plan or make_contact_plan(config.gait, robot.feet0, robot.feet)
     x0, xf = boundary_states(robot, plan)
-    c = config.cost
+    state_weights, force_weights = cost_weights(config.cost)
     ocp = CentroidalOCP(
         mass=robot.mass,
         gravity=np.asarray(robot.gravity, dtype=float),
@@ -183,13 +196,12 @@ def build_ocp(
         positions=plan.positions,
         orientations=plan.orientations,
         mu=config.constraints.mu,
-        reach=robot.hip_offset
-        + np.asarray(config.constraints.reach, dtype=float) * robot.leg_length,
+        reach=reach_limits(robot, config.constraints.reach),
         x_init=x0,
         x_final=xf,
         X_ref=np.zeros((plan.n_knots + 1, 9)),
-        state_weights=np.repeat([c.com, c.linear_momentum, c.angular_momentum], 3).astype(float),
-        force_weights=np.array([c.force_x, c.force_y, c.force_z], dtype=float),
+        state_weights=state_weights,
+        force_weights=force_weights,
         stochastic=stochastic,
         contact_plan=plan,
     )
