@@ -3,7 +3,8 @@
 Round r solves the SCP (tracking the warm start's centroidal trajectory, then the last tracking
 solve's, or the gait's reference), then a whole-body DDP that tracks the SCP's states and forces;
 the consensus residual measures how far the two disagree. A round runs after the first only while
-it improves on the best round so far.
+it improves on the best round so far (:meth:`AlternationRound.improves_on`): a round whose SCP
+did not converge never replaces one whose SCP did, whatever its consensus.
 """
 
 from __future__ import annotations
@@ -59,7 +60,10 @@ class AlternationRound:
         return {**out, **self.consensus}
 
     def improves_on(self, best: AlternationRound) -> bool:
-        """Whether this tracked round should replace ``best``: a lower CoM consensus residual."""
+        """Whether this tracked round should replace ``best``: a round whose SCP converged beats
+        one whose SCP did not; between equals, the lower CoM consensus residual wins."""
+        if self.converged != best.converged:
+            return self.converged
         return self.consensus["com_rms"] < best.consensus["com_rms"]
 
 
