@@ -260,11 +260,11 @@ class QpLayout:
         GR = friction_rows(ocp.mu, ocp.orientations[k, i])  # g R^T [n_act, 5, 3]
         GR = GR * on[:, None, None]
         fric_hi = -np.einsum("nfb,nb->nf", GR, F[k, i]) - lin.eta_f[k, i]
-        fric_hi[on == 0] = np.inf
+        fric_hi[on == 0] = 1.0  # zero rows of swing feet: a finite, always slack bound
         lever = X[k, :3] - ocp.positions[k, i]
         reach = ocp.reach
-        reach_lo = np.where(on[:, None] > 0, -reach + lin.eta_r[k] - lever, -np.inf)
-        reach_hi = np.where(on[:, None] > 0, reach - lin.eta_r[k] - lever, np.inf)
+        reach_lo = np.where(on[:, None] > 0, -reach + lin.eta_r[k] - lever, -1.0)
+        reach_hi = np.where(on[:, None] > 0, reach - lin.eta_r[k] - lever, 1.0)
         ones = np.ones((N + 1, 3))
         reach_vals = np.broadcast_to(on[:, None, None], (self.n_act, 2, 3))
         gvals = [GR, reach_vals, ones, -ones, ones, ones]
