@@ -5,14 +5,20 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
-from .spec import CampaignError
-from .store import CampaignStore
+from .store import DEFAULT_CONTROLLER, CampaignStore, database_errors
 
 _STATUS_KEYS = ("ok", "fell", "error")
 
 
+def spec_controllers(spec: dict[str, Any]) -> list[str]:
+    """Controller names of a stored spec (``[pd]`` for specs without a controller axis)."""
+    items = spec.get("controllers") or [DEFAULT_CONTROLLER]
+    return [c["name"] if isinstance(c, dict) else str(c) for c in items]
+
+
 def _cells(store: CampaignStore, campaign: dict[str, Any]) -> list[dict[str, Any]]:
-    """One dict per (gait, planner, scenario) of the stored spec, with counts and means."""
+    """One dict per (gait, planner, controller, scenario) of the stored spec, with counts and
+    means."""
     spec = campaign["spec"]
     trials = int(spec["trials"])
     counts = store.cell_counts(campaign["name"])
@@ -20,20 +26,26 @@ def _cells(store: CampaignStore, campaign: dict[str, Any]) -> list[dict[str, Any
     cells = []
     for gait in spec["gait_names"]:
         for planner in planners:
-            for scenario in spec["scenarios"]:
-                row = counts.get((gait, planner, scenario), {})
-                done = int(row.get("done") or 0)
-                cell = {"gait": gait, "planner": planner, "scenario": scenario}
-                cell.update({k: int(row.get(k) or 0) for k in _STATUS_KEYS})
-                cell.update(
-                    trials=trials,
-                    done=done,
-                    missing=max(trials - done, 0),
-                    mean_slippage=row.get("mean_slippage"),
-                    mean_tracking_cost=row.get("mean_tracking_cost"),
-                    runtime_s=float(row.get("runtime_s") or 0.0),
-                )
-                cells.append(cell)
+            for controller in spec_controllers(spec):
+                for scenario in spec["scenarios"]:
+                    row = counts.get((gait, planner, controller, scenario), {})
+                    done = int(row.get("done") or 0)
+                    cell = {
+                        "gait": gait,
+                        "planner": planner,
+                        "controller": controller,
+                        "scenario": scenario,
+                    }
+                    cell.update({k: int(row.get(k) or 0) for k in _STATUS_KEYS})
+                    cell.update(
+                        trials=trials,
+                        done=done,
+                        missing=max(trials - done, 0),
+                        mean_slippage=row.get("mean_slippage"),
+                        mean_tracking_cost=row.get("mean_tracking_cost"),
+                        runtime_s=float(row.get("runtime_s") or 0.0),
+                    )
+                    cells.append(cell)
     return cells
 
 
@@ -47,17 +59,16 @@ def campaign_status(db_path: str | Path) -> dict[str, Any]:
 
     Returns:
         ``{"db": path, "campaigns": [...], "plans": [...]}``; each campaign has ``name``,
-        ``created``, ``updated``, ``version``, ``trials`` (per cell), ``cells`` (one dict per
-        gait, planner, scenario: ``ok``, ``fell``, ``error``, ``done``, ``missing``, ``trials``,
-        ``mean_slippage``, ``mean_tracking_cost``, ``runtime_s``) and ``totals``.
+        ``created``, ``updated``, ``version``, ``trials`` (per cell), ``controllers``, ``cells``
+        (one dict per gait, planner, controller, scenario: ``ok``, ``fell``, ``error``, ``done``,
+        ``missing``, ``trials``, ``mean_slippage``, ``mean_tracking_cost``, ``runtime_s``) and
+        ``totals``. The database is opened read-only.
 
     Raises:
-        CampaignError: the database does not exist.
+        CampaignError: the database is missing, a folder, not a database or of another schema.
     """
     path = Path(db_path)
-    if not path.is_file():
-        raise CampaignError(f"campaign database {path} does not exist")
-    with CampaignStore(path, create=False) as store:
+    with CampaignStore(path, read_only=True) as store, database_errors(path):
         campaigns = []
         for campaign in store.campaigns():
             cells = _cells(store, campaign)
@@ -68,11 +79,12 @@ def campaign_status(db_path: str | Path) -> dict[str, Any]:
                     "updated": campaign["updated"],
                     "version": campaign["version"],
                     "trials": int(campaign["spec"]["trials"]),
+                    "controllers": spec_controllers(campaign["spec"]),
                     "cells": cells,
                     "totals": _totals(cells),
                 }
             )
-        plans = store.plans() if store.has_table("plans") else []
+        plans = store.plans()
     return {"db": str(path), "campaigns": campaigns, "plans": plans}
 
 
@@ -80,12 +92,12 @@ def _fmt(value: Any) -> str:
     return "-" if value is None else f"{value:.4g}"
 
 
-def _table(rows: list[list[str]]) -> list[str]:
+def _table(rows: list[list[str]], n_labels: int) -> list[str]:
     widths = [max(len(r[i]) for r in rows) for i in range(len(rows[0]))]
     lines = []
     for row in rows:
         pairs = enumerate(zip(row, widths, strict=True))
-        cells = [c.ljust(w) if i < 3 else c.rjust(w) for i, (c, w) in pairs]
+        cells = [c.ljust(w) if i < n_labels else c.rjust(w) for i, (c, w) in pairs]
         lines.append("  ".join(cells).rstrip())
     return lines
 
@@ -95,10 +107,7 @@ def format_status(status: dict[str, Any]) -> str:
     if not status["campaigns"]:
         return f"{status['db']}: no campaign"
     blocks = []
-    head = [
-        "gait",
-        "planner",
-        "scenario",
+    counts_head = [
         "done",
         "ok",
         "fell",
@@ -108,16 +117,18 @@ def format_status(status: dict[str, Any]) -> str:
         "tracking",
     ]
     for campaign in status["campaigns"]:
+        with_controller = len(campaign["controllers"]) > 1
+        labels = ["gait", "planner", *(["controller"] if with_controller else []), "scenario"]
         t = campaign["totals"]
         title = (
             f"campaign {campaign['name']} ({status['db']}, version {campaign['version']}, "
             f"created {campaign['created']}): {t['done']}/{t['trials']} trials, {t['ok']} ok, "
             f"{t['fell']} fell, {t['error']} error, {t['missing']} missing"
         )
-        rows = [head]
+        rows = [labels + counts_head]
         for c in campaign["cells"]:
             counts = [str(c[k]) for k in ("done", "ok", "fell", "error", "missing")]
             means = [_fmt(c["mean_slippage"]), _fmt(c["mean_tracking_cost"])]
-            rows.append([c["gait"], c["planner"], c["scenario"], *counts, *means])
-        blocks.append("\n".join([title, *_table(rows)]))
+            rows.append([c[k] for k in labels] + counts + means)
+        blocks.append("\n".join([title, *_table(rows, len(labels))]))
     return "\n\n".join(blocks)

@@ -4,8 +4,10 @@ Layout for a database ``results.sqlite``::
 
     results.sqlite                       the tables below
     results_plans/<config_hash>.npz      one plan per (gait, planner) config (io.save_plan format)
-    results_trials/<campaign>/<gait>/<planner>/<scenario>/trial_00042.npz
-                                         the time series of one trial (sim.save_trial format)
+    results_trials/<campaign>/<gait>/<arm>/<scenario>/trial_00042.npz
+                                         the time series of one trial (sim.save_trial format);
+                                         <arm> is the planner, or <planner>+<controller> for a
+                                         controller other than the default ``pd``
 
 Schema (paths are relative to the database's folder)::
 
@@ -17,7 +19,9 @@ Schema (paths are relative to the database's folder)::
           status TEXT,                             -- converged | not_converged | error
           error TEXT, planning_s REAL, created TEXT, version TEXT)
     trials(id INTEGER PRIMARY KEY,
-           campaign TEXT, gait TEXT, planner TEXT, scenario TEXT,
+           campaign TEXT, gait TEXT, planner TEXT,
+           controller TEXT,                        -- the trial's controller ('pd': joint PD)
+           scenario TEXT,
            trial INTEGER,                          -- index 0 .. trials-1 in its cell
            seed INTEGER,                           -- spec.trial_seed(campaign seed, trial)
            status TEXT,                            -- ok | fell | error
@@ -33,7 +37,14 @@ Schema (paths are relative to the database's folder)::
            version TEXT, config_hash TEXT,         -- package version, the plan's config hash
            series_path TEXT,                       -- the trial .npz (NULL for error rows)
            created TEXT,
-           UNIQUE(campaign, gait, planner, scenario, trial))
+           UNIQUE(campaign, gait, planner, controller, scenario, trial))
+
+Format changes (older databases are migrated when opened for writing, and read as migrated when
+opened read-only):
+
+* ``slippage_outside_push`` (and any later metric column): added, NULL in older rows;
+* ``controller``: added with the value ``'pd'`` in older rows (the table is rebuilt, since its
+  unique key gains the column; row ids are kept).
 
 Crash safety: a trial's ``.npz`` is written to a temporary file, flushed to disk and renamed into
 place (``os.replace``) before its row is inserted; rows are inserted only by the main process, a
@@ -53,6 +64,8 @@ from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
+
+from .spec import CampaignError
 
 #: Metric columns of the ``trials`` table and their SQLite types (TrialResult.metrics keys).
 METRIC_COLUMNS: tuple[tuple[str, str], ...] = (
@@ -75,8 +88,28 @@ METRIC_NAMES = tuple(name for name, _ in METRIC_COLUMNS)
 #: Metrics that are NULL by design in a complete row (fall_time: the robot did not fall).
 NULLABLE_METRICS = ("fall_time",)
 TRIAL_STATUSES = ("ok", "fell", "error")
+#: The controller of rows written before the controller column existed.
+DEFAULT_CONTROLLER = "pd"
+#: Columns a table must have for the file to be read as a campaign database.
+_REQUIRED_COLUMNS = {
+    "campaigns": ("name", "spec", "created", "updated", "version"),
+    "plans": ("gait", "planner", "config_hash", "path", "status"),
+    "trials": (
+        "campaign",
+        "gait",
+        "planner",
+        "scenario",
+        "trial",
+        "seed",
+        "status",
+        "error",
+        "version",
+        "config_hash",
+        "series_path",
+    ),
+}
 
-_SCHEMA = f"""
+_SCHEMA = """
 CREATE TABLE IF NOT EXISTS campaigns (
     name TEXT PRIMARY KEY,
     spec TEXT NOT NULL,
@@ -96,11 +129,15 @@ CREATE TABLE IF NOT EXISTS plans (
     version TEXT NOT NULL,
     UNIQUE (gait, planner, config_hash)
 );
-CREATE TABLE IF NOT EXISTS trials (
+"""
+
+_TRIALS_TABLE = f"""
+CREATE TABLE IF NOT EXISTS {{table}} (
     id INTEGER PRIMARY KEY,
     campaign TEXT NOT NULL,
     gait TEXT NOT NULL,
     planner TEXT NOT NULL,
+    controller TEXT NOT NULL DEFAULT 'pd',
     scenario TEXT NOT NULL,
     trial INTEGER NOT NULL,
     seed INTEGER NOT NULL,
@@ -113,7 +150,7 @@ CREATE TABLE IF NOT EXISTS trials (
     config_hash TEXT NOT NULL,
     series_path TEXT,
     created TEXT NOT NULL,
-    UNIQUE (campaign, gait, planner, scenario, trial)
+    UNIQUE (campaign, gait, planner, controller, scenario, trial)
 );
 """
 
@@ -121,6 +158,7 @@ _TRIAL_COLUMNS = (
     "campaign",
     "gait",
     "planner",
+    "controller",
     "scenario",
     "trial",
     "seed",
@@ -159,11 +197,23 @@ def trials_dir(db_path: str | Path) -> Path:
     return db.parent / f"{db.stem}_trials"
 
 
+def arm_dirname(planner: str, controller: str = DEFAULT_CONTROLLER) -> str:
+    """Folder of an arm's trial files: the planner, or ``planner+controller`` (not ``pd``)."""
+    return planner if controller == DEFAULT_CONTROLLER else f"{planner}+{controller}"
+
+
 def series_relpath(
-    db_path: str | Path, campaign: str, gait: str, planner: str, scenario: str, trial: int
+    db_path: str | Path,
+    campaign: str,
+    gait: str,
+    planner: str,
+    scenario: str,
+    trial: int,
+    controller: str = DEFAULT_CONTROLLER,
 ) -> str:
     """Path of a trial's ``.npz``, relative to the database's folder (POSIX separators)."""
-    name = f"{Path(db_path).stem}_trials/{campaign}/{gait}/{planner}/{scenario}"
+    arm = arm_dirname(planner, controller)
+    name = f"{Path(db_path).stem}_trials/{campaign}/{gait}/{arm}/{scenario}"
     return f"{name}/trial_{trial:05d}.npz"
 
 
@@ -235,9 +285,11 @@ class TrialRow:
     error: str | None = None
     runtime_s: float | None = None
     series_path: str | None = None
+    controller: str = DEFAULT_CONTROLLER
 
     @property
     def key(self) -> CellKey:
+        """(gait, planner, scenario, trial): the key among the rows of one controller."""
         return (self.gait, self.planner, self.scenario, self.trial)
 
     def values(self) -> tuple[Any, ...]:
@@ -247,6 +299,7 @@ class TrialRow:
             self.campaign,
             self.gait,
             self.planner,
+            self.controller,
             self.scenario,
             int(self.trial),
             int(self.seed),
@@ -270,32 +323,134 @@ def _metric_value(value: Any) -> Any:
     return value
 
 
+def _describe_sqlite(exc: sqlite3.Error) -> str:
+    return " ".join(str(exc).split()) or type(exc).__name__
+
+
+@contextmanager
+def database_errors(path: str | Path) -> Iterator[None]:
+    """Turn SQLite's errors about the file (not a database, malformed) into a CampaignError."""
+    try:
+        yield
+    except sqlite3.DatabaseError as exc:
+        if isinstance(exc, sqlite3.IntegrityError | sqlite3.ProgrammingError):
+            raise
+        raise CampaignError(
+            f"{path} cannot be used as a campaign database (SQLite: {_describe_sqlite(exc)})"
+        ) from None
+
+
 class CampaignStore:
     """Connection to a campaign database; creates the schema when it is missing.
 
     Only one process should write (the campaign's main process); readers may open it at any time
-    (WAL mode lets them read while it writes).
+    (WAL mode lets them read while it writes). ``read_only=True`` opens it without writing
+    anything (no schema, no migration, no journal change): reports and status do that.
+
+    Raises:
+        CampaignError: the file is missing (``create=False`` or ``read_only``), a folder, not an
+            SQLite database, or a database of another schema.
     """
 
-    def __init__(self, path: str | Path, create: bool = True) -> None:
+    def __init__(self, path: str | Path, create: bool = True, read_only: bool = False) -> None:
         self.path = Path(path)
-        if not create and not self.path.is_file():
-            raise FileNotFoundError(f"campaign database {self.path} does not exist")
-        self.path.parent.mkdir(parents=True, exist_ok=True)
-        self.conn = sqlite3.connect(self.path, timeout=60.0, isolation_level=None)
-        self.conn.row_factory = sqlite3.Row
+        self.read_only = read_only
+        if self.path.is_dir():
+            raise CampaignError(f"campaign database {self.path} is a folder, not a file")
+        if (read_only or not create) and not self.path.is_file():
+            raise CampaignError(f"campaign database {self.path} does not exist")
+        if not read_only:
+            self.path.parent.mkdir(parents=True, exist_ok=True)
+        with database_errors(self.path):
+            if read_only:
+                uri = f"{self.path.resolve().as_uri()}?mode=ro"
+                self.conn = sqlite3.connect(uri, uri=True, timeout=60.0, isolation_level=None)
+            else:
+                self.conn = sqlite3.connect(self.path, timeout=60.0, isolation_level=None)
+            self.conn.row_factory = sqlite3.Row
+            try:
+                self._open(create and not read_only)
+            except BaseException:
+                self.conn.close()
+                raise
+
+    def _open(self, create: bool) -> None:
+        self._check_schema()
+        if self.read_only:
+            return
         self.conn.execute("PRAGMA journal_mode=WAL")
         self.conn.execute("PRAGMA synchronous=NORMAL")
         if create:
-            self.conn.executescript(_SCHEMA)
-            self._add_missing_metric_columns()
+            self.conn.executescript(_SCHEMA + _TRIALS_TABLE.format(table="trials"))
+            self._migrate_trials()
+
+    def _tables(self) -> set[str]:
+        rows = self.conn.execute("SELECT name FROM sqlite_master WHERE type = 'table'")
+        return {r["name"] for r in rows}
+
+    def _columns(self, table: str) -> set[str]:
+        return {row["name"] for row in self.conn.execute(f"PRAGMA table_info({table})")}
+
+    def _check_schema(self) -> None:
+        """A database with tables must have the campaign tables and their key columns."""
+        tables = self._tables()
+        ours = set(_REQUIRED_COLUMNS)
+        if tables and not tables & ours:
+            raise CampaignError(
+                f"{self.path} is not a campaign database: it holds the tables "
+                f"{', '.join(sorted(tables))}, not {', '.join(sorted(ours))}"
+            )
+        for table in sorted(tables & ours):
+            missing = [c for c in _REQUIRED_COLUMNS[table] if c not in self._columns(table)]
+            if missing:
+                raise CampaignError(
+                    f"{self.path} is not a campaign database of this format: its table {table} "
+                    f"lacks the column(s) {', '.join(missing)}"
+                )
+
+    def _trial_key(self) -> list[str]:
+        """Columns of the unique key of the trials table (empty if it has none)."""
+        for index in self.conn.execute("PRAGMA index_list(trials)").fetchall():
+            if index["unique"]:
+                cols = [r["name"] for r in self.conn.execute(f"PRAGMA index_info({index['name']})")]
+                if "campaign" in cols and "trial" in cols:
+                    return cols
+        return []
+
+    def _migrate_trials(self) -> None:
+        """Bring an older trials table to this format (see the module docstring)."""
+        if "controller" not in self._trial_key():
+            self._rebuild_trials()
+        self._add_missing_metric_columns()
+
+    def _rebuild_trials(self) -> None:
+        """Copy the rows into a table with the controller column and key ('pd' in old rows)."""
+        old = self._columns("trials")
+        new_table = _TRIALS_TABLE.format(table="trials_migrated")
+        with self.transaction() as conn:
+            conn.execute("DROP TABLE IF EXISTS trials_migrated")
+            conn.execute(new_table.strip().rstrip(";"))
+            new = self._columns("trials_migrated")
+            common = ", ".join(c for c in ("id", *_TRIAL_COLUMNS) if c in old and c in new)
+            conn.execute(f"INSERT INTO trials_migrated ({common}) SELECT {common} FROM trials")
+            conn.execute("DROP TABLE trials")
+            conn.execute("ALTER TABLE trials_migrated RENAME TO trials")
 
     def _add_missing_metric_columns(self) -> None:
         """Databases written before a metric column existed get it (NULL in their old rows)."""
-        have = {row["name"] for row in self.conn.execute("PRAGMA table_info(trials)")}
+        have = self._columns("trials")
         for name, kind in METRIC_COLUMNS:
             if name not in have:
                 self.conn.execute(f"ALTER TABLE trials ADD COLUMN {name} {kind}")
+
+    def _complete(self, row: sqlite3.Row) -> dict[str, Any]:
+        """A trials row as a dict with every current column (read-only: older formats)."""
+        out = dict(row)
+        if "controller" not in out:
+            out["controller"] = DEFAULT_CONTROLLER
+        for name in METRIC_NAMES:
+            out.setdefault(name, None)
+        return out
 
     def close(self) -> None:
         self.conn.close()
@@ -357,6 +512,9 @@ class CampaignStore:
         return dict(row) if row else None
 
     def plans(self) -> list[dict[str, Any]]:
+        """Every plan record, in the order they were first stored."""
+        if not self.has_table("plans"):
+            return []
         return [dict(r) for r in self.conn.execute("SELECT * FROM plans ORDER BY rowid")]
 
     def save_plan(
@@ -385,14 +543,23 @@ class CampaignStore:
 
     # -- trials ------------------------------------------------------------------------------
 
+    def trial_campaigns(self) -> list[str]:
+        """Names of the campaigns that have trial rows, sorted."""
+        if not self.has_table("trials"):
+            return []
+        rows = self.conn.execute("SELECT DISTINCT campaign FROM trials ORDER BY campaign")
+        return [r[0] for r in rows]
+
     def count_trials(self, campaign: str) -> int:
         row = self.conn.execute("SELECT COUNT(*) FROM trials WHERE campaign = ?", (campaign,))
         return int(row.fetchone()[0])
 
-    def done_keys(self, campaign: str) -> set[CellKey]:
-        """(gait, planner, scenario, trial) of every row of the campaign."""
+    def done_keys(self, campaign: str, controller: str = DEFAULT_CONTROLLER) -> set[CellKey]:
+        """(gait, planner, scenario, trial) of every row of the campaign and controller."""
         rows = self.conn.execute(
-            "SELECT gait, planner, scenario, trial FROM trials WHERE campaign = ?", (campaign,)
+            "SELECT gait, planner, scenario, trial FROM trials "
+            "WHERE campaign = ? AND controller = ?",
+            (campaign, controller),
         )
         return {(g, p, s, int(t)) for g, p, s, t in rows}
 
@@ -421,25 +588,33 @@ class CampaignStore:
             return conn.total_changes - before
 
     def trials(self, campaign: str | None = None) -> list[dict[str, Any]]:
-        """Trial rows as dicts, ordered by cell and index."""
+        """Trial rows as dicts with every current column, ordered by cell and index."""
+        if not self.has_table("trials"):
+            return []
         query = "SELECT * FROM trials"
         args: tuple[Any, ...] = ()
         if campaign is not None:
             query += " WHERE campaign = ?"
             args = (campaign,)
-        query += " ORDER BY campaign, gait, planner, scenario, trial"
-        return [dict(r) for r in self.conn.execute(query, args)]
+        order = "controller, " if "controller" in self._columns("trials") else ""
+        query += f" ORDER BY campaign, gait, planner, {order}scenario, trial"
+        return [self._complete(r) for r in self.conn.execute(query, args)]
 
-    def cell_counts(self, campaign: str) -> dict[tuple[str, str, str], dict[str, Any]]:
-        """Per (gait, planner, scenario): counts per status and the mean metrics of run trials."""
+    def cell_counts(self, campaign: str) -> dict[tuple[str, str, str, str], dict[str, Any]]:
+        """Per (gait, planner, controller, scenario): counts per status, mean metrics of run
+        trials (NULLs left out) and their summed run time."""
+        if not self.has_table("trials"):
+            return {}
+        cols = self._columns("trials")
+        controller = "controller" if "controller" in cols else f"'{DEFAULT_CONTROLLER}'"
         rows = self.conn.execute(
-            "SELECT gait, planner, scenario, "
+            f"SELECT gait, planner, {controller} AS controller, scenario, "
             "SUM(status = 'ok') AS ok, SUM(status = 'fell') AS fell, "
             "SUM(status = 'error') AS error, COUNT(*) AS done, "
             "AVG(CASE WHEN status != 'error' THEN slippage END) AS mean_slippage, "
             "AVG(CASE WHEN status != 'error' THEN tracking_cost END) AS mean_tracking_cost, "
             "SUM(runtime_s) AS runtime_s "
-            "FROM trials WHERE campaign = ? GROUP BY gait, planner, scenario",
+            "FROM trials WHERE campaign = ? GROUP BY gait, planner, controller, scenario",
             (campaign,),
         )
-        return {(r["gait"], r["planner"], r["scenario"]): dict(r) for r in rows}
+        return {(r["gait"], r["planner"], r["controller"], r["scenario"]): dict(r) for r in rows}

@@ -1,0 +1,249 @@
+"""What a report says, as data: every renderer (Markdown, HTML) draws from :class:`ReportContent`.
+
+:func:`report_content` reads one campaign, computes the tables (:mod:`.tables`), draws the
+figures into the report folder (:mod:`.figures`) and returns them together with the texts that
+explain them.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from . import figures as fig
+from .data import read_campaign
+from .tables import (
+    METRICS,
+    Arm,
+    ArmRow,
+    Cell,
+    ComparisonRow,
+    arm_table,
+    arms_of,
+    cells_of,
+    comparison_table,
+    select_arms,
+)
+
+METRIC_NOTE = (
+    "`slippage` is the length the feet slid [m]; `slippage_outside_push` the part of it outside "
+    "the push and its recovery window, i.e. the slip that the motion causes and the push does "
+    "not explain; `tracking_cost` the centroidal tracking cost."
+)
+
+
+@dataclass(frozen=True)
+class Figure:
+    """A figure of the report.
+
+    Attributes:
+        key: ``force_ratio``, ``outcomes``, ``slip_split`` or ``cell/<gait>/<scenario>``.
+        title, caption: what to print above and beside it.
+        files: file names relative to the report folder, PNG first, then SVG.
+        cell: the (gait, scenario) of a per-cell figure, else None.
+    """
+
+    key: str
+    title: str
+    caption: str
+    files: tuple[str, ...]
+    cell: Cell | None = None
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "key": self.key,
+            "title": self.title,
+            "caption": self.caption,
+            "files": list(self.files),
+            "cell": list(self.cell) if self.cell else None,
+        }
+
+
+@dataclass(frozen=True)
+class ReportContent:
+    """Everything a report shows, for any renderer.
+
+    Attributes:
+        db: the database file; out: the report folder (figure files are relative to it).
+        campaign: the campaign's name; n_trials: its trial rows.
+        arms: every arm with trials, in spec order; baseline, compare: the two compared.
+        cells: the (gait, scenario) cells, sorted.
+        metrics: the metrics of the tables.
+        comparison: one :class:`~.tables.ComparisonRow` per cell x metric (baseline vs
+            compared, paired by trial index).
+        arm_rows: one :class:`~.tables.ArmRow` per cell x arm (outcomes, mean metrics).
+        figures: the figures that were drawn (none with ``figures=False``).
+        notes: ``statistics``, ``metrics``, ``arms``: Markdown sentences that explain the
+            tables (plain text with backticks for names).
+    """
+
+    db: Path
+    out: Path
+    campaign: str
+    n_trials: int
+    arms: tuple[Arm, ...]
+    baseline: Arm
+    compare: Arm
+    cells: tuple[Cell, ...]
+    metrics: tuple[str, ...]
+    comparison: tuple[ComparisonRow, ...]
+    arm_rows: tuple[ArmRow, ...]
+    figures: tuple[Figure, ...]
+    notes: dict[str, str]
+
+    def figure(self, key: str) -> Figure | None:
+        """The figure ``key`` or None."""
+        return next((f for f in self.figures if f.key == key), None)
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready form (NaN as None)."""
+        return _no_nan(
+            {
+                "db": str(self.db),
+                "out": str(self.out),
+                "campaign": self.campaign,
+                "n_trials": self.n_trials,
+                "arms": [vars(a) for a in self.arms],
+                "baseline": self.baseline.name,
+                "compare": self.compare.name,
+                "cells": [list(c) for c in self.cells],
+                "metrics": list(self.metrics),
+                "comparison": [r.to_dict() for r in self.comparison],
+                "arm_rows": [r.to_dict() for r in self.arm_rows],
+                "figures": [f.to_dict() for f in self.figures],
+                "notes": dict(self.notes),
+            }
+        )
+
+
+def _no_nan(obj: Any) -> Any:
+    if isinstance(obj, float) and not math.isfinite(obj):
+        return None
+    if isinstance(obj, dict):
+        return {k: _no_nan(v) for k, v in obj.items()}
+    if isinstance(obj, list | tuple):
+        return [_no_nan(v) for v in obj]
+    return obj
+
+
+def statistics_note(baseline: Arm, compare: Arm) -> str:
+    """How the comparison table is computed, in words."""
+    return (
+        f"`{baseline.name}` (baseline) against `{compare.name}`, over the trial pairs of each "
+        "cell (same trial index: the same push and debris for both arms) in which both trials "
+        "completed; falls and errors are counted per arm below. A metric that is NULL in a "
+        "pair (a row written before the metric existed) leaves that pair out of that metric "
+        "only: the pairs column says how many. Improvement = (baseline - compared) / baseline "
+        f"of the means; positive means `{compare.name}` is better (lower). 95 % CI: paired "
+        "bootstrap (BCa) of the improvement over the pairs; p: two-sided paired permutation "
+        "test of the mean difference, the statistic of the interval. A cell whose pairs all "
+        "differ by the same amount is deterministic (n_eff = 1): its improvement is exact and "
+        "has no CI and no p."
+    )
+
+
+def arms_note(arms: tuple[Arm, ...]) -> str:
+    names = ", ".join(f"`{a.name}` ({a.planner}, {a.controller})" for a in arms)
+    return (
+        f"Arms (planner, controller): {names}. Means over each arm's completed trials; a "
+        "metric recorded by fewer of them shows their number (n)."
+    )
+
+
+def _draw(
+    data: Any, arms: tuple[Arm, ...], cells: tuple[Cell, ...], arm_rows: list[ArmRow], out: Path
+) -> tuple[Figure, ...]:
+    planners = list(dict.fromkeys(a.planner for a in arms))
+    drawn = [
+        Figure(
+            "force_ratio",
+            "Planned forces (Fig. 4)",
+            "Max over feet of ‖f_t‖ / f_z of each planner's plan; the dashed line is the "
+            "plan's friction coefficient μ.",
+            fig.force_ratio(data.plans, planners, data.db, out),
+        ),
+        Figure(
+            "outcomes",
+            "Outcomes",
+            "Trials per status (ok, fell, error) per cell and arm.",
+            fig.outcomes(arm_rows, out),
+        ),
+        Figure(
+            "slip_split",
+            "Where the slip happens",
+            "Mean slippage per completed trial, split into the push and its recovery window "
+            "and the rest of the motion. Slip inside the window is the push's; slip outside it "
+            "is what the plan itself causes, the part a better plan can remove.",
+            fig.slip_split(data.trials, arms, cells, out),
+        ),
+    ]
+    for gait, scenario in cells:
+        drawn.append(
+            Figure(
+                f"cell/{gait}/{scenario}",
+                f"{gait} — {scenario}",
+                "Normalized cumulative slippage and tracking cost: mean and one standard "
+                "deviation over each arm's trials (Figs. 5-6).",
+                fig.cell_curves(data.trials, arms, data.db, out, gait, scenario),
+                cell=(gait, scenario),
+            )
+        )
+    return tuple(f for f in drawn if f.files)
+
+
+def report_content(
+    db_path: str | Path,
+    out: str | Path,
+    *,
+    campaign: str | None = None,
+    baseline: str | None = None,
+    compare: str | None = None,
+    figures: bool = True,
+    seed: int = 0,
+) -> ReportContent:
+    """Read one campaign of ``db_path``, compute its tables and draw its figures into ``out``.
+
+    Args:
+        campaign: the campaign (default: the database's only one).
+        baseline, compare: arm names (``planner`` or ``planner+controller``); by default the
+            first arm of the spec against the other one, when there are two.
+        figures: draw the figures (``False``: tables only, nothing written).
+        seed: seed of the bootstrap and permutation resampling.
+
+    Raises:
+        CampaignError: an unreadable database, an unknown or ambiguous campaign, no trials.
+        ConfigError: an unknown arm, or more than two arms without ``compare``.
+        PlanFileError: a plan or trial file the figures need cannot be read.
+    """
+    data = read_campaign(db_path, campaign)
+    out = Path(out)
+    arms = arms_of(data.spec, data.trials)
+    base, comp = select_arms(arms, baseline, compare)
+    cells = cells_of(data.trials)
+    comparison = comparison_table(data.trials, base, comp, cells, METRICS, seed=seed)
+    arm_rows = arm_table(data.trials, arms, cells, METRICS)
+    drawn: tuple[Figure, ...] = ()
+    if figures:
+        out.mkdir(parents=True, exist_ok=True)
+        drawn = _draw(data, arms, cells, arm_rows, out)
+    return ReportContent(
+        db=data.db,
+        out=out,
+        campaign=data.name,
+        n_trials=len(data.trials),
+        arms=arms,
+        baseline=base,
+        compare=comp,
+        cells=cells,
+        metrics=METRICS,
+        comparison=tuple(comparison),
+        arm_rows=tuple(arm_rows),
+        figures=drawn,
+        notes={
+            "statistics": statistics_note(base, comp),
+            "metrics": METRIC_NOTE,
+            "arms": arms_note(arms),
+        },
+    )
