@@ -347,28 +347,41 @@ class Calibration:
             "cov_error": {b: _clean(self.cov_error[:, j]) for j, b in enumerate(BLOCKS)},
             "cov_floor": {b: _clean(self.cov_floor[:, j]) for j, b in enumerate(BLOCKS)},
         }
-        return {
-            "samples": self.n_samples,
-            "seed": self.seed,
-            "gains": m.gains,
-            "risk": float(np.max(m.risk)),
-            "mu": m.mu,
-            "rate_definition": RATE_DEFINITION,
-            "confidence": self.confidence,
-            "bound": "one-sided Clopper-Pearson, Bonferroni over the stance (knot, foot) pairs",
-            "exceeded": bool(self.exceeded.any()),
-            "feet": self.foot_summaries(),
-            "covariance": {
-                "error": "relative Frobenius error of the sample block vs the linearized (11b)",
-                "blocks": self.block_summaries(),
-            },
-            "dt": m.dt,
-            "per_knot": per_knot,
-        }
+        return _json_safe(
+            {
+                "samples": self.n_samples,
+                "seed": self.seed,
+                "gains": m.gains,
+                "risk": float(np.max(m.risk)),
+                "mu": m.mu,
+                "rate_definition": RATE_DEFINITION,
+                "confidence": self.confidence,
+                "bound": "one-sided Clopper-Pearson, Bonferroni over the stance (knot, foot) pairs",
+                "exceeded": bool(self.exceeded.any()),
+                "feet": self.foot_summaries(),
+                "covariance": {
+                    "error": "relative Frobenius error of the sample block vs the linearized (11b)",
+                    "blocks": self.block_summaries(),
+                },
+                "dt": m.dt,
+                "per_knot": per_knot,
+            }
+        )
 
 
 def _clean(a: np.ndarray) -> list[float | None]:
     return [None if not math.isfinite(x) else float(x) for x in np.asarray(a, dtype=float)]
+
+
+def _json_safe(obj: Any) -> Any:
+    """``obj`` with every non-finite float replaced by None (strict JSON)."""
+    if isinstance(obj, dict):
+        return {k: _json_safe(v) for k, v in obj.items()}
+    if isinstance(obj, list):
+        return [_json_safe(v) for v in obj]
+    if isinstance(obj, float) and not math.isfinite(obj):
+        return None
+    return obj
 
 
 def _block_stats(
