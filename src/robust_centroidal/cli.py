@@ -318,7 +318,7 @@ def _cmd_check(args: argparse.Namespace) -> int:
     if args.json:
         out = {"plan": str(args.plan), "mode": plan.meta.get("mode"), **cal.to_dict()}
         out["plot"] = str(plot) if plot else None
-        print(json.dumps(out))
+        print(json.dumps(out, allow_nan=False))
     else:
         print(f"{args.plan} ({plan.meta.get('mode', '?')} plan)")
         print(format_calibration(cal))
