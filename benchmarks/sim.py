@@ -16,8 +16,9 @@ import argparse
 import statistics
 import time
 
+from robust_centroidal.io import load_plan
 from robust_centroidal.robot import load_robot
-from robust_centroidal.sim import load_plan_for_sim, run_trial, scenario_for
+from robust_centroidal.sim import run_trial, scenario_for
 from robust_centroidal.sim.synthetic import standing_plan
 
 PAPER_KNOTS = 165
@@ -32,7 +33,7 @@ def main() -> None:
     args = parser.parse_args()
 
     if args.plan:
-        plan = load_plan_for_sim(args.plan)
+        plan = load_plan(args.plan, whole_body=True)
         label = args.plan
     else:
         plan = standing_plan(load_robot("solo12"), n_intervals=PAPER_KNOTS)

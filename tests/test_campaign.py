@@ -290,10 +290,8 @@ def _fragile_planner(config, mode):
         raise RuntimeError("planner exploded")
     plan = synthetic_planner(config, mode)
     if mode == "stochastic":
-        import dataclasses
-
         pad = lambda a: np.hstack([a, np.zeros((a.shape[0], 1))])  # noqa: E731
-        plan = dataclasses.replace(plan, q=pad(plan.q), v=pad(plan.v), tau=pad(plan.tau))
+        plan = plan.with_whole_body(q=pad(plan.q), v=pad(plan.v), tau=pad(plan.tau))
     return plan
 
 

@@ -146,10 +146,11 @@ def test_bound_whole_body_converges():
 
 def test_simulated_trot_completes_without_push(trot_wb):
     """The whole-body trot tracked in PyBullet (no push) walks its distance without falling."""
-    from robust_centroidal.sim import load_plan_for_sim, run_trial, scenario_for
+    from robust_centroidal.io import load_plan
+    from robust_centroidal.sim import run_trial, scenario_for
 
     _, path = trot_wb
-    plan = load_plan_for_sim(path)
+    plan = load_plan(path, whole_body=True)
     result = run_trial(plan, scenario_for("trot", "flat").with_(push_sigma=0.0), seed=0)
     assert not result.fell
     advance = result.series["base_position"][-1, 0] - result.series["base_position"][0, 0]

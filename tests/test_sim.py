@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import dataclasses
 import json
 
 import numpy as np
@@ -10,20 +9,19 @@ import pytest
 
 from robust_centroidal import __version__
 from robust_centroidal.errors import ConfigError, PlanFileError
+from robust_centroidal.io import load_plan, plan_from_arrays, plan_to_arrays
 from robust_centroidal.robot import load_robot
 from robust_centroidal.sim import (
     ScenarioConfig,
-    SimPlan,
     draw_debris,
     draw_push,
-    load_plan_for_sim,
     resample_plan,
     run_trial,
     save_trial,
     scenario_for,
     trial_streams,
 )
-from robust_centroidal.sim.synthetic import plan_arrays, standing_plan
+from robust_centroidal.sim.synthetic import standing_plan
 
 #: Standing still, the feet may only jitter: total slip path over 1.65 s below 1 mm.
 STANDING_SLIP_BOUND = 1e-3
@@ -82,19 +80,19 @@ def test_scenario_validation_names_the_field(field, value):
 
 
 def test_plan_file_without_whole_body_keys_is_refused(tmp_path, stand):
-    arrays = plan_arrays(stand)
+    arrays = plan_to_arrays(stand)
     for key in ("q", "v", "tau"):
         del arrays[key]
     path = tmp_path / "centroidal_only.npz"
     np.savez(path, **arrays)
     with pytest.raises(PlanFileError, match=r"q, v, tau.*--whole-body"):
-        load_plan_for_sim(path)
+        load_plan(path, whole_body=True)
 
 
 def test_plan_file_round_trip(tmp_path, stand):
     path = tmp_path / "stand.npz"
-    np.savez(path, **plan_arrays(stand))
-    plan = load_plan_for_sim(path)
+    np.savez(path, **plan_to_arrays(stand))
+    plan = load_plan(path, whole_body=True)
     assert plan.robot == "solo12"
     assert plan.feet == stand.feet
     assert plan.gait_type == "stand"
@@ -103,10 +101,10 @@ def test_plan_file_round_trip(tmp_path, stand):
 
 
 def test_plan_shapes_are_checked(stand):
-    arrays = plan_arrays(stand)
+    arrays = plan_to_arrays(stand)
     arrays["v"] = arrays["v"][:-1]
     with pytest.raises(PlanFileError, match="v must be"):
-        SimPlan.from_mapping(arrays)
+        plan_from_arrays(arrays, whole_body=True)
 
 
 def test_resample_is_linear_with_zero_order_hold_torques(stand):
@@ -114,7 +112,7 @@ def test_resample_is_linear_with_zero_order_hold_torques(stand):
     q[1, 7] += 0.1
     tau = stand.tau.copy()
     tau[1] += 1.0
-    plan = dataclasses.replace(stand, q=q, tau=tau)
+    plan = stand.with_whole_body(q=q, tau=tau)
     ref = resample_plan(plan, 0.001, extra_steps=5)
     assert ref.ratio == 10 and ref.n_steps == 165 * 10 + 5
     np.testing.assert_allclose(ref.q[5, 0] - ref.q[0, 0], 0.05)  # half-way to knot 1
@@ -220,7 +218,8 @@ def trot_plan(tmp_path_factory):
 
     outcome = plan_motion(load_config("solo12_trot"), "nominal", whole_body=True)
     assert outcome.converged
-    return load_plan_for_sim(save_plan(outcome.plan, tmp_path_factory.mktemp("p") / "trot.npz"))
+    path = save_plan(outcome.plan, tmp_path_factory.mktemp("p") / "trot.npz")
+    return load_plan(path, whole_body=True)
 
 
 @pytest.mark.integration
@@ -260,7 +259,7 @@ def test_pushed_over_is_a_fall_not_an_error(short_stand):
 
 @pytest.mark.integration
 def test_limp_robot_falls(short_stand):
-    limp = dataclasses.replace(short_stand, tau=np.zeros_like(short_stand.tau))
+    limp = short_stand.with_whole_body(tau=np.zeros_like(short_stand.tau))
     res = run_trial(limp, scenario_for("trot", "flat").with_(kp=0.0, kd=0.0), seed=0)
     assert res.fell
 
@@ -292,7 +291,7 @@ def test_initial_state_round_trip_through_pybullet(robot):
     q[0, 3:7] = [0.0, 0.0, np.sin(yaw / 2), np.cos(yaw / 2)]
     v[0, :6] = [0.1, -0.05, 0.02, 0.1, -0.2, 0.5]
     v[0, 6:] = np.linspace(-0.3, 0.3, robot.n_joints)
-    plan = dataclasses.replace(plan, q=q, v=v)
+    plan = plan.with_whole_body(q=q, v=v)
     res = run_trial(plan, scenario_for("trot", "flat"), seed=0)
     np.testing.assert_allclose(res.series["q_knots"][0], q[0], atol=1e-9)
     np.testing.assert_allclose(res.series["v_knots"][0], v[0], atol=1e-9)

@@ -119,9 +119,10 @@ def _add_simulate(sub: argparse._SubParsersAction) -> None:
 
 
 def _cmd_simulate(args: argparse.Namespace) -> int:
-    from .sim import load_plan_for_sim, run_trial, save_trial, scenario_for
+    from .io import load_plan
+    from .sim import run_trial, save_trial, scenario_for
 
-    plan = load_plan_for_sim(args.plan)
+    plan = load_plan(args.plan, whole_body=True)
     scenario = scenario_for(plan.gait_type, args.scenario)
     result = run_trial(plan, scenario, args.seed, video_path=args.video, gui=args.gui)
     path = save_trial(result, args.out)

@@ -26,18 +26,23 @@ Stochastic plans add ``feedback_gains`` (N, 3 n_f, 9), ``state_covariance`` (N+1
 (N, n_joints), ``wholebody_forces`` (N, n_f, 3) and ``wholebody_centroidal`` (N+1, 9), the
 centroidal state of (q, v); ``meta["wholebody"]`` holds the solver statuses and the consensus
 residual of every alternation round.
+
+Files of format 1 written before the one plan type (the campaign's synthetic standing plans) lack
+``gravity``, ``mu`` and ``meta["format_version"]``: they read with gravity ``(0, 0, -9.81)`` and
+``mu`` NaN. A file of a newer format than this version knows is refused.
 """
 
 from __future__ import annotations
 
 import json
+from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from .errors import PlanFileError
-from .plan import MotionPlan
+from .plan import WHOLEBODY_KEYS, MotionPlan
 
 FORMAT_VERSION = 1
 CORE_KEYS = (
@@ -54,6 +59,8 @@ CORE_KEYS = (
     "contact_positions",
     "meta",
 )
+#: Core keys that files of format 1 may lack, and what they read as.
+OPTIONAL_DEFAULTS = {"gravity": (0.0, 0.0, -9.81), "mu": float("nan")}
 STOCHASTIC_KEYS = (
     "feedback_gains",
     "state_covariance",
@@ -62,7 +69,6 @@ STOCHASTIC_KEYS = (
     "friction_backoffs",
     "risk_per_foot",
 )
-WHOLEBODY_KEYS = ("q", "v", "tau", "wholebody_forces", "wholebody_centroidal")
 
 
 def _json_default(obj: Any) -> Any:
@@ -76,6 +82,7 @@ def _json_default(obj: Any) -> Any:
 
 
 def plan_to_arrays(plan: MotionPlan) -> dict[str, np.ndarray]:
+    """The arrays of a plan file (for ``np.savez``; see the module docstring)."""
     from . import __version__
 
     meta = dict(plan.meta)
@@ -100,6 +107,111 @@ def plan_to_arrays(plan: MotionPlan) -> dict[str, np.ndarray]:
     return out
 
 
+def _parse_meta(raw: Any, source: str) -> dict[str, Any]:
+    try:
+        meta = json.loads(str(np.asarray(raw).item() if isinstance(raw, np.ndarray) else raw))
+    except (json.JSONDecodeError, ValueError) as exc:
+        raise PlanFileError(f"plan file {source}: meta is not valid JSON ({exc})") from None
+    if not isinstance(meta, dict):
+        raise PlanFileError(f"plan file {source}: meta must be a JSON object")
+    version = meta.get("format_version", 1)
+    if not isinstance(version, int) or version > FORMAT_VERSION:
+        raise PlanFileError(
+            f"plan file {source} has format_version {version!r}; this version reads up to "
+            f"{FORMAT_VERSION}: update robust-centroidal"
+        )
+    return meta
+
+
+def plan_from_arrays(
+    data: Mapping[str, Any], source: str = "plan", whole_body: bool = False
+) -> MotionPlan:
+    """Validate the arrays of a plan file (an open ``.npz`` or a dict) into a MotionPlan.
+
+    With ``whole_body`` the plan must also carry ``q, v, tau`` and name its robot (what the
+    simulator needs); see :func:`check_whole_body`.
+
+    Raises:
+        PlanFileError: missing keys or inconsistent shapes, naming them.
+    """
+    if whole_body:
+        missing = [k for k in ("q", "v", "tau") if k not in data]
+        if missing:
+            raise PlanFileError(
+                f"plan file {source} has no whole-body keys q, v, tau "
+                f"(missing: {', '.join(missing)}): run `robust-centroidal plan ... --whole-body`"
+            )
+    missing = [k for k in CORE_KEYS if k not in data and k not in OPTIONAL_DEFAULTS]
+    if missing:
+        raise PlanFileError(f"plan file {source} lacks the keys {', '.join(missing)}")
+    arrays = {k: np.asarray(data[k]) for k in data}
+    X = np.hstack(
+        [np.asarray(arrays[k], dtype=float) for k in ("com", "linear_momentum", "angular_momentum")]
+    )
+    forces = np.asarray(arrays["forces"], dtype=float)
+    N = forces.shape[0] if forces.ndim == 3 else -1
+    if X.ndim != 2 or X.shape != (N + 1, 9):
+        raise PlanFileError(
+            f"plan file {source}: com and momenta must be [N+1, 3] and forces [N, n_f, 3], got "
+            f"{X.shape[0]} knots and forces {forces.shape}"
+        )
+    n_f = forces.shape[1]
+    active = arrays["contact_active"].astype(bool)
+    positions = np.asarray(arrays["contact_positions"], dtype=float)
+    if active.shape != (N, n_f) or positions.shape != (N, n_f, 3):
+        raise PlanFileError(
+            f"plan file {source}: contact_active must be [{N}, {n_f}] and contact_positions "
+            f"[{N}, {n_f}, 3], got {active.shape} and {positions.shape}"
+        )
+    plan = MotionPlan(
+        dt=float(arrays["dt"]),
+        mass=float(arrays["mass"]),
+        gravity=np.asarray(arrays.get("gravity", OPTIONAL_DEFAULTS["gravity"]), dtype=float),
+        mu=float(arrays.get("mu", OPTIONAL_DEFAULTS["mu"])),
+        feet=tuple(str(f) for f in np.atleast_1d(arrays["feet"])),
+        X=X,
+        forces=forces,
+        contact_active=active,
+        contact_positions=positions,
+        meta=_parse_meta(arrays["meta"], source),
+        stochastic={k: arrays[k] for k in STOCHASTIC_KEYS if k in arrays},
+        wholebody={k: np.asarray(arrays[k], dtype=float) for k in WHOLEBODY_KEYS if k in arrays},
+    )
+    if not (np.isfinite(plan.dt) and plan.dt > 0):
+        raise PlanFileError(f"plan file {source}: dt must be > 0, got {plan.dt}")
+    if whole_body:
+        check_whole_body(plan, source)
+    return plan
+
+
+def check_whole_body(plan: MotionPlan, source: str = "plan") -> None:
+    """Raise PlanFileError unless ``plan`` has a whole-body trajectory the simulator can track:
+    ``q, v, tau`` of consistent shapes and finite values, and a robot name in its meta."""
+    if not plan.has_whole_body:
+        missing = [k for k in ("q", "v", "tau") if k not in plan.wholebody]
+        raise PlanFileError(
+            f"plan {source} has no whole-body keys q, v, tau (missing: {', '.join(missing)}): "
+            "run `robust-centroidal plan ... --whole-body`"
+        )
+    if plan.robot is None:
+        raise PlanFileError(f"plan file {source}: meta has no config.robot (the robot name)")
+    q, v, tau = plan.q, plan.v, plan.tau
+    n = tau.shape[0] if tau.ndim == 2 else -1
+    if n < 1:
+        raise PlanFileError(f"{source}: tau must be [N, n_joints] with N >= 1, got {tau.shape}")
+    if n != plan.n_knots:
+        raise PlanFileError(f"{source}: tau has {n} intervals, the forces {plan.n_knots}")
+    if q.ndim != 2 or q.shape[0] != n + 1:
+        raise PlanFileError(f"{source}: q must be [N+1={n + 1}, nq], got {q.shape}")
+    if v.ndim != 2 or v.shape != (n + 1, tau.shape[1] + 6):
+        raise PlanFileError(f"{source}: v must be [N+1={n + 1}, {tau.shape[1] + 6}], got {v.shape}")
+    if q.shape[1] != v.shape[1] + 1:
+        raise PlanFileError(f"{source}: q {q.shape} and v {v.shape} disagree (nq != nv+1)")
+    for key, value in (("q", q), ("v", v), ("tau", tau)):
+        if not np.all(np.isfinite(value)):
+            raise PlanFileError(f"{source}: {key} has non-finite values")
+
+
 def save_plan(plan: MotionPlan, path: str | Path) -> Path:
     """Write a plan file; the parent directory is created if needed."""
     path = Path(path)
@@ -110,36 +222,18 @@ def save_plan(plan: MotionPlan, path: str | Path) -> Path:
     return path
 
 
-def load_plan(path: str | Path) -> MotionPlan:
-    """Read a plan file written by :func:`save_plan`, checking its keys and shapes."""
+def load_plan(path: str | Path, whole_body: bool = False) -> MotionPlan:
+    """Read a plan file written by :func:`save_plan`, checking its keys and shapes.
+
+    With ``whole_body`` it must hold a whole-body trajectory (:func:`check_whole_body`), as the
+    simulator needs.
+    """
     path = Path(path)
     if not path.is_file():
         raise PlanFileError(f"plan file {path} does not exist")
     try:
-        data = np.load(path, allow_pickle=False)
-    except (OSError, ValueError) as exc:
+        with np.load(path, allow_pickle=False) as data:
+            arrays = {k: data[k] for k in data.files}
+    except (OSError, ValueError, EOFError) as exc:
         raise PlanFileError(f"{path} is not a readable .npz plan file ({exc})") from None
-    with data:
-        missing = [k for k in CORE_KEYS if k not in data.files]
-        if missing:
-            raise PlanFileError(f"plan file {path} lacks the keys {', '.join(missing)}")
-        arrays = {k: data[k] for k in data.files}
-    X = np.hstack([arrays["com"], arrays["linear_momentum"], arrays["angular_momentum"]])
-    forces = arrays["forces"]
-    N = forces.shape[0]
-    if X.shape[0] != N + 1:
-        raise PlanFileError(f"{path}: com has {X.shape[0]} knots, forces {N}: expected N+1 and N")
-    return MotionPlan(
-        dt=float(arrays["dt"]),
-        mass=float(arrays["mass"]),
-        gravity=arrays["gravity"],
-        mu=float(arrays["mu"]),
-        feet=tuple(str(f) for f in arrays["feet"]),
-        X=X,
-        forces=forces,
-        contact_active=arrays["contact_active"].astype(bool),
-        contact_positions=arrays["contact_positions"],
-        meta=json.loads(str(arrays["meta"])),
-        stochastic={k: arrays[k] for k in STOCHASTIC_KEYS if k in arrays},
-        wholebody={k: arrays[k] for k in WHOLEBODY_KEYS if k in arrays},
-    )
+    return plan_from_arrays(arrays, source=str(path), whole_body=whole_body)

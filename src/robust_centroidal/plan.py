@@ -1,21 +1,33 @@
-"""MotionPlan: the in-memory result of planning (centroidal, stochastic, whole-body)."""
+"""MotionPlan: the one plan type (centroidal, stochastic, whole-body) that planners return, the
+simulator tracks, the campaign stores and the reports draw. Its file format is :mod:`.io`.
+"""
 
 from __future__ import annotations
 
+import dataclasses
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 
+from .errors import PlanFileError
+
+#: Arrays of the whole-body part of a plan (``MotionPlan.wholebody``), as in the plan file.
+WHOLEBODY_KEYS = ("q", "v", "tau", "wholebody_forces", "wholebody_centroidal")
+
 
 @dataclass(eq=False)
 class MotionPlan:
-    """A planned motion, SI units, world frame, time-major.
+    """A planned motion, SI units, world frame, time-major (``N`` intervals, ``n_f`` feet).
 
     ``X`` [N+1, 9] = (c, l, kappa); ``forces`` [N, n_f, 3]; ``contact_active`` [N, n_f];
     ``contact_positions`` [N, n_f, 3]. ``stochastic`` holds the arrays of the stochastic planner
-    (``feedback_gains``, ``state_covariance``, ...), ``wholebody`` those of the whole-body stage
-    (``q``, ``v``, ``tau``, ...). ``meta`` is JSON-serializable.
+    (``feedback_gains``, ``state_covariance``, ...), ``wholebody`` those of the whole-body stage:
+    ``q`` [N+1, nq] (base position, quaternion (x, y, z, w), joints), ``v`` [N+1, nv] (base twist
+    in the LOCAL base frame, joint velocities), ``tau`` [N, nv-6] (feed-forward torques),
+    ``wholebody_forces`` [N, n_f, 3] and ``wholebody_centroidal`` [N+1, 9]. ``meta`` is
+    JSON-serializable (``meta["config"]`` is the planner config; its ``robot`` names the robot).
     """
 
     dt: float
@@ -33,7 +45,23 @@ class MotionPlan:
 
     @property
     def n_knots(self) -> int:
+        """N, the number of intervals (control knots)."""
         return int(self.forces.shape[0])
+
+    @property
+    def n_intervals(self) -> int:
+        """N (the same as :attr:`n_knots`)."""
+        return self.n_knots
+
+    @property
+    def duration(self) -> float:
+        """Plan length N * dt in s."""
+        return self.n_knots * self.dt
+
+    @property
+    def centroidal(self) -> np.ndarray:
+        """Planned centroidal states x = (c, l, kappa) [N+1, 9]."""
+        return self.X
 
     @property
     def com(self) -> np.ndarray:
@@ -50,6 +78,54 @@ class MotionPlan:
     @property
     def time(self) -> np.ndarray:
         return np.arange(self.n_knots + 1) * self.dt
+
+    @property
+    def robot(self) -> str | None:
+        """The example-robot-data name in ``meta["config"]["robot"]`` (None if absent)."""
+        robot = self.meta.get("config", {}).get("robot", self.meta.get("robot"))
+        if isinstance(robot, Mapping):
+            robot = robot.get("name")
+        return robot if isinstance(robot, str) else None
+
+    @property
+    def gait_type(self) -> str | None:
+        """``meta["config"]["gait"]["type"]`` when the plan records it."""
+        gait = self.meta.get("config", {}).get("gait", {})
+        return gait.get("type") if isinstance(gait, Mapping) else None
+
+    @property
+    def has_whole_body(self) -> bool:
+        """Whether the plan carries the whole-body trajectory ``q, v, tau``."""
+        return all(k in self.wholebody for k in ("q", "v", "tau"))
+
+    def _whole_body(self, key: str) -> np.ndarray:
+        if key not in self.wholebody:
+            raise PlanFileError(
+                f"the plan has no whole-body trajectory ({key}): plan it with --whole-body"
+            )
+        return self.wholebody[key]
+
+    @property
+    def q(self) -> np.ndarray:
+        """Whole-body configurations [N+1, nq]."""
+        return self._whole_body("q")
+
+    @property
+    def v(self) -> np.ndarray:
+        """Whole-body velocities [N+1, nv]."""
+        return self._whole_body("v")
+
+    @property
+    def tau(self) -> np.ndarray:
+        """Feed-forward joint torques [N, nv-6]."""
+        return self._whole_body("tau")
+
+    def with_whole_body(self, **arrays: np.ndarray) -> MotionPlan:
+        """Copy with some whole-body arrays (keys of :data:`WHOLEBODY_KEYS`) replaced."""
+        unknown = sorted(set(arrays) - set(WHOLEBODY_KEYS))
+        if unknown:
+            raise ValueError(f"unknown whole-body arrays {unknown}; valid: {list(WHOLEBODY_KEYS)}")
+        return dataclasses.replace(self, wholebody={**self.wholebody, **arrays})
 
     def tangential_ratio(self) -> np.ndarray:
         """||f_t|| / f_z per knot and foot [N, n_f] (NaN where the foot is not in contact)."""

@@ -114,16 +114,16 @@ def failed_batch(task: BatchTask, exc: BaseException, prefix: str = "") -> Batch
 
 
 def _load_plan(task: BatchTask, arrays: Mapping[str, Any] | None) -> Any:
-    """The task's plan as a SimPlan, loaded once per process."""
-    from ..sim import SimPlan, load_plan_for_sim
+    """The task's plan as a MotionPlan, loaded once per process."""
+    from ..io import load_plan, plan_from_arrays
 
     key = task.config_hash if arrays is not None else task.plan_path
     plan = _PLAN_CACHE.get(key)
     if plan is None:
         if arrays is not None:
-            plan = SimPlan.from_mapping(arrays, source=f"plan {task.config_hash}")
+            plan = plan_from_arrays(arrays, source=f"plan {task.config_hash}", whole_body=True)
         else:
-            plan = load_plan_for_sim(task.plan_path)
+            plan = load_plan(task.plan_path, whole_body=True)
         _PLAN_CACHE[key] = plan
     return plan
 

@@ -52,7 +52,7 @@ from .store import (
     series_relpath,
 )
 
-#: A planner: (config, mode) -> PlanningOutcome, MotionPlan, SimPlan or a mapping of plan arrays.
+#: A planner: (config, mode) -> PlanningOutcome, MotionPlan or a mapping of plan-file arrays.
 Planner = Callable[[PlannerConfig, str], Any]
 #: Wanted length of one task (a batch of trials) [s]: long enough to hide the task overhead.
 TARGET_TASK_S = 1.0
@@ -86,7 +86,7 @@ def synthetic_planner(config: PlannerConfig, mode: str, n_intervals: int | None 
     plan = standing_plan(load_robot(config.robot), n_intervals=n, dt=config.gait.dt)
     meta = {**plan.meta, "mode": f"synthetic-{mode}"}
     if mode == "stochastic":
-        return dataclasses.replace(plan, tau=plan.tau * 0.98, meta=meta)
+        return dataclasses.replace(plan, meta=meta).with_whole_body(tau=plan.tau * 0.98)
     return dataclasses.replace(plan, meta=meta)
 
 
@@ -115,11 +115,10 @@ def config_hash(config: PlannerConfig, mode: str, planner: Planner) -> str:
 
 
 def plan_arrays_of(result: Any) -> tuple[dict[str, Any], bool]:
-    """A planner's result as plan-file arrays, and whether it converged."""
+    """A planner's result as plan-file arrays (:func:`robust_centroidal.io.plan_to_arrays`), and
+    whether it converged."""
     from ..io import plan_to_arrays
     from ..plan import MotionPlan
-    from ..sim import SimPlan
-    from ..sim.synthetic import plan_arrays
 
     converged = True
     if hasattr(result, "plan") and hasattr(result, "converged"):  # a PlanningOutcome
@@ -127,8 +126,6 @@ def plan_arrays_of(result: Any) -> tuple[dict[str, Any], bool]:
         result = result.plan
     if isinstance(result, MotionPlan):
         return plan_to_arrays(result), converged
-    if isinstance(result, SimPlan):
-        return plan_arrays(result), converged
     if isinstance(result, Mapping):
         return {k: np.asarray(v) for k, v in result.items()}, converged
     raise TypeError(f"a planner must return a plan, got {type(result).__name__}")
@@ -325,10 +322,10 @@ def _plan_info(info: dict[str, Any], arrays: Mapping[str, Any], **kwargs: Any) -
 
 def _plan_and_save(run: _Run, config: PlannerConfig, mode: str, path: Path, label: str) -> tuple:
     """Run the planner, check that the simulator can use its plan, write the plan file."""
-    from ..sim import SimPlan
+    from ..io import plan_from_arrays
 
     arrays, converged = plan_arrays_of(run.planner(config, mode))
-    SimPlan.from_mapping(arrays, source=f"{label} plan")
+    plan_from_arrays(arrays, source=f"{label} plan", whole_body=True)
     atomic_write(path, lambda tmp: np.savez(tmp, **arrays))
     return arrays, converged
 

@@ -5,7 +5,6 @@ PyBullet is imported only when a trial runs.
 
 from .controller import JointReference, pd_torques, resample_plan
 from .disturbance import DebrisPiece, Push, draw_debris, draw_push, trial_streams
-from .plan import SimPlan, load_plan_for_sim
 from .rollout import TrialResult, run_trial, save_trial
 from .scenario import SCENARIO_NAMES, ScenarioConfig, scenario_for
 from .video import VideoConfig
@@ -16,12 +15,10 @@ __all__ = [
     "JointReference",
     "Push",
     "ScenarioConfig",
-    "SimPlan",
     "TrialResult",
     "VideoConfig",
     "draw_debris",
     "draw_push",
-    "load_plan_for_sim",
     "pd_torques",
     "resample_plan",
     "run_trial",

@@ -17,7 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import PlanFileError
-from .plan import SimPlan
+from ..plan import MotionPlan
 
 #: Tolerance on dt_plan / dt_sim being an integer.
 _RATIO_TOL = 1e-6
@@ -52,7 +52,7 @@ def steps_per_knot(plan_dt: float, sim_dt: float) -> int:
     return int(round(ratio))
 
 
-def resample_plan(plan: SimPlan, sim_dt: float, extra_steps: int = 0) -> JointReference:
+def resample_plan(plan: MotionPlan, sim_dt: float, extra_steps: int = 0) -> JointReference:
     """Resample the plan's joint references at the simulator rate.
 
     Args:

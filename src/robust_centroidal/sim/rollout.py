@@ -44,10 +44,11 @@ import numpy as np
 
 from .. import metrics as M
 from ..errors import PlanFileError, SimulationError
+from ..io import check_whole_body, plan_from_arrays
 from ..kinematics import centroidal_states
+from ..plan import MotionPlan
 from .controller import JointReference, pd_torques, resample_plan
 from .disturbance import DebrisPiece, Push, clear_of, draw_debris, draw_push, trial_streams
-from .plan import SimPlan
 from .scenario import ScenarioConfig
 from .video import VideoConfig, VideoRecorder
 from .world import (
@@ -169,8 +170,11 @@ class _Log:
         )
 
 
-def _as_plan(plan: Mapping[str, Any] | SimPlan) -> SimPlan:
-    return plan if isinstance(plan, SimPlan) else SimPlan.from_mapping(plan)
+def _as_plan(plan: Mapping[str, Any] | MotionPlan) -> MotionPlan:
+    if not isinstance(plan, MotionPlan):
+        return plan_from_arrays(plan, whole_body=True)
+    check_whole_body(plan)
+    return plan
 
 
 def _pin_joint_names(model: Any) -> list[str]:
@@ -181,20 +185,16 @@ def _pin_joint_names(model: Any) -> list[str]:
     return [model.names[j] for j in joints]
 
 
-def _feet_extent(
-    plan: SimPlan, robot_feet0: np.ndarray
-) -> tuple[tuple[float, float], tuple[float, float]]:
-    """x and y ranges of the plan's foot positions (or the nominal stance) for the debris field."""
-    pts = (
-        plan.contact_positions.reshape(-1, 3) if plan.contact_positions is not None else robot_feet0
-    )
+def _feet_extent(plan: MotionPlan) -> tuple[tuple[float, float], tuple[float, float]]:
+    """x and y ranges of the plan's contact positions, for the debris field."""
+    pts = plan.contact_positions.reshape(-1, 3)
     return (float(pts[:, 0].min()), float(pts[:, 0].max())), (
         float(pts[:, 1].min()),
         float(pts[:, 1].max()),
     )
 
 
-def _initial_feet(robot: Any, plan: SimPlan) -> np.ndarray:
+def _initial_feet(robot: Any, plan: MotionPlan) -> np.ndarray:
     """Foot frame positions [n_f, 3] at the plan's first configuration (Pinocchio)."""
     import pinocchio as pin
 
@@ -342,7 +342,7 @@ def _knot_states(
 
 
 def _metrics(
-    series: dict[str, np.ndarray], scenario: ScenarioConfig, fell_step: int | None, plan: SimPlan
+    series: dict[str, np.ndarray], scenario: ScenarioConfig, fell_step: int | None, plan: MotionPlan
 ) -> dict[str, Any]:
     dt = scenario.sim_dt
     contact = series["in_contact"]
@@ -379,7 +379,7 @@ def _series(
     log: _Log,
     robot: RobotHandles,
     model: Any,
-    plan: SimPlan,
+    plan: MotionPlan,
     ref: JointReference,
     scenario: ScenarioConfig,
 ) -> dict[str, np.ndarray]:
@@ -432,7 +432,7 @@ def _series(
 
 
 def run_trial(
-    plan: Mapping[str, Any] | SimPlan,
+    plan: Mapping[str, Any] | MotionPlan,
     scenario: ScenarioConfig,
     seed: int,
     video_path: str | Path | None = None,
@@ -462,7 +462,7 @@ def run_trial(
     feet = list(plan.feet) if plan.feet else list(model_robot.feet)
     push_rng, debris_rng = trial_streams(seed)
     push = draw_push(push_rng, scenario, plan.duration)
-    x_range, y_range = _feet_extent(plan, model_robot.feet0)
+    x_range, y_range = _feet_extent(plan)
     debris = draw_debris(debris_rng, scenario, x_range, y_range)
     debris = clear_of(debris, _initial_feet(model_robot, plan), scenario.debris_clearance)
     extra = int(round(scenario.extra_time / scenario.sim_dt))

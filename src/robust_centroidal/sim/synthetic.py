@@ -1,13 +1,11 @@
-"""Synthetic whole-body plans for tests and benchmarks (no planner needed)."""
+"""Synthetic whole-body plans for tests, benchmarks and the campaign's synthetic planner."""
 
 from __future__ import annotations
 
-import json
-
 import numpy as np
 
+from ..plan import MotionPlan
 from ..robot import RobotModel
-from .plan import SimPlan
 
 
 def gravity_compensation(robot: RobotModel, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -31,45 +29,33 @@ def gravity_compensation(robot: RobotModel, q: np.ndarray) -> tuple[np.ndarray, 
     return gen[6:], forces
 
 
-def standing_plan(robot: RobotModel, n_intervals: int = 165, dt: float = 0.01) -> SimPlan:
+def standing_plan(
+    robot: RobotModel, n_intervals: int = 165, dt: float = 0.01, mu: float = 0.5
+) -> MotionPlan:
     """A plan that stands still at ``robot.q0`` for ``n_intervals`` knots of ``dt``.
 
     q = q0 repeated, v = 0, tau = :func:`gravity_compensation`, forces m g / 4 per foot, the CoM
-    and zero momenta from Pinocchio.
+    and zero momenta from Pinocchio; ``mu`` is recorded as the plan's friction coefficient.
     """
     tau, forces = gravity_compensation(robot, robot.q0)
     n_f = robot.n_feet
-    zeros3 = np.zeros((n_intervals + 1, 3))
+    X = np.zeros((n_intervals + 1, 9))
+    X[:, 0:3] = robot.com0
     meta = {"config": {"robot": robot.name, "gait": {"type": "stand"}}, "mode": "synthetic"}
-    return SimPlan(
+    return MotionPlan(
         dt=dt,
-        q=np.tile(robot.q0, (n_intervals + 1, 1)),
-        v=np.zeros((n_intervals + 1, robot.model.nv)),
-        tau=np.tile(tau, (n_intervals, 1)),
-        com=np.tile(robot.com0, (n_intervals + 1, 1)),
-        linear_momentum=zeros3.copy(),
-        angular_momentum=zeros3.copy(),
-        robot=robot.name,
-        feet=tuple(robot.feet),
         mass=robot.mass,
+        gravity=np.asarray(robot.gravity, dtype=float),
+        mu=mu,
+        feet=tuple(robot.feet),
+        X=X,
         forces=np.tile(forces, (n_intervals, 1, 1)),
         contact_active=np.ones((n_intervals, n_f), dtype=bool),
         contact_positions=np.tile(robot.feet0, (n_intervals, 1, 1)),
         meta=meta,
+        wholebody={
+            "q": np.tile(robot.q0, (n_intervals + 1, 1)),
+            "v": np.zeros((n_intervals + 1, robot.model.nv)),
+            "tau": np.tile(tau, (n_intervals, 1)),
+        },
     )
-
-
-def plan_arrays(plan: SimPlan) -> dict[str, np.ndarray]:
-    """The plan as the arrays of a plan file (for ``np.savez``)."""
-    out = {
-        "dt": np.array(plan.dt),
-        "mass": np.array(plan.mass),
-        "feet": np.array(plan.feet),
-        "meta": np.array(json.dumps(plan.meta)),
-    }
-    for key in ("com", "linear_momentum", "angular_momentum", "q", "v", "tau"):
-        out[key] = getattr(plan, key)
-    for key in ("forces", "contact_active", "contact_positions"):
-        if getattr(plan, key) is not None:
-            out[key] = getattr(plan, key)
-    return out
