@@ -289,6 +289,8 @@ def kkt_residuals(problem: QpProblem, result: QpResult) -> dict[str, float]:
     x, y, z, zb = result.x, result.y, result.z, result.z_box
     P = problem.P
     Px = P @ x
+    if problem.P_upper:  # only the upper triangle is stored: add the strict lower part
+        Px += P.T @ x - P.diagonal() * x
     stat = Px + problem.q + problem.A.T @ y + problem.G.T @ z + zb
     Gx = problem.G @ x
     prim = max(
