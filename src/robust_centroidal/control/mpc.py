@@ -1,0 +1,555 @@
+"""Receding-horizon centroidal MPC, nominal or stochastic (paper §3 on a moving horizon).
+
+Every ``period`` the controller solves the centroidal OCP over the next ``horizon`` (``N``
+intervals of the plan's ``dt``) from the measured centroidal state ``x_hat = (c, l, kappa)``:
+
+* contact schedule, contact positions and references (states and forces) from the offline plan,
+  shifted in time (:func:`~.mpc_problem.horizon_window`; past the plan's end the final stance);
+* the fixed final state (5g) replaced by a terminal cost: the stationary LQR (discrete algebraic
+  Riccati) weight of the OCP's own stage weights for the contact configuration at the window's
+  end (:func:`robust_centroidal.stochastic.stationary_terminal_weight`; one per configuration,
+  linearized on the plan at set-up);
+* the SCP of :func:`robust_centroidal.scp.solve_scp` with a small iteration budget (real-time
+  iteration style), warm-started from the previous solution shifted by the elapsed knots, one
+  QP layout with every (knot, foot) force variable and one QP solver kept between solves: the
+  sparsity pattern never changes, so PIQP only ``update``-s its values;
+* ``stochastic`` mode: the covariance is propagated from ``Sigma_0 = 0`` at the measured state
+  over the horizon (11b) and the friction pyramids and reachability boxes are backed off (12);
+  ``backoff_gradient: frozen`` re-evaluates the back-offs at every accepted iterate (constant
+  within a QP; the first ones at the warm start, i.e. the previous solution), ``exact``
+  linearizes them exactly (16e-16f, 18) with the lifted QP.
+
+The feedback gains ``K_k`` of the policy ``u = v_k + K_k (x - s_k)`` are the planner's TV-LQR
+(:func:`robust_centroidal.stochastic.lqr_gains`, weights and terminal rule of the plan's
+``uncertainty`` section) along the horizon: at the solution (nominal) or at the warm start, the
+gains its covariances assume (stochastic). Every solve has a status; a failed solve returns the
+previous solution shifted in time, flagged ``stale`` (never a silent stale plan).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import enum
+import time
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from .. import dynamics
+from ..config import ScpSettings, build_section, check_int, check_range
+from ..errors import ConfigError
+from ..problem import CentroidalOCP, Trajectory
+from ..qp import make_backend
+from ..scp import ScpResult, ScpStatus, linearize_nominal, solve_scp
+from ..transcription import QpLayout
+from .mpc_problem import (
+    MPCReference,
+    Window,
+    capture_point_offset,
+    configuration_table,
+    horizon_window,
+    shift_next_touchdown,
+)
+
+MODES = ("nominal", "stochastic")
+BACKOFF_GRADIENTS = ("frozen", "exact")
+FOOTHOLDS = ("fixed", "adapt")
+#: SCP tolerances of one MPC solve (the offline planner's are tighter): nonlinear defect of the
+#: dynamics [state units], relative predicted merit decrease, summed constraint violation [N, m]
+MPC_DEFECT_TOL = 1e-6
+MPC_COST_TOL = 1e-4
+MPC_CONSTRAINT_TOL = 1e-5
+_GRID_TOL = 1e-6
+
+
+@dataclass(frozen=True)
+class MPCOptions:
+    """Settings of the receding-horizon controller (config section ``mpc``).
+
+    Attributes:
+        mode: ``nominal`` or ``stochastic`` (chance-constrained, Problem 3 on the horizon).
+        horizon: prediction horizon [s], a multiple of the plan's ``dt``; in [0.05, 5].
+        period: time between solves [s], a multiple of ``dt``, at most ``horizon``.
+        max_iterations: SCP iteration budget per solve, in [1, 50].
+        backoff_gradient: ``frozen`` or ``exact`` back-off linearization (stochastic mode).
+        footholds: ``fixed`` (the plan's) or ``adapt`` (capture-point rule on the next
+            touch-down of every swing foot).
+        foothold_gain: gain of the capture-point rule, in [0, 5].
+        foothold_limit: largest foothold offset [m], in [0, 0.5].
+    """
+
+    mode: str = "nominal"
+    horizon: float = 0.5
+    period: float = 0.02
+    max_iterations: int = 2
+    backoff_gradient: str = "frozen"
+    footholds: str = "fixed"
+    foothold_gain: float = 1.0
+    foothold_limit: float = 0.1
+
+    def __post_init__(self) -> None:
+        for name, allowed in (
+            ("mode", MODES),
+            ("backoff_gradient", BACKOFF_GRADIENTS),
+            ("footholds", FOOTHOLDS),
+        ):
+            value = getattr(self, name)
+            if value not in allowed:
+                raise ConfigError(f"mpc.{name} must be one of {list(allowed)}, got {value!r}")
+        check_range("mpc.horizon", self.horizon, 0.05, 5.0)
+        check_range("mpc.period", self.period, 0.0, self.horizon, lo_open=True)
+        check_int("mpc.max_iterations", self.max_iterations, 1, 50)
+        check_range("mpc.foothold_gain", self.foothold_gain, 0.0, 5.0)
+        check_range("mpc.foothold_limit", self.foothold_limit, 0.0, 0.5)
+
+    @classmethod
+    def from_dict(cls, data: Mapping[str, Any] | MPCOptions | None) -> MPCOptions:
+        """Validated options from a mapping (unknown keys rejected by name)."""
+        return build_section(cls, data, "mpc")
+
+    def to_dict(self) -> dict[str, Any]:
+        return dataclasses.asdict(self)
+
+
+class MPCStatus(enum.Enum):
+    CONVERGED = "converged"
+    ITERATION_BUDGET = "iteration_budget"
+    FAILED = "failed"
+
+
+@dataclass(eq=False)
+class MPCSolution:
+    """One MPC solve: the policy ``u = v_k + K_k (x - s_k)`` over the horizon.
+
+    Window interval ``k`` covers ``[t + k dt, t + (k+1) dt)``. Attributes:
+        t: window start [s] (on the plan's knot grid); knot: its plan knot.
+        status: :class:`MPCStatus`; stale: True when this is not a new plan from the measured
+            state but the previous solution shifted (a failed solve, or no accepted step);
+        iterations: SCP iterations; solve_time_s: wall time of the whole solve; message.
+        X: [N+1, 9] states ``s_k``; U: [N, 3 n_f] forces ``v_k``; K: [N, 3 n_f, 9] gains.
+        active: [N, n_f] contacts; positions: [N, n_f, 3] contact positions (adapted footholds
+            included); friction_backoffs: [N, n_f, 5] (zeros in nominal mode);
+        covariance: [N+1, 9, 9] state covariances (stochastic mode) or None.
+        scp: the SCP result (None for a stale solution); ocp: the window's problem.
+    """
+
+    t: float
+    knot: int
+    dt: float
+    status: MPCStatus
+    stale: bool
+    iterations: int
+    solve_time_s: float
+    message: str
+    X: np.ndarray
+    U: np.ndarray
+    K: np.ndarray
+    active: np.ndarray
+    positions: np.ndarray
+    friction_backoffs: np.ndarray
+    covariance: np.ndarray | None = None
+    scp: ScpResult | None = None
+    ocp: CentroidalOCP | None = None
+
+    @property
+    def n_intervals(self) -> int:
+        return int(self.U.shape[0])
+
+    @property
+    def forces(self) -> np.ndarray:
+        """Planned forces ``v_k`` [N, n_f, 3]."""
+        return self.U.reshape(self.n_intervals, -1, 3)
+
+    def interval(self, t: float) -> int:
+        """Window interval containing time ``t`` (clipped to the horizon)."""
+        k = int(np.floor((t - self.t) / self.dt + _GRID_TOL))
+        return min(max(k, 0), self.n_intervals - 1)
+
+    def policy(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``(s [9], v [3 n_f], K [3 n_f, 9])`` at time ``t``: the state linearly interpolated
+        between knots, the force and gain of the interval held."""
+        k = self.interval(t)
+        a = min(max((t - self.t) / self.dt - k, 0.0), 1.0)
+        s = (1.0 - a) * self.X[k] + a * self.X[k + 1]
+        return s, self.U[k], self.K[k]
+
+    def command(self, t: float, x: np.ndarray) -> np.ndarray:
+        """Forces ``u = v + K (x - s)`` [3 n_f] at time ``t`` for the measured state ``x`` [9]."""
+        s, v, K = self.policy(t)
+        return v + K @ (np.asarray(x, dtype=float) - s)
+
+
+def solve_time_statistics(
+    times_s: Sequence[float], statuses: Sequence[MPCStatus], period: float, mode: str
+) -> dict[str, Any]:
+    """``{mode, solves, median_ms, p95_ms, max_ms, missed_period, not_converged}`` of solves.
+
+    ``missed_period``: solves slower than ``period`` (would not run in real time here);
+    ``not_converged``: solves whose status is not ``converged``.
+    """
+    t = np.asarray(times_s, dtype=float) * 1e3
+    n = int(t.size)
+    pct = (lambda q: float(np.percentile(t, q))) if n else (lambda q: float("nan"))
+    return {
+        "mode": mode,
+        "solves": n,
+        "median_ms": pct(50),
+        "p95_ms": pct(95),
+        "max_ms": float(t.max()) if n else float("nan"),
+        "missed_period": int(np.sum(t > period * 1e3)),
+        "not_converged": int(sum(s is not MPCStatus.CONVERGED for s in statuses)),
+    }
+
+
+class CentroidalMPC:
+    """The receding-horizon controller (module docstring). Not thread-safe.
+
+    Args:
+        reference: the offline plan (:class:`~.mpc_problem.MPCReference`).
+        options: :class:`MPCOptions` or a mapping of them.
+        uncertainty: noise model and LQR design (``UncertaintyParams`` or the config section
+            ``uncertainty`` as a mapping; defaults if None); its ``backoff_gradient`` is
+            replaced by the option's.
+        scp: SCP and QP settings (default: the planner's, with the MPC tolerances above and
+            ``max_iterations`` of the options).
+
+    Raises:
+        ConfigError: an option out of range, a horizon or period not on the plan's knot grid,
+            or a stationary weight that cannot be computed for a contact configuration.
+    """
+
+    def __init__(
+        self,
+        reference: MPCReference,
+        options: MPCOptions | Mapping[str, Any] | None = None,
+        *,
+        uncertainty: Any = None,
+        scp: ScpSettings | None = None,
+    ):
+        from ..stochastic import UncertaintyParams
+
+        self.reference = ref = reference
+        self.options = opts = MPCOptions.from_dict(options)
+        self.N = _on_grid("mpc.horizon", opts.horizon, ref.dt)
+        self.shift = _on_grid("mpc.period", opts.period, ref.dt)
+        if isinstance(uncertainty, UncertaintyParams):
+            params = uncertainty
+        else:
+            params = UncertaintyParams.from_dict(dict(uncertainty or {}))
+        self.params = dataclasses.replace(params, backoff_gradient=opts.backoff_gradient)
+        self.stochastic = opts.mode == "stochastic"
+        self.exact = self.stochastic and opts.backoff_gradient == "exact"
+        base = scp or ScpSettings(
+            defect_tol=MPC_DEFECT_TOL, cost_tol=MPC_COST_TOL, constraint_tol=MPC_CONSTRAINT_TOL
+        )
+        self.scp_settings = dataclasses.replace(base, max_iterations=opts.max_iterations)
+        n_f = ref.n_feet
+        self.Q_lqr, self.R_lqr = self.params.lqr_weights(n_f)
+        self._terminal_tables()
+        window = horizon_window(ref, 0, self.N)
+        self._template = CentroidalOCP(
+            mass=ref.mass,
+            gravity=ref.gravity,
+            dt=ref.dt,
+            feet=ref.feet,
+            active=window.active,
+            positions=window.positions,
+            orientations=window.orientations,
+            mu=ref.mu,
+            reach=ref.reach,
+            x_init=ref.X[0],
+            x_final=window.X_ref[-1],
+            X_ref=window.X_ref,
+            state_weights=ref.state_weights,
+            force_weights=ref.force_weights,
+            stochastic=self.params if self.stochastic else None,
+            U_ref=window.U_ref,
+            terminal_weight=self._cost_terminal[self._config_ids[window.intervals[-1]]],
+        )
+        self._layout = QpLayout(self._template, lifted=self.exact, all_feet=True)
+        self._backend = make_backend(self.scp_settings.qp)
+        self._last: MPCSolution | None = None
+        self._landing: dict[int, tuple[np.ndarray, int]] = {}  # foot -> (offset, lift-off knot)
+        self._times: list[float] = []
+        self._statuses: list[MPCStatus] = []
+
+    @classmethod
+    def from_plan(
+        cls,
+        plan: Any,
+        robot: Any,
+        options: MPCOptions | Mapping[str, Any] | None = None,
+        config: Any = None,
+    ) -> CentroidalMPC:
+        """The MPC of a plan object for a robot (see :meth:`MPCReference.from_plan`); the
+        noise model and LQR weights from the plan's config section ``uncertainty``."""
+        ref = MPCReference.from_plan(plan, robot, config)
+        unc = None
+        if config is not None:
+            unc = config.extra.get("uncertainty")
+        else:
+            meta = getattr(plan, "meta", None) or {}
+            raw = meta.get("config") if isinstance(meta, dict) else None
+            unc = raw.get("uncertainty") if isinstance(raw, dict) else None
+        return cls(ref, options, uncertainty=unc)
+
+    # -- set-up ---------------------------------------------------------------------------
+    def _terminal_tables(self) -> None:
+        """Stationary weights per contact configuration, at the plan's representative knots."""
+        from ..stochastic import stationary_terminal_weight
+
+        ref = self.reference
+        ids, reps = configuration_table(ref.active)
+        self._config_ids = ids
+        k = np.asarray(reps)
+        A, B, _ = dynamics.jacobians(ref.X[k], ref.U[k], ref.positions[k], ref.mass, ref.dt)
+        Qc = np.diag(ref.state_weights)
+        Rc = np.diag(np.tile(ref.force_weights, ref.n_feet))
+        self._cost_terminal, self._lqr_terminal = [], []
+        for c in range(len(reps)):
+            sl = slice(c, c + 1)
+            act = ref.active[k[c]][None]
+            try:
+                self._cost_terminal.append(stationary_terminal_weight(A[sl], B[sl], act, Qc, Rc))
+                if self.params.lqr_terminal == "stationary":
+                    W = stationary_terminal_weight(A[sl], B[sl], act, self.Q_lqr, self.R_lqr)
+                    self._lqr_terminal.append(W)
+                else:
+                    self._lqr_terminal.append(None)
+            except np.linalg.LinAlgError as exc:
+                raise ConfigError(
+                    f"mpc: no stationary terminal weight for the contact configuration "
+                    f"{ref.active[k[c]].astype(int).tolist()} ({exc})"
+                ) from None
+
+    # -- one solve ------------------------------------------------------------------------
+    def reset(self) -> None:
+        """Forget the previous solution and foothold offsets (the next solve starts cold)."""
+        self._last = None
+        self._landing = {}
+
+    @property
+    def last(self) -> MPCSolution | None:
+        return self._last
+
+    def solve(self, t: float, x_hat: np.ndarray, warm_start: bool = True) -> MPCSolution:
+        """Solve the horizon starting at time ``t`` [s] (rounded to the plan's knot grid) from
+        the measured state ``x_hat`` [9]. ``warm_start=False`` starts from the plan's window
+        instead of the shifted previous solution. Never raises for a numerical failure: the
+        returned solution's ``status`` and ``stale`` say what happened."""
+        t_start = time.perf_counter()
+        x_hat = np.asarray(x_hat, dtype=float)
+        if x_hat.shape != (9,):
+            raise ValueError(f"x_hat must have shape (9,), got {x_hat.shape}")
+        if not np.isfinite(t) or t < -_GRID_TOL:
+            raise ValueError(f"t must be finite and >= 0, got {t}")
+        k0 = int(round(t / self.reference.dt))
+        window = horizon_window(self.reference, k0, self.N)
+        positions = self._footholds(window, x_hat)
+        ocp = dataclasses.replace(
+            self._template,
+            active=window.active,
+            positions=positions,
+            orientations=window.orientations,
+            x_init=x_hat,
+            x_final=window.X_ref[-1],
+            X_ref=window.X_ref,
+            U_ref=window.U_ref,
+            terminal_weight=self._cost_terminal[self._config_ids[window.intervals[-1]]],
+        )
+        previous = self._last if warm_start else None
+        shifted = self._warm_start(ocp, window, previous)
+        try:
+            if not np.all(np.isfinite(x_hat)):
+                raise ValueError("the measured state is not finite")
+            sol = self._solve(ocp, window, shifted)
+        except (np.linalg.LinAlgError, ValueError, ArithmeticError, RuntimeError) as exc:
+            sol = self._stale(ocp, window, shifted, previous, f"solve failed: {exc}")
+        sol.solve_time_s = time.perf_counter() - t_start
+        self._times.append(sol.solve_time_s)
+        self._statuses.append(sol.status)
+        self._last = sol
+        return sol
+
+    def _solve(self, ocp: CentroidalOCP, window: Window, shifted: Trajectory) -> MPCSolution:
+        from ..stochastic import StochasticLinearizer
+
+        # the iterate starts at the measured state: its mismatch with the prediction is a
+        # defect of the first interval, which the SCP's merit function sees
+        guess = Trajectory(X=np.vstack([ocp.x_init, shifted.X[1:]]), U=shifted.U)
+        K0 = None
+        if self.stochastic:
+            K0 = self._gains(ocp, window, guess.X, guess.U)
+            linearizer = StochasticLinearizer(ocp, self.params, exact=self.exact, gains=K0)
+        else:
+            linearizer = linearize_nominal
+        res = solve_scp(
+            ocp,
+            guess,
+            self.scp_settings,
+            linearizer=linearizer,
+            lifted=self.exact,
+            layout=self._layout.rebind(ocp),
+            backend=self._backend,
+        )
+        accepted = any(h.accepted for h in res.history)
+        if res.status is ScpStatus.CONVERGED:
+            status = MPCStatus.CONVERGED
+        elif res.status is ScpStatus.MAX_ITERATIONS:
+            status = MPCStatus.ITERATION_BUDGET
+        else:
+            status = MPCStatus.FAILED
+        if status is MPCStatus.FAILED or not accepted:
+            # no new plan from the measured state: a stale solution, said so
+            return self._stale(ocp, window, shifted, self._last, res.message, res)
+        traj = res.trajectory
+        if self.stochastic:
+            K = K0
+            backoffs = res.stochastic["friction_backoffs"]
+            cov = res.stochastic["state_covariance"]
+        else:
+            lin = res.linearization
+            K = self._gains(ocp, window, traj.X, traj.U, lin.A, lin.B)
+            backoffs = np.zeros((self.N, ocp.n_feet, 5))
+            cov = None
+        return MPCSolution(
+            t=window.k0 * self.reference.dt,
+            knot=window.k0,
+            dt=self.reference.dt,
+            status=status,
+            stale=False,
+            iterations=res.iterations,
+            solve_time_s=0.0,
+            message=res.message,
+            X=traj.X,
+            U=traj.U,
+            K=K,
+            active=ocp.active,
+            positions=ocp.positions,
+            friction_backoffs=backoffs,
+            covariance=cov,
+            scp=res,
+            ocp=ocp,
+        )
+
+    def _gains(
+        self,
+        ocp: CentroidalOCP,
+        window: Window,
+        X: np.ndarray,
+        U: np.ndarray,
+        A: np.ndarray | None = None,
+        B: np.ndarray | None = None,
+    ) -> np.ndarray:
+        """The planner's TV-LQR gains [N, 3 n_f, 9] along ``(X, U)`` on this window."""
+        from ..stochastic import lqr_gains
+
+        if A is None or B is None:
+            A, B, _ = dynamics.jacobians(X[:-1], U, ocp.positions, ocp.mass, ocp.dt)
+        Qf = self._lqr_terminal[self._config_ids[window.intervals[-1]]]
+        return lqr_gains(A, B, ocp.active, self.Q_lqr, self.R_lqr, Qf)
+
+    def _warm_start(
+        self, ocp: CentroidalOCP, window: Window, previous: MPCSolution | None
+    ) -> Trajectory:
+        """The previous solution shifted to this window (its tail from the plan's forces), or
+        the plan's window if there is none to shift."""
+        mask = np.repeat(ocp.active, 3, axis=1)
+        s = None if previous is None else window.k0 - previous.knot
+        if s is None or s < 0 or s >= self.N or not np.all(np.isfinite(previous.X)):
+            X = window.X_ref.copy()
+            U = window.U_ref * mask
+            return Trajectory(X=X, U=U)
+        U = np.vstack([previous.U[s:], window.U_ref[self.N - s :]]) * mask
+        X = np.empty((self.N + 1, 9))
+        X[: self.N + 1 - s] = previous.X[s:]
+        for k in range(self.N - s, self.N):
+            X[k + 1] = dynamics.step(
+                X[k][None], U[k][None], ocp.positions[k][None], ocp.mass, ocp.dt, ocp.gravity
+            )[0]
+        return Trajectory(X=X, U=U)
+
+    def _stale(
+        self,
+        ocp: CentroidalOCP,
+        window: Window,
+        guess: Trajectory,
+        previous: MPCSolution | None,
+        message: str,
+        res: ScpResult | None = None,
+    ) -> MPCSolution:
+        """The warm start (previous solution shifted, or the plan's window), flagged stale."""
+        n_f = ocp.n_feet
+        K = np.zeros((self.N, 3 * n_f, 9))
+        backoffs = np.zeros((self.N, n_f, 5))
+        s = None if previous is None else window.k0 - previous.knot
+        if previous is not None and s is not None and 0 <= s < self.N:
+            K[: self.N - s] = previous.K[s:]
+            K[self.N - s :] = previous.K[-1]
+            backoffs[: self.N - s] = previous.friction_backoffs[s:]
+            backoffs[self.N - s :] = previous.friction_backoffs[-1]
+        K *= np.repeat(ocp.active, 3, axis=1)[:, :, None]
+        return MPCSolution(
+            t=window.k0 * self.reference.dt,
+            knot=window.k0,
+            dt=self.reference.dt,
+            status=MPCStatus.FAILED,
+            stale=True,
+            iterations=0 if res is None else res.iterations,
+            solve_time_s=0.0,
+            message=f"stale (previous solution shifted): {message}",
+            X=guess.X,
+            U=guess.U,
+            K=K,
+            active=ocp.active,
+            positions=ocp.positions,
+            friction_backoffs=backoffs,
+            covariance=None,
+            scp=res,
+            ocp=ocp,
+        )
+
+    # -- footholds --------------------------------------------------------------------------
+    def _footholds(self, window: Window, x_hat: np.ndarray) -> np.ndarray:
+        """The window's contact positions; with ``footholds: adapt`` the next touch-down of
+        every foot in swing moved by the capture-point rule, and feet that landed on a moved
+        foothold kept there until they lift off."""
+        positions = window.positions
+        if self.options.footholds != "adapt":
+            return positions
+        ref, k0 = self.reference, window.k0
+        m, g = ref.mass, float(ref.gravity[2])
+        for i in range(ref.n_feet):
+            if not window.active[0, i]:
+                v, v_ref = x_hat[3:6] / m, window.X_ref[0, 3:6] / m
+                height = float(x_hat[2] - window.positions[0, i, 2])
+                off = capture_point_offset(
+                    v, v_ref, height, g, self.options.foothold_gain, self.options.foothold_limit
+                )
+                positions, end = shift_next_touchdown(positions, window.active, i, off)
+                self._landing[i] = (off, k0 + end)
+            elif i in self._landing:
+                off, lift = self._landing[i]
+                if lift <= k0:
+                    del self._landing[i]
+                    continue
+                positions = positions.copy()
+                positions[: lift - k0, i, :2] += off
+        return positions
+
+    # -- statistics -------------------------------------------------------------------------
+    def statistics(self) -> dict[str, Any]:
+        """Solve-time statistics of every solve so far (:func:`solve_time_statistics`)."""
+        return solve_time_statistics(
+            self._times, self._statuses, self.options.period, self.options.mode
+        )
+
+
+def _on_grid(name: str, value: float, dt: float) -> int:
+    """``value / dt`` as an integer >= 1, else a ConfigError naming the field."""
+    n = value / dt
+    if abs(n - round(n)) > _GRID_TOL * max(n, 1.0) or round(n) < 1:
+        raise ConfigError(f"{name} must be a multiple of the plan's dt = {dt:g} s, got {value}")
+    return int(round(n))
