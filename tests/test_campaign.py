@@ -1,11 +1,13 @@
 """Monte Carlo campaigns: spec validation, crash-safe store, resume, executors, status.
 
-The campaigns here are tiny (one gait of 25 knots, flat ground, a few trials). They plan with the
-whole-body pipeline when it is installed and with synthetic standing plans otherwise.
+The campaigns here are tiny (one gait of 55 knots, flat ground, a few trials). They plan with the
+real pipeline (whole-body DDP warm start, SCP, DDP tracking); a few tests that are about failures
+use synthetic standing plans.
 """
 
 from __future__ import annotations
 
+import importlib.util
 import json
 import os
 import signal
@@ -37,10 +39,11 @@ from robust_centroidal.errors import ConfigError
 
 pytestmark = pytest.mark.integration
 
-#: A 25-knot trot (0.25 s): short trials.
-SHORT_GAIT = {"gait": {"n_steps": 1, "step_knots": 5, "support_knots": 5}}
-PLANNER_NAME = "default" if whole_body_available() else "synthetic"
-PLANNER = default_planner if whole_body_available() else synthetic_planner
+#: A 55-knot trot (0.55 s): short trials. (With 5 support knots instead of 15 the stochastic
+#: SCP is infeasible: its back-offs leave no room on so short a horizon.)
+SHORT_GAIT = {"gait": {"n_steps": 1, "step_knots": 5, "support_knots": 15}}
+PLANNER_NAME = "default"
+PLANNER = default_planner
 
 
 def tiny_spec(name: str = "tiny", trials: int = 2, **extra: object) -> dict:
@@ -107,6 +110,21 @@ def test_paper_spec_loads():
     assert len(spec.cells()) == 8
     json.dumps(spec.to_dict())
     assert spec.with_trials(5).trials == 5
+
+
+def test_whole_body_probe_finds_the_real_dependencies():
+    """The probe looks for what the whole-body stage imports (Crocoddyl, example-robot-data)."""
+    found = all(importlib.util.find_spec(m) for m in ("crocoddyl", "example_robot_data"))
+    assert whole_body_available() is found is True
+
+
+def _plan_meta(db: Path) -> dict[str, dict]:
+    metas = {}
+    for plan in campaign_status(db)["plans"]:
+        with np.load(db.parent / plan["path"]) as data:
+            metas[plan["planner"]] = json.loads(str(data["meta"]))
+            assert {"q", "v", "tau"} <= set(data.files)
+    return metas
 
 
 def test_trial_seeds_depend_on_base_and_index_only():
@@ -257,6 +275,9 @@ def test_executors_give_the_same_metrics(tmp_path):
     plan_paths = {str((db.parent / p["path"]).resolve()) for p in campaign_status(db)["plans"]}
     assert plan_paths <= set(_PLAN_CACHE), "plans are cached per process"
     reference = metrics_by_key(db, "serial")
+    for planner, meta in _plan_meta(db).items():  # planned by the real whole-body pipeline
+        assert meta["mode"] == planner and meta["status"] == "converged"
+        assert meta["wholebody"]["tracking"]["status"] == "converged"
 
     events = []
     spec["name"] = "local"

@@ -185,7 +185,7 @@ def _cmd_campaign(args: argparse.Namespace) -> int:
     print(
         f"campaign {summary.name}: {summary.ran} trials run ({summary.skipped} already done), "
         f"{c.get('ok', 0)} ok, {c.get('fell', 0)} fell, {c.get('error', 0)} error, "
-        f"{summary.wall_s:.1f} s"
+        f"{summary.wall_s:.1f} s{summary.retry_note()}"
     )
     print(format_status(campaign_status(args.out)))
     return EXIT_OK
@@ -196,20 +196,35 @@ def _add_report(sub: argparse._SubParsersAction) -> None:
         "report",
         help="figures and tables of a campaign database",
         description=(
-            "Write the paper's figures (force ratios of the plans, normalized cumulative "
-            "slippage and tracking cost of the trials), outcome counts, a summary table with "
-            "paired statistics (summary.md, summary.csv) and an index.md that ties them together."
+            "For one campaign of a database, write the paper's figures (force ratios of the "
+            "plans, normalized cumulative slippage and tracking cost of the trials), every "
+            "arm's (planner, controller) outcomes and mean metrics, a summary table comparing "
+            "two arms trial by trial with paired statistics (summary.md, summary.csv) and an "
+            "index.md that ties them together."
         ),
     )
     p.add_argument("db", type=Path, help="campaign database (results.sqlite)")
     p.add_argument("--out", type=Path, required=True, help="report folder")
+    p.add_argument("--campaign", help="campaign to report (default: the database's only one)")
+    p.add_argument(
+        "--baseline",
+        metavar="ARM",
+        help="baseline arm: a planner, or planner+controller (default: the spec's first)",
+    )
+    p.add_argument(
+        "--compare",
+        metavar="ARM",
+        help="arm compared with the baseline (default: the other one, when there are two)",
+    )
     p.set_defaults(func=_cmd_report)
 
 
 def _cmd_report(args: argparse.Namespace) -> int:
     from .report import build_report
 
-    index = build_report(args.db, args.out)
+    index = build_report(
+        args.db, args.out, campaign=args.campaign, baseline=args.baseline, compare=args.compare
+    )
     print((args.out / "summary.md").read_text(), end="")
     print(f"wrote {index}")
     return EXIT_OK
@@ -256,10 +271,10 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
     )
     print(
         f"campaign: {summary.ran} trials run, {summary.skipped} already done, "
-        f"{summary.wall_s:.1f} s"
+        f"{summary.wall_s:.1f} s{summary.retry_note()}"
     )
     print(format_status(campaign_status(db)))
-    index = build_report(db, args.out / "report")
+    index = build_report(db, args.out / "report", campaign=spec.name)
     print((args.out / "report" / "summary.md").read_text(), end="")
     print(f"report: {index}")
     return EXIT_OK

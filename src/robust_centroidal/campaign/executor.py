@@ -11,6 +11,12 @@ Each worker process loads a plan file once (:data:`_PLAN_CACHE`) and writes its 
 files itself (atomically, see :func:`~robust_centroidal.campaign.store.atomic_write`); with a
 remote Ray cluster, whose nodes may not share the file system, the results travel back and the
 main process writes the files.
+
+A local pool worker that dies (killed, out of memory, a crash in a native library) breaks its
+pool: :class:`LocalExecutor` starts a new pool, submits again the batches that had not started,
+and re-runs each batch that was running, once, alone in a process of its own; a batch whose
+process dies there too becomes error rows. The campaign goes on and reports how many trials were
+re-run (:attr:`LocalExecutor.retried_trials`).
 """
 
 from __future__ import annotations
@@ -22,8 +28,9 @@ import signal
 import sys
 import threading
 import time
-from collections.abc import Iterator, Mapping
-from concurrent.futures import Future, ProcessPoolExecutor, as_completed
+from collections import deque
+from collections.abc import Callable, Iterator, Mapping
+from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -48,6 +55,10 @@ PARENT_POLL_S = 1.0
 
 #: Plans loaded by this process, by plan file path or config hash.
 _PLAN_CACHE: dict[str, Any] = {}
+#: In a pool worker: where it reports the number of each task it starts (see LocalExecutor).
+_STARTED: Any = None
+
+log = logging.getLogger(__name__)
 
 
 @dataclass(frozen=True)
@@ -201,11 +212,25 @@ def _watch_parent(parent_pid: int) -> None:
             os._exit(1)
 
 
-def init_worker(parent_pid: int) -> None:
-    """Pool worker initializer: ignore Ctrl-C (the parent stops the pool), watch the parent."""
+def init_worker(parent_pid: int, started: Any = None) -> None:
+    """Pool worker initializer: ignore Ctrl-C (the parent stops the pool), watch the parent;
+    ``started``: a queue that gets the number of every task this worker starts."""
+    global _STARTED
+    _STARTED = started
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     threading.Thread(target=_watch_parent, args=(parent_pid,), daemon=True).start()
     quiet_import_pybullet()
+
+
+#: What a pool runs on each task (the default: :func:`run_batch`).
+BatchFunction = Callable[[BatchTask], BatchOutcome]
+
+
+def _pool_task(batch: BatchFunction, number: int, task: BatchTask) -> BatchOutcome:
+    """Run one task in a pool worker, after telling the parent that task ``number`` started."""
+    if _STARTED is not None:
+        _STARTED.put(number)
+    return batch(task)
 
 
 class Executor(Protocol):
@@ -214,6 +239,9 @@ class Executor(Protocol):
     name: str
     workers: int
     workers_write_series: bool
+    #: Trials re-run because the process running them died, and pool restarts.
+    retried_trials: int
+    restarts: int
 
     def submit(self, task: BatchTask, plan_arrays: Mapping[str, Any]) -> None: ...
 
@@ -243,6 +271,8 @@ class SerialExecutor:
     name = "serial"
     workers = 1
     workers_write_series = True
+    retried_trials = 0
+    restarts = 0
 
     def __init__(self) -> None:
         self._queue: list[BatchTask] = []
@@ -261,50 +291,180 @@ class SerialExecutor:
         self._queue.clear()
 
 
+class _StartLog:
+    """The numbers of the tasks a pool's workers started, read from their queue by a thread of
+    this process (so that the queue's pipe never fills while the main thread is busy)."""
+
+    def __init__(self, ctx: Any) -> None:
+        self.queue = ctx.SimpleQueue()
+        self._numbers: set[int] = set()
+        self._lock = threading.Lock()
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._read, daemon=True)
+        self._thread.start()
+
+    def _read(self) -> None:
+        while not self._stop.is_set():
+            if self.queue.empty():
+                self._stop.wait(0.05)
+                continue
+            number = self.queue.get()
+            with self._lock:
+                self._numbers.add(number)
+
+    def discard(self, number: int) -> None:
+        with self._lock:
+            self._numbers.discard(number)
+
+    def stop(self) -> set[int]:
+        """Stop reading (call once the pool's workers are gone); every number still logged."""
+        self._stop.set()
+        self._thread.join()
+        while not self.queue.empty():
+            self._numbers.add(self.queue.get())
+        self.queue.close()
+        return self._numbers
+
+
 class LocalExecutor:
-    """A ``ProcessPoolExecutor`` of ``workers`` spawned processes."""
+    """A ``ProcessPoolExecutor`` of ``workers`` spawned processes that survives a dead worker.
+
+    When a worker dies its pool breaks and every unfinished future fails. The executor then
+    starts a new pool and submits again the tasks that had not started (each worker logs the
+    task it starts); the tasks that had started (the dead worker's, and those of the workers
+    the broken pool stopped) are re-run once each, one at a time in a separate one-process
+    pool, so that a death there is that task's own: its trials become error outcomes.
+
+    Args:
+        workers: worker processes.
+        batch: the function run on each task (default :func:`run_batch`; a module-level
+            function, since it is sent to spawned processes).
+    """
 
     name = "local"
     workers_write_series = True
 
-    def __init__(self, workers: int) -> None:
+    def __init__(self, workers: int, batch: BatchFunction = run_batch) -> None:
         self.workers = workers
+        self.retried_trials = 0
+        self.restarts = 0
+        self._batch = batch
+        self._ctx = multiprocessing.get_context("spawn")
         self._env = _ThreadEnv()
-        self._pool = ProcessPoolExecutor(
+        self._submitted = 0
+        self._tasks: dict[int, BatchTask] = {}  # unfinished tasks by number
+        self._pending: dict[Future, int] = {}
+        self._pool, self._starts = self._new_pool(workers)
+        self._retry_queue: deque[int] = deque()
+        self._retry_pool: ProcessPoolExecutor | None = None
+        self._retry: tuple[Future, int] | None = None
+
+    def _new_pool(self, workers: int, log_starts: bool = True) -> tuple[ProcessPoolExecutor, Any]:
+        starts = _StartLog(self._ctx) if log_starts else None
+        pool = ProcessPoolExecutor(
             max_workers=workers,
-            mp_context=multiprocessing.get_context("spawn"),
+            mp_context=self._ctx,
             initializer=init_worker,
-            initargs=(os.getpid(),),
+            initargs=(os.getpid(), starts.queue if starts else None),
         )
-        self._pending: dict[Future, BatchTask] = {}
+        return pool, starts
 
     def submit(self, task: BatchTask, plan_arrays: Mapping[str, Any]) -> None:
-        self._pending[self._pool.submit(run_batch, task)] = task
+        number = self._submitted
+        self._submitted += 1
+        self._tasks[number] = task
+        self._submit(number)
+
+    def _submit(self, number: int) -> None:
+        future = self._pool.submit(_pool_task, self._batch, number, self._tasks[number])
+        self._pending[future] = number
+
+    def _start_retry(self) -> None:
+        """Submit the next task to re-run, when none is running."""
+        if self._retry is not None or not self._retry_queue:
+            return
+        if self._retry_pool is None:
+            self._retry_pool, _ = self._new_pool(1, log_starts=False)
+        number = self._retry_queue.popleft()
+        future = self._retry_pool.submit(_pool_task, self._batch, number, self._tasks[number])
+        self._retry = (future, number)
 
     def completed(self, block: bool) -> Iterator[BatchOutcome]:
-        futures = (
-            as_completed(list(self._pending))
-            if block
-            else [f for f in list(self._pending) if f.done()]
-        )
-        for future in futures:
-            task = self._pending.pop(future)
-            yield self._outcome(future, task)
+        while self._pending or self._retry is not None or self._retry_queue:
+            self._start_retry()
+            futures = list(self._pending)
+            if self._retry is not None:
+                futures.append(self._retry[0])
+            done = [f for f in futures if f.done()]
+            if not done:
+                if not block:
+                    return
+                done = list(wait(futures, return_when=FIRST_COMPLETED).done)
+            for future in done:
+                yield from self._collect(future)
 
-    @staticmethod
-    def _outcome(future: Future, task: BatchTask) -> BatchOutcome:
+    def _collect(self, future: Future) -> Iterator[BatchOutcome]:
+        if self._retry is not None and future is self._retry[0]:
+            number = self._retry[1]
+            self._retry = None
+            yield self._retried_outcome(future, self._tasks.pop(number))
+            return
+        if future not in self._pending:  # already handled by a restart
+            return
+        number = self._pending[future]
+        try:
+            outcome = future.result()
+        except BrokenProcessPool:
+            self._restart()
+            return
+        except Exception as exc:
+            outcome = failed_batch(self._tasks[number], exc, prefix="task failed: ")
+        del self._pending[future]
+        self._starts.discard(number)
+        del self._tasks[number]
+        yield outcome
+
+    def _retried_outcome(self, future: Future, task: BatchTask) -> BatchOutcome:
         try:
             return future.result()
         except BrokenProcessPool as exc:
-            raise CampaignError(
-                f"a worker process died ({describe_error(exc)}); the trials finished so far are "
-                "stored: run the campaign again with resume to complete it"
-            ) from None
+            self._retry_pool.shutdown(wait=True, cancel_futures=True)
+            self._retry_pool = None
+            log.warning("a worker process died twice running a batch: its trials are errors")
+            return failed_batch(task, exc, prefix="worker process died twice running this batch: ")
         except Exception as exc:
             return failed_batch(task, exc, prefix="task failed: ")
 
+    def _restart(self) -> None:
+        """Replace the broken pool; submit again the tasks that had not started, queue the others
+        for a re-run."""
+        self._pool.shutdown(wait=True, cancel_futures=True)
+        started = self._starts.stop()
+        self._pool, self._starts = self._new_pool(self.workers)
+        self.restarts += 1
+        lost = []
+        for future, number in list(self._pending.items()):
+            if future.done() and not future.cancelled() and future.exception() is None:
+                continue  # finished before the break: collected as usual
+            del self._pending[future]
+            if number in started:
+                lost.append(number)
+            else:
+                self._submit(number)
+        self._retry_queue.extend(lost)
+        trials = sum(len(self._tasks[n].trials) for n in lost)
+        self.retried_trials += trials
+        log.warning(
+            "a worker process died: pool restarted, %d batch(es) (%d trials) to re-run",
+            len(lost),
+            trials,
+        )
+
     def close(self) -> None:
         self._pool.shutdown(wait=True, cancel_futures=True)
+        self._starts.stop()
+        if self._retry_pool is not None:
+            self._retry_pool.shutdown(wait=True, cancel_futures=True)
         self._env.restore()
 
 
@@ -312,6 +472,8 @@ class RayExecutor:
     """Ray remote tasks, on a running cluster (``address``) or a local one started here."""
 
     name = "ray"
+    retried_trials = 0  # Ray re-runs a task whose worker died itself (max_retries)
+    restarts = 0
 
     def __init__(self, workers: int, address: str | None) -> None:
         try:

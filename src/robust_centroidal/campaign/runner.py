@@ -91,10 +91,14 @@ def synthetic_planner(config: PlannerConfig, mode: str, n_intervals: int | None 
 
 
 def whole_body_available() -> bool:
-    """Whether ``plan_motion(..., whole_body=True)`` has its whole-body stage installed."""
-    import importlib.util
-
-    return importlib.util.find_spec("robust_centroidal.wholebody_stage") is not None
+    """Whether ``plan_motion(..., whole_body=True)`` can run: Crocoddyl (the DDP solver) and
+    example-robot-data (the robot models) import."""
+    try:
+        import crocoddyl  # noqa: F401
+        import example_robot_data  # noqa: F401
+    except ImportError:
+        return False
+    return True
 
 
 def planner_id(planner: Planner) -> str:
@@ -183,6 +187,8 @@ class CampaignSummary:
         plans: the plan of each (gait, planner) (``planned``: made in this call).
         planning_s: time spent planning; wall_s: the whole call; trial_runtime_s: the sum of the
             trials' own run times (in their workers).
+        retried: trials re-run because the worker process running them died; restarts: worker
+            pools restarted after such a death (local executor).
     """
 
     name: str
@@ -198,6 +204,8 @@ class CampaignSummary:
     wall_s: float
     trial_runtime_s: float
     batch_sizes: tuple[int, ...] = ()
+    retried: int = 0
+    restarts: int = 0
 
     def describe(self) -> str:
         """One line for a terminal."""
@@ -206,6 +214,16 @@ class CampaignSummary:
             f"campaign {self.name}: {self.ran} trials run ({c['ok']} ok, {c['fell']} fell, "
             f"{c['error']} error), {self.skipped} already stored; {self.wall_s:.1f} s "
             f"({self.planning_s:.1f} s planning) with {self.executor} x {self.workers}"
+            f"{self.retry_note()}"
+        )
+
+    def retry_note(self) -> str:
+        """``'; a worker died: ...'`` when a worker process died, else ``''``."""
+        if not self.restarts:
+            return ""
+        return (
+            f"; a worker process died {self.restarts} time(s): pool restarted, "
+            f"{self.retried} trial(s) retried"
         )
 
 
@@ -574,4 +592,6 @@ def _summary(run: _Run, executor: str, workers: int, wall_s: float) -> CampaignS
         wall_s=wall_s,
         trial_runtime_s=run.runtime_s,
         batch_sizes=tuple(run.batch_sizes),
+        retried=run.executor.retried_trials,
+        restarts=run.executor.restarts,
     )
