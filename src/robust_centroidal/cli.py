@@ -343,6 +343,65 @@ def _cmd_check(args: argparse.Namespace) -> int:
     return EXIT_RISK_EXCEEDED if cal.exceeded.any() else EXIT_OK
 
 
+def _add_view(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "view",
+        help="3-D view of a plan or trial file (meshcat): one offline HTML page, or live",
+        description=(
+            "Show a plan file (whole-body motion, contact forces, friction and backed-off "
+            "pyramids, CoM path and covariance ellipsoids) or a trial file (measured motion, "
+            "forces, push, debris, slipping feet; with --plan, overlaid on the planned motion) "
+            "in 3-D with meshcat, animated at real time. Without --html or --open it writes "
+            "FILE with the suffix .html."
+        ),
+    )
+    p.add_argument("file", type=Path, help="plan file (plan --out) or trial file (simulate --out)")
+    p.add_argument("--html", type=Path, help="write one self-contained HTML page (works offline)")
+    p.add_argument(
+        "--open", action="store_true", help="serve the scene live in meshcat until Ctrl-C"
+    )
+    p.add_argument("--plan", type=Path, help="for a trial: the plan file it tracked (overlaid)")
+    p.add_argument(
+        "--robot", help="for a trial without --plan: example-robot-data name (default: solo12)"
+    )
+    p.set_defaults(func=_cmd_view)
+
+
+def _cmd_view(args: argparse.Namespace) -> int:
+    from .errors import ConfigError
+    from .io import load_plan
+    from .viewer import TrialData, build_plan_scene, build_trial_scene, load_viewable
+
+    source = load_viewable(args.file)
+    if isinstance(source, TrialData):
+        plan = load_plan(args.plan) if args.plan else None
+        scene = build_trial_scene(source, plan=plan, robot=args.robot)
+    else:
+        if args.plan or args.robot:
+            raise ConfigError(f"--plan and --robot apply to trial files; {args.file} is a plan")
+        scene = build_plan_scene(source)
+    html = args.html
+    if html is None and not args.open:
+        html = args.file.with_suffix(".html")
+    if html is not None:
+        from .viewer import export_html
+
+        path = export_html(scene, html)
+        print(f"wrote {path} ({path.stat().st_size / 1e6:.1f} MB, {scene.n_frames} frames)")
+    if args.open:
+        import time
+        import webbrowser
+
+        from .viewer import serve
+
+        vis = serve(scene)
+        print(f"serving {scene.title} at {vis.url()} (Ctrl-C to stop)")
+        webbrowser.open(vis.url(), new=2)
+        while True:
+            time.sleep(3600)
+    return EXIT_OK
+
+
 def build_parser() -> argparse.ArgumentParser:
     from . import __version__
 
@@ -362,6 +421,7 @@ def build_parser() -> argparse.ArgumentParser:
     _add_report(sub)
     _add_reproduce(sub)
     _add_check(sub)
+    _add_view(sub)
     return parser
 
 
