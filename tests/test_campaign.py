@@ -134,13 +134,18 @@ def test_trial_seeds_depend_on_base_and_index_only():
     assert trial_seed(4, 0) != trial_seed(3, 0)
 
 
+def _overrides(overrides: dict) -> dict:
+    """A spec change: one stochastic planner with these config overrides."""
+    return {"planners": [{"name": "custom", "mode": "stochastic", "overrides": overrides}]}
+
+
 @pytest.mark.parametrize(
     ("change", "message"),
     [
-        ({"trials": 0}, "campaign.trials must be >= 1, got 0"),
+        ({"trials": 0}, "campaign.trials must be an integer >= 1, got 0"),
         ({"seed": -1}, "campaign.seed must be"),
-        ({"scenarios": ["rocky"]}, "campaign.scenarios[0] must be one of flat, debris"),
-        ({"planners": ["robust"]}, "campaign.planners[0].mode must be one of nominal, stochastic"),
+        ({"scenarios": ["rocky"]}, "campaign.scenarios[0] must be one of ['flat', 'debris']"),
+        ({"planners": ["robust"]}, "campaign.planners[0].mode must be one of ['nominal', 'sto"),
         ({"planners": [{"name": "a", "mode": "nominal", "extra": 1}]}, "unknown key(s)"),
         (
             {"planners": [{"name": "a", "mode": "nominal", "overrides": {"cost": {"com": -1}}}]},
@@ -151,11 +156,20 @@ def test_trial_seeds_depend_on_base_and_index_only():
         ({"simulation": {"push_sigma": -1.0}}, "scenario.push_sigma must be in"),
         ({"simulation": {"gravity": 1.0}}, "unknown key(s) in campaign.simulation: gravity"),
         ({"batch_size": 0}, "campaign.batch_size must be"),
-        ({"workerz": 2}, "unknown campaign key(s): workerz"),
+        ({"workerz": 2}, "unknown key(s) in campaign: workerz"),
         ({"name": "a b"}, "campaign.name must be a name"),
+        # every section of a planner's overrides is validated when the spec loads
+        (_overrides({"uncertainty": {"friction_rsk": 0.1}}), "uncertainty: friction_rsk; valid"),
+        (_overrides({"uncertainty": {"friction_risk": 0.7}}), "friction_risk must be in (0, 0.5)"),
+        (_overrides({"wholebody": {"rounds": 0}}), "wholebody.rounds must be an integer in"),
+        (_overrides({"wholebody": {"settings": {"sovler": "fddp"}}}), "wholebody.settings: sovler"),
+        (_overrides({"wholebody": {"weights": {"swing_foot": -1}}}), "swing_foot must be >= 0"),
+        (_overrides({"simulation": {"fricton": 0.3}}), "unknown key(s) in simulation: fricton"),
+        (_overrides({"simulation": {"debris": {"kp": -1}}}), "simulation: scenario.kp must be in"),
     ],
 )
 def test_bad_spec_field_fails_before_any_work(tmp_path, change, message):
+    """Nothing is written: the spec (every planner config, every scenario) is checked first."""
     db = tmp_path / "bad.sqlite"
     with pytest.raises(ConfigError) as info:
         run_campaign(tiny_spec(**change), db, executor="serial", progress=False)

@@ -29,10 +29,13 @@ def test_shipped_configs_load():
     [
         ({"constraints": {"mu": -0.3}}, r"constraints.mu must be > 0, got -0.3"),
         ({"cost": {"com": -1}}, r"cost.com must be >= 0, got -1"),
-        ({"cost": {"comm": 1.0}}, r"unknown key\(s\) in 'cost': comm; valid keys: com, "),
-        ({"gaits": {}}, r"unknown config section\(s\): gaits; valid sections:"),
+        ({"cost": {"comm": 1.0}}, r"unknown key\(s\) in cost: comm; valid keys: com, "),
+        ({"gaits": {}}, r"unknown section\(s\) in config: gaits; valid sections:"),
         ({"scp": {"qp": {"solver": "cplex"}}}, r"scp.qp.solver must be one of"),
-        ({"scp": {"max_iterations": 0}}, r"scp.max_iterations must be in \[1, 10000\], got 0"),
+        (
+            {"scp": {"max_iterations": 0}},
+            r"scp.max_iterations must be an integer in \[1, 10000\], got 0",
+        ),
         ({"gait": {"n_steps": 1.5}}, r"gait.n_steps must be an integer >= 1"),
         ({"constraints": {"reach": [1, 1]}}, r"constraints.reach must have 3 entries"),
         ({"cost": {"com": "lots"}}, r"cost.com must be a finite number, got 'lots'"),

@@ -75,7 +75,7 @@ def test_swing_curves_are_smooth(solo12):
     [
         ("type", "gallop", "gait.type must be one of"),
         ("step_knots", 0, "gait.step_knots must be an integer >= 1"),
-        ("dt", -0.01, r"gait.dt must be in \[1e-4, 0.1\] s, got -0.01"),
+        ("dt", -0.01, r"gait.dt must be in \[0.0001, 0.1\] s, got -0.01"),
         ("step_height", 2.0, "gait.step_height"),
     ],
 )

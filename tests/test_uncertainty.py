@@ -146,7 +146,7 @@ def test_from_dict_round_trip_and_shapes() -> None:
         ({"lqr_r": 0.0}, "uncertainty.lqr_r entries must be finite and > 0"),
         ({"backoff_gradient": "auto"}, r"backoff_gradient must be one of \['exact', 'frozen'\]"),
         ({"lqr_terminal": "riccati"}, r"lqr_terminal must be one of \['stage', 'stationary'\]"),
-        ({"sigma": 1.0}, r"unknown key\(s\) \['sigma'\] in uncertainty; valid keys: \['sigma_w'"),
+        ({"sigma": 1.0}, r"unknown key\(s\) in uncertainty: sigma; valid keys: sigma_w"),
     ],
 )
 def test_validation_errors(d: dict, message: str) -> None:

@@ -107,7 +107,9 @@ def test_yaml_exponent_string_is_a_number() -> None:
 
 
 def test_unknown_weight_key_lists_valid_ones() -> None:
-    with pytest.raises(ConfigError, match=r"unknown key\(s\) \['swing'\].*valid keys:.*swing_foot"):
+    with pytest.raises(
+        ConfigError, match=r"unknown key\(s\) in wholebody.weights: swing; valid keys:.*swing_foot"
+    ):
         WholeBodyWeights.from_dict({"swing": 1.0})
 
 

@@ -21,7 +21,7 @@ from typing import Protocol
 import numpy as np
 import scipy.sparse as sp
 
-from .errors import ConfigError
+from .validation import Choice, Integer, Number, Section, check_choice, setting
 
 
 class QpStatus(enum.Enum):
@@ -70,34 +70,28 @@ class QpResult:
     solve_time_s: float
 
 
+#: PIQP's KKT factorizations (``QpSettings.kkt_solver``).
+KKT_SOLVERS = ("auto", "sparse_multistage", "sparse_ldlt")
+
+
+def _backend_name(name: str, value: object) -> object:
+    return check_choice(name, value, sorted(BACKENDS))  # BACKENDS: defined with the backends
+
+
 @dataclass(frozen=True)
-class QpSettings:
+class QpSettings(Section):
     """Solver accuracy and limits (config section ``scp.qp``)."""
 
-    solver: str = "piqp"
-    eps_abs: float = 1e-9
-    eps_rel: float = 1e-10
-    max_iter: int = 200
+    section = "scp.qp"
+
+    solver: str = setting("piqp", _backend_name)
+    eps_abs: float = setting(1e-9, Number(0.0, 1.0, lo_open=True, hi_open=True))
+    eps_rel: float = setting(1e-10, Number(0.0, 1.0, lo_open=True, hi_open=True))
+    max_iter: int = setting(200, Integer(1))
     #: PIQP's KKT factorization: ``sparse_multistage`` exploits the stage-wise (block-banded)
     #: variable order of the SCP subproblem; ``sparse_ldlt`` is the general sparse LDL'; ``auto``
     #: takes multistage for problems with large stages (the lifted covariance variables) only.
-    kkt_solver: str = "auto"
-
-    def __post_init__(self) -> None:
-        if self.kkt_solver not in KKT_SOLVERS:
-            raise ConfigError(
-                f"scp.qp.kkt_solver must be one of {list(KKT_SOLVERS)}, got {self.kkt_solver!r}"
-            )
-        if self.solver not in BACKENDS:
-            raise ConfigError(
-                f"scp.qp.solver must be one of {sorted(BACKENDS)}, got {self.solver!r}"
-            )
-        for name in ("eps_abs", "eps_rel"):
-            v = getattr(self, name)
-            if not 0 < v < 1:
-                raise ConfigError(f"scp.qp.{name} must be in (0, 1), got {v}")
-        if self.max_iter < 1:
-            raise ConfigError(f"scp.qp.max_iter must be >= 1, got {self.max_iter}")
+    kkt_solver: str = setting("auto", Choice(KKT_SOLVERS))
 
 
 class QpBackend(Protocol):
@@ -263,7 +257,6 @@ class ClarabelBackend:
         return QpResult(QpStatus.SOLVED, np.array(sol.x), y, z, z_box, iters, elapsed)
 
 
-KKT_SOLVERS = ("auto", "sparse_multistage", "sparse_ldlt")
 BACKENDS: dict[str, type] = {"piqp": PiqpBackend, "clarabel": ClarabelBackend}
 
 

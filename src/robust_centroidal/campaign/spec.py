@@ -27,16 +27,25 @@ from __future__ import annotations
 import dataclasses
 import re
 from collections.abc import Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from ..config import PlannerConfig, check_int, config_from_dict, load_config, read_yaml
+from ..config import PlannerConfig, config_from_dict, load_config, read_yaml
 from ..errors import ConfigError, RobustCentroidalError
-from ..sim.scenario import SCENARIO_NAMES, ScenarioConfig, scenario_for
+from ..sim.scenario import SCENARIO_NAMES, ScenarioConfig, check_overrides, with_overrides
+from ..validation import (
+    Choice,
+    Integer,
+    OrNone,
+    Section,
+    check_keys,
+    check_mapping,
+    setting,
+)
 
 PLANNER_MODES = ("nominal", "stochastic")
 SPEC_KEYS = (
@@ -72,7 +81,7 @@ class PlannerSpec:
 
     name: str
     mode: str
-    overrides: Mapping[str, Any] = field(default_factory=dict)
+    overrides: Mapping[str, Any] = dataclasses.field(default_factory=dict)
 
     def to_dict(self) -> dict[str, Any]:
         return {"name": self.name, "mode": self.mode, "overrides": _plain(self.overrides)}
@@ -91,19 +100,66 @@ class GaitSpec:
         return self.config.gait.type
 
 
-@dataclass(frozen=True)
-class CampaignSpec:
-    """A validated campaign (see the module docstring for the fields)."""
+def _check_name(field_name: str, value: Any) -> str:
+    if not isinstance(value, str) or not _NAME_RE.match(value):
+        raise ConfigError(
+            f"{field_name} must be a name of letters, digits, '_', '.' or '-', got {value!r}"
+        )
+    return value
 
-    name: str
-    gaits: tuple[GaitSpec, ...]
-    planners: tuple[PlannerSpec, ...]
-    scenarios: tuple[str, ...] = ("flat", "debris")
-    trials: int = 100
-    seed: int = 0
-    simulation: Mapping[str, Any] = field(default_factory=dict)
-    batch_size: int | None = None
-    workers: int | None = None
+
+def _check_list(field_name: str, value: Any) -> list[Any]:
+    if isinstance(value, str) or not isinstance(value, list | tuple) or not value:
+        raise ConfigError(f"{field_name} must be a non-empty list, got {value!r}")
+    return list(value)
+
+
+def _check_unique(field_name: str, names: list[str]) -> None:
+    seen: set[str] = set()
+    for name in names:
+        if name in seen:
+            raise ConfigError(f"{field_name} has the name {name!r} twice: names must be unique")
+        seen.add(name)
+
+
+def _scenario_names(field_name: str, value: Any) -> tuple[str, ...]:
+    names = _check_list(field_name, value)
+    for i, name in enumerate(names):
+        Choice(SCENARIO_NAMES)(f"{field_name}[{i}]", name)
+    _check_unique(field_name, names)
+    return tuple(names)
+
+
+@dataclass(frozen=True)
+class CampaignSpec(Section):
+    """A validated campaign (see the module docstring for the fields).
+
+    On construction every field is checked, and every planner config (overrides applied) and
+    every scenario (simulation overrides applied) is built once, so that a bad value fails
+    before any work starts.
+    """
+
+    section = "campaign"
+
+    name: str = setting(rule=_check_name)
+    gaits: tuple[GaitSpec, ...] = setting(rule=lambda n, v: tuple(_check_list(n, v)))
+    planners: tuple[PlannerSpec, ...] = setting(rule=lambda n, v: tuple(_check_list(n, v)))
+    scenarios: tuple[str, ...] = setting(SCENARIO_NAMES, _scenario_names)
+    trials: int = setting(100, Integer(1))
+    seed: int = setting(0, Integer(0, 2**63 - 1))
+    simulation: Mapping[str, Any] = setting(
+        rule=lambda n, v: _plain(check_mapping(n, v)), factory=dict
+    )
+    batch_size: int | None = setting(None, OrNone(Integer(1, MAX_BATCH)))
+    workers: int | None = setting(None, OrNone(Integer(1, MAX_WORKERS)))
+
+    def check(self) -> None:
+        _check_unique("campaign.gaits", [g.name for g in self.gaits])
+        _check_unique("campaign.planners", [p.name for p in self.planners])
+        for gait in self.gaits:
+            check_overrides(gait.gait_type, self.simulation, "campaign.simulation")
+            for planner in self.planners:
+                self.planner_config(gait, planner)
 
     def planner_config(self, gait: GaitSpec, planner: PlannerSpec) -> PlannerConfig:
         """The gait's config with the planner's overrides applied."""
@@ -111,7 +167,7 @@ class CampaignSpec:
 
     def scenario(self, gait: GaitSpec, name: str) -> ScenarioConfig:
         """The paper scenario ``name`` for the gait, with the spec's simulation overrides."""
-        return build_scenario(gait.gait_type, name, self.simulation)
+        return with_overrides(gait.gait_type, name, self.simulation, "campaign.simulation")
 
     def cells(self) -> list[tuple[GaitSpec, PlannerSpec, str]]:
         """Every (gait, planner, scenario) combination, in spec order."""
@@ -121,7 +177,7 @@ class CampaignSpec:
         """Copy with another trial count per cell (``None``: unchanged)."""
         if trials is None:
             return self
-        return dataclasses.replace(self, trials=check_int("campaign.trials", trials, 1))
+        return dataclasses.replace(self, trials=trials)
 
     def fingerprint(self) -> dict[str, Any]:
         """What identifies the campaign's results: everything but trials, batches and workers."""
@@ -177,38 +233,6 @@ def apply_overrides(
         raise ConfigError(f"campaign.planners: {where} overrides: {exc}") from None
 
 
-def build_scenario(gait_type: str, name: str, simulation: Mapping[str, Any]) -> ScenarioConfig:
-    """Paper scenario ``name`` of a gait type with the common and per-scenario overrides."""
-    common = {k: v for k, v in simulation.items() if k not in SCENARIO_NAMES}
-    changes = {**common, **dict(simulation.get(name) or {})}
-    try:
-        return scenario_for(gait_type, name).with_(**changes)
-    except ConfigError as exc:
-        raise ConfigError(f"campaign.simulation: {exc}") from None
-
-
-def _check_name(field_name: str, value: Any) -> str:
-    if not isinstance(value, str) or not _NAME_RE.match(value):
-        raise ConfigError(
-            f"{field_name} must be a name of letters, digits, '_', '.' or '-', got {value!r}"
-        )
-    return value
-
-
-def _check_list(field_name: str, value: Any) -> list[Any]:
-    if isinstance(value, str) or not isinstance(value, list | tuple) or not value:
-        raise ConfigError(f"{field_name} must be a non-empty list, got {value!r}")
-    return list(value)
-
-
-def _check_unique(field_name: str, names: list[str]) -> None:
-    seen: set[str] = set()
-    for name in names:
-        if name in seen:
-            raise ConfigError(f"{field_name} has the name {name!r} twice: names must be unique")
-        seen.add(name)
-
-
 def _resolve_source(source: str, base_dir: Path | None) -> str:
     """A relative YAML path is taken relative to the spec file when it exists there."""
     path = Path(source)
@@ -232,7 +256,6 @@ def _parse_gaits(value: Any, base_dir: Path | None) -> tuple[GaitSpec, ...]:
             raise ConfigError(f"{where}: {exc}") from None
         _check_name(f"{where} (config name)", config.name)
         gaits.append(GaitSpec(name=config.name, source=source, config=config))
-    _check_unique("campaign.gaits", [g.name for g in gaits])
     return tuple(gaits)
 
 
@@ -245,63 +268,16 @@ def _parse_planner(i: int, item: Any) -> PlannerSpec:
             f"{where} must be one of {', '.join(PLANNER_MODES)} or a mapping with keys "
             f"{', '.join(PLANNER_KEYS)}, got {item!r}"
         )
-    unknown = sorted(set(map(str, item)) - set(PLANNER_KEYS))
-    if unknown:
-        raise ConfigError(
-            f"unknown key(s) in {where}: {', '.join(unknown)}; "
-            f"valid keys: {', '.join(PLANNER_KEYS)}"
-        )
-    mode = item.get("mode", item.get("name"))
-    if mode not in PLANNER_MODES:
-        raise ConfigError(f"{where}.mode must be one of {', '.join(PLANNER_MODES)}, got {mode!r}")
+    check_keys(item, PLANNER_KEYS, where)
+    mode = Choice(PLANNER_MODES)(f"{where}.mode", item.get("mode", item.get("name")))
     name = _check_name(f"{where}.name", item.get("name", mode))
-    overrides = item.get("overrides") or {}
-    if not isinstance(overrides, Mapping):
-        raise ConfigError(f"{where}.overrides must be a mapping of config sections")
+    overrides = check_mapping(f"{where}.overrides", item.get("overrides") or {})
     return PlannerSpec(name=name, mode=mode, overrides=dict(overrides))
 
 
 def _parse_planners(value: Any) -> tuple[PlannerSpec, ...]:
-    planners = [_parse_planner(i, p) for i, p in enumerate(_check_list("campaign.planners", value))]
-    _check_unique("campaign.planners", [p.name for p in planners])
-    return tuple(planners)
-
-
-def _parse_scenarios(value: Any) -> tuple[str, ...]:
-    names = _check_list("campaign.scenarios", value)
-    for i, name in enumerate(names):
-        if name not in SCENARIO_NAMES:
-            raise ConfigError(
-                f"campaign.scenarios[{i}] must be one of {', '.join(SCENARIO_NAMES)}, got {name!r}"
-            )
-    _check_unique("campaign.scenarios", names)
-    return tuple(names)
-
-
-def _parse_simulation(value: Any) -> dict[str, Any]:
-    if value is None:
-        return {}
-    if not isinstance(value, Mapping):
-        raise ConfigError(f"campaign.simulation must be a mapping, got {type(value).__name__}")
-    fields = [f.name for f in dataclasses.fields(ScenarioConfig) if f.name != "name"]
-    valid = (*fields, *SCENARIO_NAMES)
-    for key, sub in value.items():
-        if key in SCENARIO_NAMES:
-            if not isinstance(sub, Mapping):
-                raise ConfigError(f"campaign.simulation.{key} must be a mapping of scenario fields")
-            bad = [f"{key}.{k}" for k in sub if k not in fields]
-        else:
-            bad = [] if key in fields else [str(key)]
-        if bad:
-            raise ConfigError(
-                f"unknown key(s) in campaign.simulation: {', '.join(bad)}; "
-                f"valid keys: {', '.join(valid)}"
-            )
-    return _plain(value)
-
-
-def _optional_int(field_name: str, value: Any, hi: int) -> int | None:
-    return None if value is None else check_int(field_name, value, 1, hi)
+    items = _check_list("campaign.planners", value)
+    return tuple(_parse_planner(i, p) for i, p in enumerate(items))
 
 
 def spec_from_dict(data: Any, base_dir: str | Path | None = None) -> CampaignSpec:
@@ -310,39 +286,23 @@ def spec_from_dict(data: Any, base_dir: str | Path | None = None) -> CampaignSpe
     Raises:
         ConfigError: a missing or bad field, naming it and its allowed values.
     """
-    if not isinstance(data, Mapping):
-        raise ConfigError(f"a campaign spec must be a mapping, got {type(data).__name__}")
-    unknown = sorted(set(map(str, data)) - set(SPEC_KEYS))
-    if unknown:
-        raise ConfigError(
-            f"unknown campaign key(s): {', '.join(unknown)}; valid keys: {', '.join(SPEC_KEYS)}"
-        )
+    check_mapping("a campaign spec", data)
+    check_keys(data, SPEC_KEYS, "campaign")
     for key in ("name", "gaits", "planners"):
         if key not in data:
             raise ConfigError(f"campaign.{key} is required")
     base = Path(base_dir) if base_dir is not None else None
-    spec = CampaignSpec(
-        name=_check_name("campaign.name", data["name"]),
+    return CampaignSpec(
+        name=data["name"],
         gaits=_parse_gaits(data["gaits"], base),
         planners=_parse_planners(data["planners"]),
-        scenarios=_parse_scenarios(data.get("scenarios", list(SCENARIO_NAMES))),
-        trials=check_int("campaign.trials", data.get("trials", 100), 1),
-        seed=check_int("campaign.seed", data.get("seed", 0), 0, 2**63 - 1),
-        simulation=_parse_simulation(data.get("simulation")),
-        batch_size=_optional_int("campaign.batch_size", data.get("batch_size"), MAX_BATCH),
-        workers=_optional_int("campaign.workers", data.get("workers"), MAX_WORKERS),
+        scenarios=data.get("scenarios", SCENARIO_NAMES),
+        trials=data.get("trials", 100),
+        seed=data.get("seed", 0),
+        simulation=data.get("simulation") or {},
+        batch_size=data.get("batch_size"),
+        workers=data.get("workers"),
     )
-    _check_derived(spec)
-    return spec
-
-
-def _check_derived(spec: CampaignSpec) -> None:
-    """Build every planner config and scenario once, so that a bad override fails now."""
-    for gait in spec.gaits:
-        for planner in spec.planners:
-            spec.planner_config(gait, planner)
-        for name in spec.scenarios:
-            spec.scenario(gait, name)
 
 
 def shipped_campaigns() -> list[str]:

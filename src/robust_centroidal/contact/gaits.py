@@ -19,6 +19,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import ConfigError
+from ..validation import Choice, Integer, Number, Section, setting
 
 #: Swing groups per gait, as indices into the feet ordered FL, FR, HL, HR.
 _SWING_GROUPS: dict[str, tuple[tuple[int, ...], ...]] = {
@@ -31,30 +32,18 @@ GAIT_TYPES = tuple(_SWING_GROUPS)
 
 
 @dataclass(frozen=True)
-class GaitParams:
+class GaitParams(Section):
     """Gait timing and geometry (config section ``gait``)."""
 
-    type: str = "trot"
-    step_length: float = 0.12
-    step_height: float = 0.1
-    step_knots: int = 15
-    support_knots: int = 5
-    n_steps: int = 4
-    dt: float = 0.01
+    section = "gait"
 
-    def __post_init__(self) -> None:
-        if self.type not in _SWING_GROUPS:
-            raise ConfigError(f"gait.type must be one of {list(GAIT_TYPES)}, got {self.type!r}")
-        if not 0.0 <= self.step_length <= 1.0:
-            raise ConfigError(f"gait.step_length must be in [0, 1] m, got {self.step_length}")
-        if not 0.0 <= self.step_height <= 0.5:
-            raise ConfigError(f"gait.step_height must be in [0, 0.5] m, got {self.step_height}")
-        for name in ("step_knots", "support_knots", "n_steps"):
-            value = getattr(self, name)
-            if not isinstance(value, int) or isinstance(value, bool) or value < 1:
-                raise ConfigError(f"gait.{name} must be an integer >= 1, got {value!r}")
-        if not 1e-4 <= self.dt <= 0.1:
-            raise ConfigError(f"gait.dt must be in [1e-4, 0.1] s, got {self.dt}")
+    type: str = setting("trot", Choice(GAIT_TYPES))
+    step_length: float = setting(0.12, Number(0.0, 1.0, unit="m"))
+    step_height: float = setting(0.1, Number(0.0, 0.5, unit="m"))
+    step_knots: int = setting(15, Integer(1))
+    support_knots: int = setting(5, Integer(1))
+    n_steps: int = setting(4, Integer(1))
+    dt: float = setting(0.01, Number(1e-4, 0.1, unit="s"))
 
     @property
     def n_knots(self) -> int:

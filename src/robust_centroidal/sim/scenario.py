@@ -14,11 +14,22 @@ Every number the simulation uses lives here, so that the simulation code has non
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import asdict, dataclass, replace
 from typing import Any
 
-from ..config import check_range
 from ..errors import ConfigError
+from ..validation import (
+    Choice,
+    Integer,
+    Interval,
+    Number,
+    Section,
+    Vector,
+    check_keys,
+    check_mapping,
+    setting,
+)
 
 SCENARIO_NAMES = ("flat", "debris")
 
@@ -36,21 +47,8 @@ PAPER_KD = 0.2
 PAPER_DEBRIS_COUNT = 40
 
 
-def _check_range(name: str, value: float, low: float, high: float) -> None:
-    check_range(f"scenario.{name}", value, low, high)
-
-
-def _check_interval(name: str, value: tuple[float, float], low: float, high: float) -> None:
-    if not isinstance(value, tuple | list) or len(value) != 2:
-        raise ConfigError(f"scenario.{name} must be a pair (min, max), got {value!r}")
-    for bound in value:
-        _check_range(name, bound, low, high)
-    if value[0] > value[1]:
-        raise ConfigError(f"scenario.{name} must have min <= max, got {tuple(value)}")
-
-
 @dataclass(frozen=True)
-class ScenarioConfig:
+class ScenarioConfig(Section):
     """One trial scenario; defaults are the paper's ``flat`` trot scenario (§4.1).
 
     Attributes:
@@ -88,71 +86,33 @@ class ScenarioConfig:
         restitution: restitution of floor and debris (0: Bullet multiplies it with the links').
     """
 
-    name: str = "flat"
-    friction: float = 0.4
-    kp: float = PAPER_KP["trot"]["flat"]
-    kd: float = PAPER_KD
-    push_sigma: float = 15.0
-    push_duration: float = 0.2
-    push_start_min: float = 1.0
-    push_recovery_time: float = 0.3
-    debris_count: int = 0
-    debris_height: tuple[float, float] = (0.02, 0.03)
-    debris_tilt_deg: tuple[float, float] = (0.0, 17.0)
-    debris_size: tuple[float, float] = (0.04, 0.08)
-    debris_margin: float = 0.05
-    debris_clearance: float = 0.02
-    extra_time: float = 0.0
-    fall_height: float = 0.08
-    fall_tilt_deg: float = 60.0
-    sim_dt: float = 0.001
-    contact_force_min: float = 0.5
-    ratio_skip_time: float = 0.005
-    slip_speed: float = 0.02
-    tracking_weights: tuple[float, float, float] = (1.0, 1.0, 1.0)
-    restitution: float = 0.0
+    section = "scenario"
 
-    def __post_init__(self) -> None:
-        for name in ("debris_height", "debris_tilt_deg", "debris_size", "tracking_weights"):
-            value = getattr(self, name)
-            if isinstance(value, list):  # e.g. from YAML: keep the config hashable
-                object.__setattr__(self, name, tuple(value))
-        if self.name not in SCENARIO_NAMES:
-            raise ConfigError(
-                f"scenario.name must be one of {list(SCENARIO_NAMES)}, got {self.name!r}"
-            )
-        _check_range("friction", self.friction, 1e-3, 10.0)
-        _check_range("kp", self.kp, 0.0, 1e3)
-        _check_range("kd", self.kd, 0.0, 1e2)
-        _check_range("push_sigma", self.push_sigma, 0.0, 1e4)
-        _check_range("push_duration", self.push_duration, 0.0, 10.0)
-        _check_range("push_start_min", self.push_start_min, 0.0, 1e3)
-        _check_range("push_recovery_time", self.push_recovery_time, 0.0, 60.0)
-        if not isinstance(self.debris_count, int) or isinstance(self.debris_count, bool):
-            raise ConfigError(
-                f"scenario.debris_count must be an integer, got {self.debris_count!r}"
-            )
-        _check_range("debris_count", self.debris_count, 0, 10_000)
-        _check_interval("debris_height", self.debris_height, 1e-3, 0.5)
-        _check_interval("debris_tilt_deg", self.debris_tilt_deg, 0.0, 45.0)
-        _check_interval("debris_size", self.debris_size, 1e-3, 1.0)
-        _check_range("debris_margin", self.debris_margin, 0.0, 10.0)
-        _check_range("debris_clearance", self.debris_clearance, 0.0, 1.0)
-        _check_range("extra_time", self.extra_time, 0.0, 60.0)
-        _check_range("fall_height", self.fall_height, 0.0, 10.0)
-        _check_range("fall_tilt_deg", self.fall_tilt_deg, 0.0, 180.0)
-        _check_range("sim_dt", self.sim_dt, 1e-5, 0.01)
-        _check_range("contact_force_min", self.contact_force_min, 0.0, 1e3)
-        _check_range("ratio_skip_time", self.ratio_skip_time, 0.0, 10.0)
-        _check_range("slip_speed", self.slip_speed, 0.0, 10.0)
-        if not isinstance(self.tracking_weights, tuple | list) or len(self.tracking_weights) != 3:
-            raise ConfigError(
-                f"scenario.tracking_weights must be 3 numbers (c, l, kappa), "
-                f"got {self.tracking_weights!r}"
-            )
-        for w in self.tracking_weights:
-            _check_range("tracking_weights", w, 0.0, 1e6)
-        _check_range("restitution", self.restitution, 0.0, 1.0)
+    name: str = setting("flat", Choice(SCENARIO_NAMES))
+    friction: float = setting(0.4, Number(1e-3, 10.0))
+    kp: float = setting(PAPER_KP["trot"]["flat"], Number(0.0, 1e3))
+    kd: float = setting(PAPER_KD, Number(0.0, 1e2))
+    push_sigma: float = setting(15.0, Number(0.0, 1e4))
+    push_duration: float = setting(0.2, Number(0.0, 10.0))
+    push_start_min: float = setting(1.0, Number(0.0, 1e3))
+    push_recovery_time: float = setting(0.3, Number(0.0, 60.0))
+    debris_count: int = setting(0, Integer(0, 10_000))
+    debris_height: tuple[float, float] = setting((0.02, 0.03), Interval(1e-3, 0.5))
+    debris_tilt_deg: tuple[float, float] = setting((0.0, 17.0), Interval(0.0, 45.0))
+    debris_size: tuple[float, float] = setting((0.04, 0.08), Interval(1e-3, 1.0))
+    debris_margin: float = setting(0.05, Number(0.0, 10.0))
+    debris_clearance: float = setting(0.02, Number(0.0, 1.0))
+    extra_time: float = setting(0.0, Number(0.0, 60.0))
+    fall_height: float = setting(0.08, Number(0.0, 10.0))
+    fall_tilt_deg: float = setting(60.0, Number(0.0, 180.0))
+    sim_dt: float = setting(0.001, Number(1e-5, 0.01))
+    contact_force_min: float = setting(0.5, Number(0.0, 1e3))
+    ratio_skip_time: float = setting(0.005, Number(0.0, 10.0))
+    slip_speed: float = setting(0.02, Number(0.0, 10.0))
+    tracking_weights: tuple[float, float, float] = setting(
+        (1.0, 1.0, 1.0), Vector(3, Number(0.0, 1e6), ("c", "l", "kappa"))
+    )
+    restitution: float = setting(0.0, Number(0.0, 1.0))
 
     def to_dict(self) -> dict[str, Any]:
         """Plain, JSON-serializable dict of the fields (tuples become lists)."""
@@ -179,3 +139,36 @@ def scenario_for(gait_type: str, name: str) -> ScenarioConfig:
         )
     debris = PAPER_DEBRIS_COUNT if name == "debris" else 0
     return ScenarioConfig(name=name, kp=PAPER_KP[gait_type][name], kd=PAPER_KD, debris_count=debris)
+
+
+#: The fields a scenario override may change (the name is the scenario's own).
+OVERRIDE_KEYS = tuple(k for k in ScenarioConfig.keys() if k != "name")
+
+
+def check_overrides(gait_type: str, overrides: Mapping[str, Any], section: str) -> dict[str, Any]:
+    """Validate scenario overrides: fields for every scenario, or per scenario under its name
+    (``{extra_time: 0.5, debris: {debris_count: 60}}``); every paper scenario of the gait is
+    built with them, so that a bad value fails here. Returns them as a plain dict."""
+    check_mapping(section, overrides)
+    for key, sub in overrides.items():
+        if key in SCENARIO_NAMES:
+            check_mapping(f"{section}.{key}", sub)
+            check_keys(sub, OVERRIDE_KEYS, f"{section}.{key}")
+    common = {k: v for k, v in overrides.items() if k not in SCENARIO_NAMES}
+    check_keys(common, (*OVERRIDE_KEYS, *SCENARIO_NAMES), section)
+    if gait_type in PAPER_KP:
+        for name in SCENARIO_NAMES:
+            with_overrides(gait_type, name, overrides, section)
+    return dict(overrides)
+
+
+def with_overrides(
+    gait_type: str, name: str, overrides: Mapping[str, Any], section: str = "simulation"
+) -> ScenarioConfig:
+    """The paper scenario ``name`` of a gait with the common and per-scenario overrides."""
+    common = {k: v for k, v in overrides.items() if k not in SCENARIO_NAMES}
+    changes = {**common, **dict(overrides.get(name) or {})}
+    try:
+        return scenario_for(gait_type, name).with_(**changes)
+    except ConfigError as exc:
+        raise ConfigError(f"{section}: {exc}") from None

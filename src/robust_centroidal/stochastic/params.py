@@ -8,8 +8,7 @@ in m^2, drawn independently at every knot.
 
 from __future__ import annotations
 
-from collections.abc import Mapping
-from dataclasses import dataclass, fields, replace
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
@@ -17,6 +16,7 @@ from scipy.linalg import block_diag
 
 from ..dynamics import NX
 from ..errors import ConfigError
+from ..validation import Choice, Integer, Number, Section, setting
 
 #: Paper §4 additive-noise standard deviations (trot), per state component (c, l, kappa).
 PAPER_SIGMA_W_TROT_STD = (0.85, 0.4, 0.01, 0.75, 0.4, 0.01, 0.85, 0.4, 0.01)
@@ -35,67 +35,75 @@ BACKOFF_GRADIENTS = ("exact", "frozen")
 LQR_TERMINALS = ("stage", "stationary")
 
 
-def _fail(name: str, msg: str) -> ConfigError:
-    return ConfigError(f"uncertainty.{name} {msg}")
-
-
 def _check_psd(name: str, S: np.ndarray) -> None:
     """Raise unless every matrix of ``S`` [..., n, n] is finite, symmetric and PSD."""
     if not np.all(np.isfinite(S)):
-        raise _fail(name, "must be finite")
+        raise ConfigError(f"{name} must be finite")
     scale = max(float(np.max(np.abs(S))), np.finfo(float).tiny)
     asym = float(np.max(np.abs(S - np.swapaxes(S, -1, -2))))
     if asym > 1e-12 * scale:
-        raise _fail(name, f"must be symmetric, got an asymmetry of {asym:.3g}")
+        raise ConfigError(f"{name} must be symmetric, got an asymmetry of {asym:.3g}")
     lam = float(np.min(np.linalg.eigvalsh(S)))
     if lam < -1e-12 * scale:
-        raise _fail(name, f"must be positive semi-definite, got an eigenvalue {lam:.3g}")
+        raise ConfigError(f"{name} must be positive semi-definite, got an eigenvalue {lam:.3g}")
 
 
-def _covariance(name: str, value: Any, n: int, allow_stack: bool) -> np.ndarray:
-    """A covariance from a list of ``n`` std devs, an [n, n] matrix or (optionally) [m, n, n]."""
-    try:
-        S = np.array(value, dtype=float)
-    except (TypeError, ValueError) as exc:
-        raise _fail(name, f"must be numeric, got {value!r}") from exc
-    if S.shape == (n,):
-        if not np.all(np.isfinite(S)) or np.any(S < 0):
-            raise _fail(name, f"standard deviations must be finite and >= 0, got {S.tolist()}")
-        S = np.diag(S**2)
-    elif not (S.shape == (n, n) or (allow_stack and S.ndim == 3 and S.shape[1:] == (n, n))):
-        shapes = f"{n} std devs or a {n}x{n} matrix" + (
-            f" or [n_f, {n}, {n}]" if allow_stack else ""
-        )
-        raise _fail(name, f"must be {shapes}, got shape {S.shape}")
-    _check_psd(name, S)
-    S.setflags(write=False)
-    return S
+@dataclass(frozen=True)
+class Covariance:
+    """Rule: a covariance from ``n`` std devs, an [n, n] matrix or (``stack``) [m, n, n]; the
+    result is a read-only array."""
+
+    n: int
+    stack: bool = False
+
+    def __call__(self, name: str, value: Any) -> np.ndarray:
+        n = self.n
+        try:
+            S = np.array(value, dtype=float)
+        except (TypeError, ValueError) as exc:
+            raise ConfigError(f"{name} must be numeric, got {value!r}") from exc
+        if S.shape == (n,):
+            if not np.all(np.isfinite(S)) or np.any(S < 0):
+                raise ConfigError(
+                    f"{name} standard deviations must be finite and >= 0, got {S.tolist()}"
+                )
+            S = np.diag(S**2)
+        elif not (S.shape == (n, n) or (self.stack and S.ndim == 3 and S.shape[1:] == (n, n))):
+            shapes = f"{n} std devs or a {n}x{n} matrix" + (
+                f" or [n_f, {n}, {n}]" if self.stack else ""
+            )
+            raise ConfigError(f"{name} must be {shapes}, got shape {S.shape}")
+        _check_psd(name, S)
+        S.setflags(write=False)
+        return S
 
 
-def _risk(name: str, value: Any) -> float:
-    try:
-        r = float(value)
-    except (TypeError, ValueError) as exc:
-        raise _fail(name, f"must be a number in (0, 0.5), got {value!r}") from exc
-    if not 0.0 < r < 0.5:
-        raise _fail(name, f"must be in (0, 0.5), got {value}")
-    return r
+@dataclass(frozen=True)
+class Weights:
+    """Rule: a diagonal weight of one of ``sizes`` entries, each finite and >= 0 (``> 0`` if
+    ``positive``); the result is a read-only array."""
+
+    sizes: tuple[int, ...]
+    positive: bool = False
+
+    def __call__(self, name: str, value: Any) -> np.ndarray:
+        w = np.atleast_1d(np.array(value, dtype=float))
+        if w.ndim != 1 or w.shape[0] not in self.sizes:
+            sizes = " or ".join(map(str, self.sizes))
+            raise ConfigError(f"{name} must have {sizes} entries, got {value!r}")
+        bad = (w <= 0) if self.positive else (w < 0)
+        if not np.all(np.isfinite(w)) or np.any(bad):
+            rng = "> 0" if self.positive else ">= 0"
+            raise ConfigError(f"{name} entries must be finite and {rng}, got {w.tolist()}")
+        w.setflags(write=False)
+        return w
 
 
-def _weights(name: str, value: Any, sizes: tuple[int, ...], positive: bool) -> np.ndarray:
-    w = np.atleast_1d(np.array(value, dtype=float))
-    if w.ndim != 1 or w.shape[0] not in sizes:
-        raise _fail(name, f"must have {' or '.join(map(str, sizes))} entries, got {value!r}")
-    bad = (w <= 0) if positive else (w < 0)
-    if not np.all(np.isfinite(w)) or np.any(bad):
-        rng = "> 0" if positive else ">= 0"
-        raise _fail(name, f"entries must be finite and {rng}, got {w.tolist()}")
-    w.setflags(write=False)
-    return w
+_RISK = Number(0.0, 0.5, lo_open=True, hi_open=True)
 
 
 @dataclass(frozen=True, eq=False)
-class UncertaintyParams:
+class UncertaintyParams(Section):
     """Noise model and chance-constraint settings (config section ``uncertainty``).
 
     Attributes:
@@ -131,47 +139,17 @@ class UncertaintyParams:
             the SCP then converges on a fixed problem instead of chasing moving gains.
     """
 
-    sigma_w: np.ndarray = PAPER_SIGMA_W_TROT_STD  # type: ignore[assignment]
-    sigma_theta: np.ndarray = PAPER_SIGMA_THETA_STD  # type: ignore[assignment]
-    friction_risk: float = 0.1
-    reachability_risk: float = 0.1
-    lqr_q: np.ndarray = DEFAULT_LQR_Q  # type: ignore[assignment]
-    lqr_r: np.ndarray = DEFAULT_LQR_R  # type: ignore[assignment]
-    backoff_gradient: str = "exact"
-    lqr_terminal: str = "stationary"
-    gain_updates: int = 3
+    section = "uncertainty"
 
-    def __post_init__(self) -> None:
-        setattr_ = object.__setattr__
-        setattr_(self, "sigma_w", _covariance("sigma_w", self.sigma_w, NX, allow_stack=False))
-        setattr_(self, "sigma_theta", _covariance("sigma_theta", self.sigma_theta, 3, True))
-        setattr_(self, "friction_risk", _risk("friction_risk", self.friction_risk))
-        setattr_(self, "reachability_risk", _risk("reachability_risk", self.reachability_risk))
-        setattr_(self, "lqr_q", _weights("lqr_q", self.lqr_q, (NX,), positive=False))
-        setattr_(self, "lqr_r", _weights("lqr_r", self.lqr_r, (1, 3), positive=True))
-        g = self.gain_updates
-        if isinstance(g, bool) or not isinstance(g, int) or not 0 <= g <= 1000:
-            raise _fail("gain_updates", f"must be an integer in [0, 1000], got {g!r}")
-        if self.lqr_terminal not in LQR_TERMINALS:
-            raise _fail(
-                "lqr_terminal",
-                f"must be one of {list(LQR_TERMINALS)}, got {self.lqr_terminal!r}",
-            )
-        if self.backoff_gradient not in BACKOFF_GRADIENTS:
-            raise _fail(
-                "backoff_gradient",
-                f"must be one of {list(BACKOFF_GRADIENTS)}, got {self.backoff_gradient!r}",
-            )
-
-    @classmethod
-    def from_dict(cls, d: Mapping[str, Any] | None) -> UncertaintyParams:
-        """Validated parameters from a config mapping; unknown keys are rejected."""
-        d = dict(d or {})
-        valid = [f.name for f in fields(cls)]
-        unknown = sorted(set(d) - set(valid))
-        if unknown:
-            raise ConfigError(f"unknown key(s) {unknown} in uncertainty; valid keys: {valid}")
-        return cls(**d)
+    sigma_w: np.ndarray = setting(PAPER_SIGMA_W_TROT_STD, Covariance(NX))
+    sigma_theta: np.ndarray = setting(PAPER_SIGMA_THETA_STD, Covariance(3, stack=True))
+    friction_risk: float = setting(0.1, _RISK)
+    reachability_risk: float = setting(0.1, _RISK)
+    lqr_q: np.ndarray = setting(DEFAULT_LQR_Q, Weights((NX,)))
+    lqr_r: np.ndarray = setting(DEFAULT_LQR_R, Weights((1, 3), positive=True))
+    backoff_gradient: str = setting("exact", Choice(BACKOFF_GRADIENTS))
+    lqr_terminal: str = setting("stationary", Choice(LQR_TERMINALS))
+    gain_updates: int = setting(3, Integer(0, 1000))
 
     def to_dict(self) -> dict[str, Any]:
         """Plain-Python mapping that :meth:`from_dict` reads back to equal parameters."""
