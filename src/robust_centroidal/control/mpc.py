@@ -38,12 +38,13 @@ from typing import Any
 import numpy as np
 
 from .. import dynamics
-from ..config import ScpSettings, build_section, check_int, check_range
+from ..config import ScpSettings
 from ..errors import ConfigError
 from ..problem import CentroidalOCP, Trajectory
 from ..qp import make_backend
 from ..scp import ScpResult, ScpStatus, linearize_nominal, solve_scp
 from ..transcription import QpLayout
+from ..validation import Choice, Integer, Number, Section, check_range, setting
 from .mpc_problem import (
     MPCReference,
     Window,
@@ -61,18 +62,25 @@ FOOTHOLDS = ("fixed", "adapt")
 MPC_DEFECT_TOL = 1e-6
 MPC_COST_TOL = 1e-4
 MPC_CONSTRAINT_TOL = 1e-5
+#: initial proximal damping of every solve (solve_scp's ``initial_prox``): after a push the
+#: first step, undamped, often overshoots the bilinear (c x f) term of (5b) and is rejected
+#: (measured, 1 m/s lateral push on the trot and the bound, budget 2: two stale solves of 98;
+#: 0.1: none, the same tracking; 1.0: none, but no solve converges within the budget)
+MPC_INITIAL_PROX = 0.1
 _GRID_TOL = 1e-6
 
 
 @dataclass(frozen=True)
-class MPCOptions:
+class MPCOptions(Section):
     """Settings of the receding-horizon controller (config section ``mpc``).
 
     Attributes:
         mode: ``nominal`` or ``stochastic`` (chance-constrained, Problem 3 on the horizon).
         horizon: prediction horizon [s], a multiple of the plan's ``dt``; in [0.05, 5].
         period: time between solves [s], a multiple of ``dt``, at most ``horizon``.
-        max_iterations: SCP iteration budget per solve, in [1, 50].
+        max_iterations: SCP iteration budget per solve, in [1, 50]; default 1, one SQP step
+            per solve (real-time iteration): measured on the centroidal closed loop under pushes
+            up to 1 m/s, the same tracking as a budget of 2 at half the time (benchmarks/mpc.py).
         backoff_gradient: ``frozen`` or ``exact`` back-off linearization (stochastic mode).
         footholds: ``fixed`` (the plan's) or ``adapt`` (capture-point rule on the next
             touch-down of every swing foot).
@@ -80,34 +88,19 @@ class MPCOptions:
         foothold_limit: largest foothold offset [m], in [0, 0.5].
     """
 
-    mode: str = "nominal"
-    horizon: float = 0.5
-    period: float = 0.02
-    max_iterations: int = 2
-    backoff_gradient: str = "frozen"
-    footholds: str = "fixed"
-    foothold_gain: float = 1.0
-    foothold_limit: float = 0.1
+    section = "mpc"
 
-    def __post_init__(self) -> None:
-        for name, allowed in (
-            ("mode", MODES),
-            ("backoff_gradient", BACKOFF_GRADIENTS),
-            ("footholds", FOOTHOLDS),
-        ):
-            value = getattr(self, name)
-            if value not in allowed:
-                raise ConfigError(f"mpc.{name} must be one of {list(allowed)}, got {value!r}")
-        check_range("mpc.horizon", self.horizon, 0.05, 5.0)
-        check_range("mpc.period", self.period, 0.0, self.horizon, lo_open=True)
-        check_int("mpc.max_iterations", self.max_iterations, 1, 50)
-        check_range("mpc.foothold_gain", self.foothold_gain, 0.0, 5.0)
-        check_range("mpc.foothold_limit", self.foothold_limit, 0.0, 0.5)
+    mode: str = setting("nominal", Choice(MODES))
+    horizon: float = setting(0.5, Number(0.05, 5.0, unit="s"))
+    period: float = setting(0.02, Number(0.0, 5.0, lo_open=True, unit="s"))
+    max_iterations: int = setting(1, Integer(1, 50))
+    backoff_gradient: str = setting("frozen", Choice(BACKOFF_GRADIENTS))
+    footholds: str = setting("fixed", Choice(FOOTHOLDS))
+    foothold_gain: float = setting(1.0, Number(0.0, 5.0))
+    foothold_limit: float = setting(0.1, Number(0.0, 0.5, unit="m"))
 
-    @classmethod
-    def from_dict(cls, data: Mapping[str, Any] | MPCOptions | None) -> MPCOptions:
-        """Validated options from a mapping (unknown keys rejected by name)."""
-        return build_section(cls, data, "mpc")
+    def check(self) -> None:
+        check_range("mpc.period", self.period, 0.0, self.horizon, lo_open=True, unit="s")
 
     def to_dict(self) -> dict[str, Any]:
         return dataclasses.asdict(self)
@@ -393,6 +386,7 @@ class CentroidalMPC:
             lifted=self.exact,
             layout=self._layout.rebind(ocp),
             backend=self._backend,
+            initial_prox=MPC_INITIAL_PROX,
         )
         accepted = any(h.accepted for h in res.history)
         if res.status is ScpStatus.CONVERGED:

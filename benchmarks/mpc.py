@@ -1,0 +1,129 @@
+"""Benchmark of the receding-horizon centroidal MPC in its centroidal closed loop (no simulator).
+
+For the trot and the bound, nominal MPC on the nominal plan and stochastic MPC on the
+stochastic plan, at horizons 0.3, 0.5 and 1.0 s: the closed loop runs the whole plan plus
+0.3 s of final stance, with a lateral momentum push (default 0.6 kg m/s at 0.5 s) so that the
+solves see real corrections. Per row: solve-time median / p95 / max (wall, and CPU time of this
+process, less disturbed by other load), iterations, statuses, the per-solve split (QP, other),
+and the loop's wall time. The targets of the 0.5 s horizon are printed with the ratio measured /
+target.
+
+    python benchmarks/mpc.py [--horizons 0.3 0.5 1.0] [--gaits trot bound] [--push 0.6]
+                             [--modes nominal stochastic stochastic-exact] [--budget 2]
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+from collections import Counter
+
+import numpy as np
+
+from robust_centroidal.config import load_config
+from robust_centroidal.control.mpc import CentroidalMPC, solve_time_statistics
+from robust_centroidal.control.mpc_loop import MomentumPush, run_closed_loop
+from robust_centroidal.control.mpc_problem import MPCReference
+from robust_centroidal.pipeline import plan_motion
+
+#: Horizon 0.5 s targets (ms): median, p95.
+TARGETS = {"nominal": (8.0, 15.0), "stochastic": (20.0, 40.0)}
+
+
+class _CpuClock:
+    """Wraps ``mpc.solve`` to record the CPU time of every solve."""
+
+    def __init__(self, mpc: CentroidalMPC):
+        self.times: list[float] = []
+        self._solve = mpc.solve
+        mpc.solve = self  # type: ignore[method-assign]
+
+    def __call__(self, *args, **kwargs):
+        t0 = time.process_time()
+        out = self._solve(*args, **kwargs)
+        self.times.append(time.process_time() - t0)
+        return out
+
+
+def run(gait: str, mode: str, horizon: float, push: float, budget: int, plans: dict) -> dict:
+    planner = "nominal" if mode == "nominal" else "stochastic"
+    key = (gait, planner)
+    if key not in plans:
+        config = load_config(f"solo12_{gait}")
+        out = plan_motion(config, mode=planner)
+        plans[key] = (config, MPCReference.from_ocp(out.ocp, out.scp.trajectory))
+    config, ref = plans[key]
+    options = {
+        "mode": "nominal" if mode == "nominal" else "stochastic",
+        "backoff_gradient": "exact" if mode == "stochastic-exact" else "frozen",
+        "horizon": horizon,
+        "max_iterations": budget,
+    }
+    mpc = CentroidalMPC(ref, options, uncertainty=config.extra.get("uncertainty"))
+    clock = _CpuClock(mpc)
+    pushes = [MomentumPush(0.5, (0.0, push, 0.0))] if push else []
+    t0 = time.perf_counter()
+    loop = run_closed_loop(mpc, ref.X[0], ref.n_intervals * ref.dt + 0.3, pushes)
+    wall = time.perf_counter() - t0
+    stats = mpc.statistics()
+    cpu = solve_time_statistics(clock.times, [s.status for s in loop.solutions], 1.0, mode)
+    qp = [sum(h.qp_s for h in s.scp.history) for s in loop.solutions if s.scp is not None]
+    err = loop.X[: ref.n_intervals + 1, :3] - ref.X[:, :3]
+    return {
+        **stats,
+        "gait": gait,
+        "mode": mode,
+        "horizon": horizon,
+        "cpu_median_ms": cpu["median_ms"],
+        "cpu_p95_ms": cpu["p95_ms"],
+        "qp_ms": 1e3 * float(np.median(qp)) if qp else float("nan"),
+        "iters": dict(sorted(Counter(s.iterations for s in loop.solutions).items())),
+        "stale": sum(s.stale for s in loop.solutions),
+        "loop_s": wall,
+        "com_rms_mm": 1e3 * float(np.sqrt((err**2).sum(1).mean())),
+    }
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--horizons", type=float, nargs="+", default=[0.3, 0.5, 1.0])
+    ap.add_argument("--gaits", nargs="+", default=["trot", "bound"])
+    ap.add_argument("--modes", nargs="+", default=["nominal", "stochastic", "stochastic-exact"])
+    ap.add_argument("--push", type=float, default=0.6, help="lateral momentum jump, kg m/s")
+    ap.add_argument("--budget", type=int, default=2, help="SCP iterations per solve")
+    args = ap.parse_args()
+    plans: dict = {}
+    head = (
+        f"{'gait':6} {'mode':17} {'hor':>4} {'solves':>6} {'med':>6} {'p95':>6} {'max':>6} "
+        f"{'cpu_med':>7} {'cpu_p95':>7} {'qp':>5} {'miss':>4} {'nconv':>5} {'stale':>5} "
+        f"{'loop_s':>6} {'rms_mm':>6}  iterations"
+    )
+    print(head)
+    rows = []
+    for gait in args.gaits:
+        for mode in args.modes:
+            for horizon in args.horizons:
+                r = run(gait, mode, horizon, args.push, args.budget, plans)
+                rows.append(r)
+                print(
+                    f"{r['gait']:6} {r['mode']:17} {r['horizon']:4.1f} {r['solves']:6d} "
+                    f"{r['median_ms']:6.1f} {r['p95_ms']:6.1f} {r['max_ms']:6.1f} "
+                    f"{r['cpu_median_ms']:7.1f} {r['cpu_p95_ms']:7.1f} {r['qp_ms']:5.1f} "
+                    f"{r['missed_period']:4d} {r['not_converged']:5d} {r['stale']:5d} "
+                    f"{r['loop_s']:6.2f} {r['com_rms_mm']:6.2f}  {r['iters']}",
+                    flush=True,
+                )
+    print("\nhorizon 0.5 s against the targets (ratio = measured / target; wall and CPU):")
+    for r in rows:
+        if abs(r["horizon"] - 0.5) > 1e-9:
+            continue
+        med, p95 = TARGETS["nominal" if r["mode"] == "nominal" else "stochastic"]
+        print(
+            f"  {r['gait']:6} {r['mode']:17} median {r['median_ms'] / med:4.2f} "
+            f"(cpu {r['cpu_median_ms'] / med:4.2f})  p95 {r['p95_ms'] / p95:4.2f} "
+            f"(cpu {r['cpu_p95_ms'] / p95:4.2f})"
+        )
+
+
+if __name__ == "__main__":
+    main()
