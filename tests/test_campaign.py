@@ -386,3 +386,56 @@ CREATE TABLE trials (
     runtime_s REAL, version TEXT NOT NULL, config_hash TEXT NOT NULL, series_path TEXT,
     created TEXT NOT NULL, UNIQUE (campaign, gait, planner, scenario, trial));
 """
+
+
+def test_resume_plans_again_when_a_stored_plan_file_is_damaged(tmp_path):
+    """A truncated plan file in the store is planned again on resume (not a crash)."""
+    spec = tiny_spec("damaged", trials=1)
+    db = tmp_path / "damaged.sqlite"
+    first = run_campaign(spec, db, executor="serial", planner=synthetic_planner, progress=False)
+    for plan in first.plans:
+        data = plan.path.read_bytes()
+        plan.path.write_bytes(data[: len(data) // 3])
+    again = run_campaign(
+        spec, db, trials=2, executor="serial", resume=True, planner=synthetic_planner,
+        progress=False,
+    )  # fmt: skip
+    assert again.ran == 2 and all(p.planned for p in again.plans)
+    assert_complete(db, {**spec, "trials": 2})
+
+
+def test_store_migrates_an_older_database_to_the_controller_axis(tmp_path):
+    """Old rows get controller 'pd' (ids kept); the key includes the controller, so another
+    controller's trial of the same cell and index is a new row, not a duplicate."""
+    from robust_centroidal.campaign.store import TrialRow, series_relpath
+
+    db = tmp_path / "old.sqlite"
+    con = sqlite3.connect(db)
+    con.executescript(_OLD_TRIALS_TABLE)
+    con.execute(
+        "INSERT INTO trials (id, campaign, gait, planner, scenario, trial, seed, status, "
+        "slippage, version, config_hash, created) VALUES (7, 'c', 'g', 'p', 'flat', 0, 1, 'ok', "
+        "0.5, 'v', 'h', 'now')"
+    )
+    con.commit()
+    con.close()
+    with CampaignStore(db) as store:
+        (row,) = store.trials()
+        assert (row["id"], row["controller"], row["slippage"]) == (7, "pd", 0.5)
+        assert store.done_keys("c") == {("g", "p", "flat", 0)}
+        assert store.done_keys("c", controller="wbc") == set()
+        new = [
+            TrialRow("c", "g", "p", "flat", 0, 1, "ok", "h", "v", controller=c)
+            for c in ("pd", "wbc")
+        ]
+        assert store.insert_trials(new) == 1  # the pd row exists already
+        rows = {r["controller"]: r for r in store.trials("c")}
+        assert set(rows) == {"pd", "wbc"} and rows["pd"]["slippage"] == 0.5
+        counts = store.cell_counts("c")
+        assert counts[("g", "p", "pd", "flat")]["done"] == 1
+        assert counts[("g", "p", "wbc", "flat")]["done"] == 1
+    with CampaignStore(db) as store:  # opening again changes nothing
+        assert len(store.trials()) == 2
+    assert series_relpath(db, "c", "g", "p", "flat", 3).endswith("c/g/p/flat/trial_00003.npz")
+    wbc = series_relpath(db, "c", "g", "p", "flat", 3, controller="wbc")
+    assert wbc.endswith("c/g/p+wbc/flat/trial_00003.npz")

@@ -17,6 +17,14 @@ from .errors import RobustCentroidalError
 EXIT_OK, EXIT_NOT_CONVERGED, EXIT_USAGE = 0, 1, 2
 
 
+def _not_a_folder(path: str | Path, what: str) -> None:
+    """A folder where a file (or a shipped name) is expected is a one-line error."""
+    from .errors import ConfigError
+
+    if Path(path).is_dir():
+        raise ConfigError(f"{what} {path} is a folder, not a file")
+
+
 def _add_plan(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
         "plan",
@@ -47,10 +55,16 @@ def _add_plan(sub: argparse._SubParsersAction) -> None:
 
 def _cmd_plan(args: argparse.Namespace) -> int:
     from .config import load_config
+    from .files import check_output, text_errors
     from .io import save_plan
     from .pipeline import plan_motion
 
-    config = load_config(args.config)
+    _not_a_folder(args.config, "config file")
+    with text_errors(args.config, "config file"):
+        config = load_config(args.config)
+    check_output(args.out, "--out")
+    if args.plot:
+        check_output(args.plot, "--plot")
     log = logging.getLogger("robust_centroidal")
 
     def progress(record: object) -> None:
@@ -119,10 +133,16 @@ def _add_simulate(sub: argparse._SubParsersAction) -> None:
 
 
 def _cmd_simulate(args: argparse.Namespace) -> int:
+    from .files import check_npz, check_output, npz_errors
     from .io import load_plan
     from .sim import run_trial, save_trial, scenario_for
 
-    plan = load_plan(args.plan, whole_body=True)
+    check_npz(args.plan, "plan file")
+    check_output(args.out, "--out")
+    if args.video:
+        check_output(args.video, "--video")
+    with npz_errors(args.plan, "plan file"):
+        plan = load_plan(args.plan, whole_body=True)
     scenario = scenario_for(plan.gait_type, args.scenario)
     result = run_trial(plan, scenario, args.seed, video_path=args.video, gui=args.gui)
     path = save_trial(result, args.out)
@@ -163,16 +183,21 @@ def _add_campaign(sub: argparse._SubParsersAction) -> None:
 
 
 def _cmd_campaign(args: argparse.Namespace) -> int:
-    from .campaign import campaign_status, format_status, run_campaign
+    from .campaign import campaign_status, format_status, load_campaign_spec, run_campaign
     from .errors import ConfigError
+    from .files import check_output, text_errors
 
     if args.status is not None:
         print(format_status(campaign_status(args.status)))
         return EXIT_OK
     if args.spec is None or args.out is None:
         raise ConfigError("campaign needs a SPEC and --out DB (or --status DB)")
+    _not_a_folder(args.spec, "campaign spec")
+    with text_errors(args.spec, "campaign spec"):
+        spec = load_campaign_spec(args.spec)
+    check_output(args.out, "--out")
     summary = run_campaign(
-        args.spec,
+        spec,
         args.out,
         trials=args.trials,
         workers=args.workers,
@@ -220,8 +245,10 @@ def _add_report(sub: argparse._SubParsersAction) -> None:
 
 
 def _cmd_report(args: argparse.Namespace) -> int:
+    from .files import check_output
     from .report import build_report
 
+    check_output(args.out, "--out", folder=True)
     index = build_report(
         args.db, args.out, campaign=args.campaign, baseline=args.baseline, compare=args.compare
     )
@@ -254,12 +281,14 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
 
     from .campaign import campaign_status, format_status, load_campaign_spec, run_campaign
     from .config import check_int
+    from .files import check_output
     from .report import build_report
 
     spec = load_campaign_spec("paper")
     if args.seed is not None:
         spec = dataclasses.replace(spec, seed=check_int("--seed", args.seed, 0))
     spec = spec.with_trials(args.trials)
+    check_output(args.out, "--out", folder=True)
     args.out.mkdir(parents=True, exist_ok=True)
     db = args.out / "results.sqlite"
     summary = run_campaign(
@@ -432,10 +461,18 @@ def main(argv: Sequence[str] | None = None) -> int:
         level=logging.INFO if args.verbose else logging.WARNING,
         format="%(levelname)s %(name)s: %(message)s",
     )
+    from .files import one_line
+
     try:
         return int(args.func(args))
     except RobustCentroidalError as exc:
-        print(f"error: {exc}", file=sys.stderr)
+        print(f"error: {one_line(exc)}", file=sys.stderr)
+        return EXIT_USAGE
+    except OSError as exc:  # a file that cannot be read or written
+        where = f"{exc.filename}: " if exc.filename else ""
+        print(
+            f"error: {where}{one_line(exc) if not exc.strerror else exc.strerror}", file=sys.stderr
+        )
         return EXIT_USAGE
     except KeyboardInterrupt:
         print("interrupted", file=sys.stderr)

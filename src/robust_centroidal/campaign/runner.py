@@ -11,6 +11,7 @@ from __future__ import annotations
 import functools
 import hashlib
 import json
+import logging
 import math
 import os
 import sys
@@ -51,6 +52,8 @@ from .store import (
     remove_stale_temporaries,
     series_relpath,
 )
+
+log = logging.getLogger(__name__)
 
 #: A planner: (config, mode) -> PlanningOutcome, MotionPlan or a mapping of plan-file arrays.
 Planner = Callable[[PlannerConfig, str], Any]
@@ -325,9 +328,16 @@ def _missing(spec: CampaignSpec, done: set[tuple[str, str, str, int]]) -> dict:
     return todo
 
 
-def _load_arrays(path: Path) -> dict[str, Any]:
-    with np.load(path, allow_pickle=False) as data:
-        return {k: data[k] for k in data.files}
+def _load_arrays(path: Path) -> dict[str, Any] | None:
+    """The arrays of a stored plan file; None (and a warning) when it cannot be read."""
+    from ..errors import PlanFileError
+    from ..files import read_npz
+
+    try:
+        return read_npz(path, "stored plan file")
+    except PlanFileError as exc:
+        log.warning("%s: planning it again", exc)
+        return None
 
 
 def _plan_duration(arrays: Mapping[str, Any]) -> float:
@@ -356,7 +366,9 @@ def _make_plan(run: _Run, gait: GaitSpec, planner: PlannerSpec) -> PlanInfo:
     record = run.store.plan(gait.name, planner.name, key)
     info = {"gait": gait.name, "planner": planner.name, "config_hash": key, "path": path}
     if record is not None and record["status"] != "error" and path.is_file():
-        return _plan_info(info, _load_arrays(path), status=record["status"], planned=False)
+        arrays = _load_arrays(path)
+        if arrays is not None:
+            return _plan_info(info, arrays, status=record["status"], planned=False)
     label = f"{gait.name}/{planner.name}"
     run.progress.set_stage(f"planning {label}")
     start = time.perf_counter()
