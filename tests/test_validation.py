@@ -133,3 +133,25 @@ def test_no_library_module_imports_jax():
     )
     assert "robust_centroidal.wholebody.solver" in modules  # every module was imported
     assert not any(m == "jax" or m.startswith("jax.") for m in modules)
+
+
+def test_plan_hashes_of_the_paper_campaign_are_those_of_earlier_databases():
+    """A campaign resumes with the plans already in its store only while a plan's config hash
+    (config, mode, planner name) is unchanged: these are the hashes the store of version 0.1.0
+    recorded for the paper campaign (``reproduce``), before the package was reorganized."""
+    from robust_centroidal.campaign import load_campaign_spec
+    from robust_centroidal.campaign.runner import config_hash, default_planner, planner_id
+
+    assert planner_id(default_planner) == "robust_centroidal.campaign.runner.default_planner"
+    spec = load_campaign_spec("paper")
+    hashes = {
+        (g.name, p.name): config_hash(spec.planner_config(g, p), p.mode, default_planner)
+        for g in spec.gaits
+        for p in spec.planners
+    }
+    assert hashes == {
+        ("solo12_trot", "nominal"): "3c898ca2220178a6",
+        ("solo12_trot", "stochastic"): "3fb26e96c15c6e47",
+        ("solo12_bound", "nominal"): "a5ca2fc14cd8085d",
+        ("solo12_bound", "stochastic"): "b7c687589e14023a",
+    }

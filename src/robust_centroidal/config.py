@@ -46,6 +46,7 @@ __all__ = [
     "coerce_number",
     "config_from_dict",
     "load_config",
+    "plain",
 ]
 
 _WEIGHT = Number(0.0)
@@ -173,18 +174,18 @@ class PlannerConfig(Section):
             "constraints": dataclasses.asdict(self.constraints),
             "scp": dataclasses.asdict(self.scp),
         }
-        out.update({k: _plain(v) for k, v in self.extra.items()})
-        return _plain(out)
+        out.update({k: plain(v) for k, v in self.extra.items()})
+        return plain(out)
 
 
-def _plain(obj: Any) -> Any:
+def plain(obj: Any) -> Any:
     """Nested tuples / numpy values -> YAML/JSON-friendly lists and floats."""
     if dataclasses.is_dataclass(obj) and not isinstance(obj, type):
-        return _plain(dataclasses.asdict(obj))
+        return plain(dataclasses.asdict(obj))
     if isinstance(obj, Mapping):
-        return {str(k): _plain(v) for k, v in obj.items()}
+        return {str(k): plain(v) for k, v in obj.items()}
     if isinstance(obj, list | tuple):
-        return [_plain(v) for v in obj]
+        return [plain(v) for v in obj]
     if hasattr(obj, "tolist"):
         return obj.tolist()
     return obj
@@ -242,4 +243,4 @@ def load_config(name_or_path: str | Path) -> PlannerConfig:
 
 def dump_yaml(data: Mapping[str, Any], path: str | Path) -> None:
     with open(path, "w") as fh:
-        yaml.safe_dump(_plain(data), fh, sort_keys=False)
+        yaml.safe_dump(plain(data), fh, sort_keys=False)

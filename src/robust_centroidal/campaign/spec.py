@@ -34,7 +34,7 @@ from typing import Any
 
 import numpy as np
 
-from ..config import PlannerConfig, config_from_dict, load_config, read_yaml
+from ..config import PlannerConfig, config_from_dict, load_config, plain, read_yaml
 from ..errors import ConfigError, RobustCentroidalError
 from ..sim.scenario import SCENARIO_NAMES, ScenarioConfig, check_overrides, with_overrides
 from ..validation import (
@@ -84,7 +84,7 @@ class PlannerSpec:
     overrides: Mapping[str, Any] = dataclasses.field(default_factory=dict)
 
     def to_dict(self) -> dict[str, Any]:
-        return {"name": self.name, "mode": self.mode, "overrides": _plain(self.overrides)}
+        return {"name": self.name, "mode": self.mode, "overrides": plain(self.overrides)}
 
 
 @dataclass(frozen=True)
@@ -148,7 +148,7 @@ class CampaignSpec(Section):
     trials: int = setting(100, Integer(1))
     seed: int = setting(0, Integer(0, 2**63 - 1))
     simulation: Mapping[str, Any] = setting(
-        rule=lambda n, v: _plain(check_mapping(n, v)), factory=dict
+        rule=lambda n, v: plain(check_mapping(n, v)), factory=dict
     )
     batch_size: int | None = setting(None, OrNone(Integer(1, MAX_BATCH)))
     workers: int | None = setting(None, OrNone(Integer(1, MAX_WORKERS)))
@@ -196,18 +196,10 @@ class CampaignSpec(Section):
             "scenarios": list(self.scenarios),
             "trials": self.trials,
             "seed": self.seed,
-            "simulation": _plain(self.simulation),
+            "simulation": plain(self.simulation),
             "batch_size": self.batch_size,
             "workers": self.workers,
         }
-
-
-def _plain(obj: Any) -> Any:
-    if isinstance(obj, Mapping):
-        return {str(k): _plain(v) for k, v in obj.items()}
-    if isinstance(obj, list | tuple):
-        return [_plain(v) for v in obj]
-    return obj
 
 
 def deep_merge(base: Mapping[str, Any], overrides: Mapping[str, Any]) -> dict[str, Any]:
