@@ -386,3 +386,21 @@ def test_report_cli_and_missing_db(report, tmp_path, capsys):
     assert "improvement %" in capsys.readouterr().out
     assert main(["report", str(tmp_path / "none.sqlite"), "--out", str(tmp_path / "x")]) == 2
     assert "none.sqlite does not exist" in capsys.readouterr().err
+
+
+def test_damaged_trial_or_plan_file_is_one_line_error(report, tmp_path, capsys):
+    import shutil
+
+    db, _, _ = report
+    for kind in ("series_path", "path"):
+        root = tmp_path / kind
+        shutil.copytree(db.parent, root, ignore=shutil.ignore_patterns("report"))
+        table = "trials" if kind == "series_path" else "plans"
+        con = sqlite3.connect(root / db.name)
+        rel = con.execute(f"SELECT {kind} FROM {table} WHERE {kind} IS NOT NULL").fetchone()[0]
+        con.close()
+        victim = root / rel
+        victim.write_bytes(victim.read_bytes()[:100])
+        assert main(["report", str(root / db.name), "--out", str(root / "r")]) == 2
+        err = capsys.readouterr().err.strip()
+        assert err.count("\n") == 0 and str(victim) in err and "not an .npz file" in err

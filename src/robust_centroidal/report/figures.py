@@ -13,9 +13,8 @@ from typing import Any
 import numpy as np
 
 from ..errors import PlanFileError
+from ..files import check_npz, npz_errors, read_npz
 from .tables import Arm, ArmRow
-
-_PLAN_READ_ERRORS = (OSError, EOFError, ValueError, KeyError)
 
 
 def _pyplot() -> Any:
@@ -44,19 +43,6 @@ def resolve(db_path: Path, path: str | None) -> Path | None:
     return p if p.is_absolute() else db_path.parent / p
 
 
-def _read_npz(path: Path, what: str) -> dict[str, np.ndarray]:
-    """Every array of an ``.npz``; a file that cannot be read is a PlanFileError naming it."""
-    import zipfile
-    import zlib
-
-    try:
-        with np.load(path, allow_pickle=False) as data:
-            return {k: data[k] for k in data.files}
-    except (*_PLAN_READ_ERRORS, zipfile.BadZipFile, zlib.error, AttributeError) as exc:
-        text = " ".join(str(exc).split()) or type(exc).__name__
-        raise PlanFileError(f"{what} {path} is not a readable .npz file ({text})") from None
-
-
 def force_ratio(
     plans: Sequence[Mapping[str, Any]], planners: Sequence[str], db_path: Path, out: Path
 ) -> tuple[str, ...]:
@@ -74,11 +60,9 @@ def force_ratio(
             rec = [p for p in plans if p["gait"] == gait and p["planner"] == planner and p["path"]]
             if not rec:
                 continue
-            path = resolve(db_path, rec[0]["path"])
-            try:
+            path = check_npz(resolve(db_path, rec[0]["path"]), "plan file")
+            with npz_errors(path, "plan file"):
                 plan = load_plan(path)
-            except _PLAN_READ_ERRORS as exc:  # a truncated or foreign file
-                raise PlanFileError(f"plan file {path} cannot be read ({exc})") from None
             ratio = np.nanmax(plan.tangential_ratio(), axis=1)
             ax.plot(plan.time[:-1], ratio, label=planner, lw=1.2)
             mu = plan.mu
@@ -96,7 +80,7 @@ def _series(db_path: Path, row: Mapping[str, Any], key: str, tkey: str) -> tuple
     path = resolve(db_path, row.get("series_path"))
     if path is None or not path.is_file():
         return np.zeros(0), np.zeros(0)
-    data = _read_npz(path, "trial file")
+    data = read_npz(path, "trial file")
     if key not in data or tkey not in data:
         raise PlanFileError(f"trial file {path} lacks the series {key} or {tkey}")
     y = np.asarray(data[key], dtype=float)
