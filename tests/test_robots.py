@@ -90,3 +90,107 @@ def test_simulated_bodies_have_the_model_inertias(name):
         )
     total = sum(m for m, _, _ in simulated.values())
     assert total == pytest.approx(robot.mass, rel=1e-9, abs=MASS_ATOL)
+
+
+# ---------------------------------------------------------------- configs by dynamic similarity
+
+#: Robots with shipped configs derived from Solo12's, and the gaits they have.
+DERIVED = ("anymal", "go1", "go2", "a1", "solo8")
+GAITS = ("trot", "bound")
+
+
+def _shipped_data(name: str) -> dict:
+    from importlib import resources
+
+    from robust_centroidal.config import read_yaml
+
+    return read_yaml(resources.files("robust_centroidal") / "configs" / f"{name}.yaml")
+
+
+@pytest.mark.parametrize("gait", GAITS)
+@pytest.mark.parametrize("name", DERIVED)
+def test_shipped_robot_configs_are_the_rule_applied_to_solo12(name, gait):
+    """The shipped YAML is what the rule derives today (regenerate with derive-config)."""
+    from robust_centroidal.config import config_from_dict, load_config
+    from robust_centroidal.scaling import derive_config
+
+    derived = derive_config(_shipped_data(f"solo12_{gait}"), load_robot(name))
+    assert load_config(f"{name}_{gait}").to_dict() == config_from_dict(derived).to_dict()
+
+
+def _invariants(name: str, gait: str) -> dict[str, np.ndarray]:
+    """Dimensionless numbers of a config, written out from the physics (not the module):
+    lengths / L, times / sqrt(L / g), quadratic weights * scale^2, stds / scale."""
+    from robust_centroidal.config import load_config
+
+    robot = load_robot(name)
+    cfg = load_config(f"{name}_{gait}" if name != "solo12" else f"solo12_{gait}")
+    L, m, g = robot.leg_length, robot.mass, 9.81
+    p = m * np.sqrt(g * L)  # momentum unit
+    h = m * L * np.sqrt(g * L)  # angular momentum unit
+    f = m * g  # force unit
+    unc = {
+        k: np.asarray(v, dtype=float)
+        for k, v in cfg.extra["uncertainty"].items()
+        if k in ("sigma_w", "sigma_theta", "lqr_q", "lqr_r")
+    }  # YAML 1.1 reads 1.0e3 as a string
+    c_l_k = np.repeat([L, p, h], 3)
+    return {
+        "steps": np.array([cfg.gait.step_length, cfg.gait.step_height]) / L,
+        "weights": np.array(
+            [cfg.cost.com * L**2, cfg.cost.linear_momentum * p**2, cfg.cost.angular_momentum * h**2]
+            + [cfg.cost.force_x * f**2, cfg.cost.force_y * f**2, cfg.cost.force_z * f**2]
+        ),
+        "trust": np.array([cfg.scp.trust_radius / h, cfg.scp.trust_weight * h]),
+        "sigma_w": unc["sigma_w"] / c_l_k,
+        "sigma_theta": unc["sigma_theta"] / L,
+        "lqr": np.concatenate([unc["lqr_q"] * c_l_k**2, unc["lqr_r"] * f**2]),
+    }
+
+
+@pytest.mark.parametrize("gait", GAITS)
+@pytest.mark.parametrize("name", DERIVED)
+def test_derived_configs_are_dynamically_similar_to_solo12(name, gait):
+    """Same dimensionless gait, cost balance and noise as the paper's Solo12 config."""
+    from robust_centroidal.config import load_config
+
+    ours, paper = _invariants(name, gait), _invariants("solo12", gait)
+    for key in paper:
+        np.testing.assert_allclose(ours[key], paper[key], rtol=1e-3, err_msg=key)  # 4 digits
+    # durations in Froude time: within half a knot of the scaled Solo12 durations
+    robot, solo = load_robot(name), load_robot("solo12")
+    ratio = np.sqrt(robot.leg_length / solo.leg_length)
+    cfg, ref = load_config(f"{name}_{gait}"), load_config(f"solo12_{gait}")
+    assert abs(cfg.gait.step_knots - ref.gait.step_knots * ratio) <= 0.5
+    assert abs(cfg.gait.support_knots - ref.gait.support_knots * ratio) <= 0.5
+    assert (cfg.gait.dt, cfg.gait.n_steps, cfg.constraints.mu) == (
+        ref.gait.dt,
+        ref.gait.n_steps,
+        ref.constraints.mu,
+    )
+
+
+def _numbers(obj):
+    """Nested mappings and lists with numeric strings (YAML 1.1 reads 1.0e3 so) as floats."""
+    if isinstance(obj, dict):
+        return {k: _numbers(v) for k, v in obj.items()}
+    if isinstance(obj, list | tuple):
+        return [_numbers(v) for v in obj]
+    if isinstance(obj, str):
+        try:
+            return float(obj)
+        except ValueError:
+            return obj
+    return obj
+
+
+def test_the_reference_robot_scales_to_itself():
+    from robust_centroidal.config import config_from_dict, load_config
+    from robust_centroidal.scaling import derive_config
+
+    solo = load_robot("solo12")
+    for gait in GAITS:
+        derived = config_from_dict(derive_config(_shipped_data(f"solo12_{gait}"), solo))
+        paper = load_config(f"solo12_{gait}")
+        expected = {**paper.to_dict(), "wholebody": derived.extra["wholebody"]}
+        assert _numbers(derived.to_dict()) == _numbers(expected)
