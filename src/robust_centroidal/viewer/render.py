@@ -27,7 +27,7 @@ from .geometry import hull_edges, quat_from_matrix, quat_from_y
 from .scene import ArrowTrack, Color, MarkerTrack, MeshTrack, RobotTrack, Scene
 
 #: Viewer-side camera placement relative to the scene's target [m] (world frame, z up).
-CAMERA_OFFSET = np.array([0.45, -0.85, 0.4])
+CAMERA_OFFSET = np.array([0.4, -0.7, 0.35])
 #: Floor slab drawn under the scene [m], and its colour.
 FLOOR_SIZE = (4.0, 4.0, 0.01)
 FLOOR_COLOR = (0.82, 0.82, 0.8, 1.0)
