@@ -102,9 +102,10 @@ class StochasticLinearizer:
         A, B, C = dynamics.jacobians(Xk, traj.U, problem.positions, problem.mass, problem.dt)
         K = self.K if self.K is not None else self._gains(A, B, problem.active)
         Sigma = propagate_covariance(A, B, K, C, p.sigma_w, self.St)
-        eta_f, E_f = friction_backoffs(
-            K, Sigma, problem.orientations, problem.active, problem.mu, p.friction_risk, True
+        fric = friction_backoffs(
+            K, Sigma, problem.orientations, problem.active, problem.mu, p.friction_risk, self.exact
         )
+        eta_f, E_f = fric if self.exact else (fric, None)  # the gradient only where it is used
         eta_r = state_backoffs(Sigma, p.reachability_risk)[:N]
         lin = Linearization(problem.defects(traj), A, B, eta_f, eta_r)
         if self.exact:
