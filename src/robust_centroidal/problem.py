@@ -8,7 +8,7 @@ It also builds the simple warm start used when no whole-body solution is availab
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -17,6 +17,9 @@ from .config import PlannerConfig
 from .contact.gaits import ContactPlan, make_contact_plan
 from .errors import ConfigError
 from .robot import RobotModel
+
+if TYPE_CHECKING:
+    from .stochastic.params import UncertaintyParams
 
 #: Faces of the linearized friction pyramid, the unilateral one included (5c-5d).
 N_FRICTION_FACES = 5
@@ -92,7 +95,7 @@ class CentroidalOCP:
     X_ref: np.ndarray
     state_weights: np.ndarray
     force_weights: np.ndarray
-    stochastic: Any = None
+    stochastic: UncertaintyParams | None = None
     contact_plan: ContactPlan | None = field(default=None, repr=False)
     U_ref: np.ndarray | None = None
     terminal_weight: np.ndarray | None = None
@@ -181,7 +184,7 @@ def build_ocp(
     robot: RobotModel,
     plan: ContactPlan | None = None,
     X_ref: np.ndarray | None = None,
-    stochastic: Any = None,
+    stochastic: UncertaintyParams | None = None,
 ) -> CentroidalOCP:
     """Assemble the problem of a config for a robot (reference: the simple guess if none)."""
     plan = plan or make_contact_plan(config.gait, robot.feet0, robot.feet)
