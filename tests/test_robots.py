@@ -194,3 +194,76 @@ def test_the_reference_robot_scales_to_itself():
         paper = load_config(f"solo12_{gait}")
         expected = {**paper.to_dict(), "wholebody": derived.extra["wholebody"]}
         assert _numbers(derived.to_dict()) == _numbers(expected)
+
+
+# ---------------------------------------------------------------- plans of every robot
+
+
+def _short(config, n_steps: int = 1):
+    """The config with ``n_steps`` gait cycles (a shorter horizon, the same gait)."""
+    import dataclasses
+
+    return dataclasses.replace(config, gait=dataclasses.replace(config.gait, n_steps=n_steps))
+
+
+@pytest.fixture(scope="module", params=DERIVED)
+def trot_plans(request):
+    """Nominal and stochastic one-cycle trots of a robot (the stochastic bound needs the full
+    four cycles even on Solo12: with one or two it is reported infeasible)."""
+    from robust_centroidal.config import load_config
+    from robust_centroidal.pipeline import plan_motion
+
+    config = _short(load_config(f"{request.param}_trot"))
+    return config, plan_motion(config, "nominal"), plan_motion(config, "stochastic")
+
+
+def _check_plan(config, outcome) -> None:
+    """Dynamics (5b) by an Euler step written out here, friction (5c-5d), swing feet, rest."""
+    from robust_centroidal.scp import ScpStatus
+
+    assert outcome.scp.status is ScpStatus.CONVERGED
+    plan = outcome.plan
+    m, dt, g = plan.mass, plan.dt, plan.gravity
+    X, f, act, p = plan.X, plan.forces, plan.contact_active, plan.contact_positions
+    c, l, k = X[:, :3], X[:, 3:6], X[:, 6:]
+    defect = max(
+        np.abs(c[1:] - c[:-1] - l[:-1] / m * dt).max(),
+        np.abs(l[1:] - l[:-1] - (m * g + f.sum(1)) * dt).max(),
+        np.abs(k[1:] - k[:-1] - np.cross(p - c[:-1, None, :], f).sum(1) * dt).max(),
+    )
+    assert defect <= config.scp.defect_tol  # the robot's tolerance (scaled with its momentum)
+    tol = config.scp.constraint_tol  # summed violation bound, so a bound on each row
+    fx, fy, fz = f[..., 0][act], f[..., 1][act], f[..., 2][act]
+    assert np.all(fz >= -tol)
+    assert np.all(np.abs(fx) <= plan.mu * fz + tol) and np.all(np.abs(fy) <= plan.mu * fz + tol)
+    assert np.abs(f[~act]).max() == 0.0
+    np.testing.assert_allclose(X[[0, -1], 3:], 0.0, atol=config.scp.defect_tol)
+    assert c[-1, 0] - c[0, 0] == pytest.approx(config.gait.distance, abs=1e-6)
+    return plan
+
+
+@pytest.mark.slow
+def test_nominal_and_stochastic_trots_of_every_robot_converge_and_certify(trot_plans):
+    config, nominal, stochastic = trot_plans
+    _check_plan(config, nominal)
+    plan = _check_plan(config, stochastic)
+    eta = plan.stochastic["friction_backoffs"]
+    f, act, mu, tol = plan.forces, plan.contact_active, plan.mu, config.scp.constraint_tol
+    fx, fy, fz, e = f[..., 0][act], f[..., 1][act], f[..., 2][act], eta[act]
+    assert np.all(fx + e[:, 0] <= mu * fz + tol) and np.all(-fx + e[:, 1] <= mu * fz + tol)
+    assert np.all(fy + e[:, 2] <= mu * fz + tol) and np.all(-fy + e[:, 3] <= mu * fz + tol)
+    assert np.all(fz >= e[:, 4] - tol)
+    # back-offs of Solo12's relative size: the noise was scaled with the robot
+    weight = -plan.mass * plan.gravity[2]
+    print(f"{config.name}: largest back-off {eta.max():.3g} N = {eta.max() / weight:.3f} weight")
+    assert eta.max() > 0.01 * weight
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", DERIVED)
+def test_nominal_bound_of_every_robot_converges_and_certifies(name):
+    from robust_centroidal.config import load_config
+    from robust_centroidal.pipeline import plan_motion
+
+    config = _short(load_config(f"{name}_bound"))
+    _check_plan(config, plan_motion(config, "nominal"))
