@@ -50,7 +50,7 @@ ELLIPSOID_COLOR: Color = (0.55, 0.25, 0.8, 0.25)
 PUSH_COLOR: Color = (0.9, 0.0, 0.75, 1.0)
 DEBRIS_COLOR: Color = (0.55, 0.4, 0.25, 1.0)
 SLIP_COLOR: Color = (1.0, 0.05, 0.05, 0.9)
-GHOST_COLOR: Color = (0.3, 0.6, 1.0, 0.35)
+GHOST_COLOR: Color = (0.15, 0.75, 0.7, 0.35)
 #: The push arrow ends this far above the base origin [m], clear of the body.
 PUSH_LIFT = np.array([0.0, 0.0, 0.06])
 
