@@ -9,7 +9,7 @@ and the loop's wall time. The targets of the 0.5 s horizon are printed with the 
 target.
 
     python benchmarks/mpc.py [--horizons 0.3 0.5 1.0] [--gaits trot bound] [--push 0.6]
-                             [--modes nominal stochastic stochastic-exact] [--budget 2]
+                             [--modes nominal stochastic stochastic-exact] [--budget N]
 """
 
 from __future__ import annotations
@@ -45,7 +45,7 @@ class _CpuClock:
         return out
 
 
-def run(gait: str, mode: str, horizon: float, push: float, budget: int, plans: dict) -> dict:
+def run(gait: str, mode: str, horizon: float, push: float, budget: int | None, plans: dict) -> dict:
     planner = "nominal" if mode == "nominal" else "stochastic"
     key = (gait, planner)
     if key not in plans:
@@ -57,8 +57,9 @@ def run(gait: str, mode: str, horizon: float, push: float, budget: int, plans: d
         "mode": "nominal" if mode == "nominal" else "stochastic",
         "backoff_gradient": "exact" if mode == "stochastic-exact" else "frozen",
         "horizon": horizon,
-        "max_iterations": budget,
     }
+    if budget is not None:
+        options["max_iterations"] = budget
     mpc = CentroidalMPC(ref, options, uncertainty=config.extra.get("uncertainty"))
     clock = _CpuClock(mpc)
     pushes = [MomentumPush(0.5, (0.0, push, 0.0))] if push else []
@@ -90,7 +91,7 @@ def main() -> None:
     ap.add_argument("--gaits", nargs="+", default=["trot", "bound"])
     ap.add_argument("--modes", nargs="+", default=["nominal", "stochastic", "stochastic-exact"])
     ap.add_argument("--push", type=float, default=0.6, help="lateral momentum jump, kg m/s")
-    ap.add_argument("--budget", type=int, default=2, help="SCP iterations per solve")
+    ap.add_argument("--budget", type=int, default=None, help="SCP iterations per solve")
     args = ap.parse_args()
     plans: dict = {}
     head = (

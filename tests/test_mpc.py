@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import dataclasses
 from statistics import NormalDist
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
@@ -467,3 +468,20 @@ def test_reference_from_plan_matches_the_problem(trot, solo12):
     assert again.mass == ref.mass and again.mu == ref.mu
     mpc = CentroidalMPC.from_plan(out.plan, solo12, {"mode": "stochastic"})
     assert mpc.params.lqr_r.tolist() == config.extra["uncertainty"]["lqr_r"]
+    # a plan-like object with the controllers' attributes (no meta, no gravity)
+    plain = SimpleNamespace(
+        X=out.plan.X,
+        forces=out.plan.forces,
+        contact_active=out.plan.contact_active,
+        contact_positions=out.plan.contact_positions,
+        dt=out.plan.dt,
+        mu=out.plan.mu,
+        mass=out.plan.mass,
+        feet=out.plan.feet,
+        uncertainty={"lqr_r": [0.5]},
+    )
+    other = CentroidalMPC.from_plan(plain, solo12)
+    assert other.params.lqr_r.tolist() == [0.5]
+    np.testing.assert_allclose(other.reference.gravity, solo12.gravity)
+    sol = other.solve(0.0, out.plan.X[0])
+    assert sol.status is MPCStatus.CONVERGED

@@ -277,15 +277,19 @@ class CentroidalMPC:
         config: Any = None,
     ) -> CentroidalMPC:
         """The MPC of a plan object for a robot (see :meth:`MPCReference.from_plan`); the
-        noise model and LQR weights from the plan's config section ``uncertainty``."""
+        noise model and LQR weights from the config section ``uncertainty`` of ``config``, else
+        of the plan's ``meta["config"]``, else the plan's ``uncertainty`` attribute (the
+        controllers' ``FeedbackReference``), else the defaults."""
         ref = MPCReference.from_plan(plan, robot, config)
-        unc = None
         if config is not None:
             unc = config.extra.get("uncertainty")
         else:
             meta = getattr(plan, "meta", None) or {}
             raw = meta.get("config") if isinstance(meta, dict) else None
-            unc = raw.get("uncertainty") if isinstance(raw, dict) else None
+            if isinstance(raw, dict) and "uncertainty" in raw:
+                unc = raw["uncertainty"]
+            else:
+                unc = getattr(plan, "uncertainty", None)
         return cls(ref, options, uncertainty=unc)
 
     # -- set-up ---------------------------------------------------------------------------
