@@ -349,6 +349,9 @@ def test_trial_overlaid_on_its_plan(trial, wb_plan):
         assert scene.count("planned_force", k) == int(wb_plan.contact_active[k].sum())
     measured = next(r for r in scene.robots if r.kind == "robot")
     np.testing.assert_allclose(measured.q[:, :3], trial.series["base_position"][::10])
+    lean = build_trial_scene(trial, plan=wb_plan, options=SceneOptions(planned_robot=False))
+    assert [r.kind for r in lean.robots] == ["robot"]
+    assert lean.count("planned_force", 20) == scene.count("planned_force", 20)
 
 
 def test_trial_file_round_trip(tmp_path, trial_result, wb_plan):

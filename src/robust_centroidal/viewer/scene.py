@@ -78,6 +78,8 @@ class SceneOptions:
         push_scale: push arrow length per force [m/N] (> 0); the arrow ends just above the base.
         frame_dt: frame period of a trial's animation [s]; None: the plan's knot period. The
             1 kHz series are summarized per frame (see :func:`build_trial_scene`).
+        planned_robot: draw the plan's robot as a ghost under a trial given its plan (a second
+            set of meshes in the page: about 3.5 MB for Solo12).
     """
 
     force_scale: float | None = None
@@ -86,6 +88,7 @@ class SceneOptions:
     n_sigma: float = 2.0
     push_scale: float = 0.03
     frame_dt: float | None = None
+    planned_robot: bool = True
 
     def __post_init__(self) -> None:
         for name in ("force_scale", "pyramid_height", "frame_dt"):
@@ -636,7 +639,7 @@ def build_trial_scene(
         )
     if plan is not None:
         knots = np.clip(np.rint(times / plan.dt).astype(int), 0, plan.n_knots)
-        if plan.has_whole_body:
+        if plan.has_whole_body and options.planned_robot:
             robots.append(
                 RobotTrack(
                     name="trial/planned_robot",
