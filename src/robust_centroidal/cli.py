@@ -398,12 +398,18 @@ def _add_view(sub: argparse._SubParsersAction) -> None:
 
 def _cmd_view(args: argparse.Namespace) -> int:
     from .errors import ConfigError
+    from .files import check_npz, check_output, npz_errors
     from .io import load_plan
     from .viewer import TrialData, build_plan_scene, build_trial_scene, load_viewable
 
+    if args.html:
+        check_output(args.html, "--html")
     source = load_viewable(args.file)
     if isinstance(source, TrialData):
-        plan = load_plan(args.plan) if args.plan else None
+        plan = None
+        if args.plan:
+            with npz_errors(check_npz(args.plan, "plan file"), "plan file"):
+                plan = load_plan(args.plan)
         scene = build_trial_scene(source, plan=plan, robot=args.robot)
     else:
         if args.plan or args.robot:

@@ -126,21 +126,11 @@ def trial_from_result(result: Any) -> TrialData:
     return trial_from_mapping(result.series, result.meta(), source=f"trial seed {result.seed}")
 
 
-def _read_npz(path: Path) -> dict[str, np.ndarray]:
-    if not path.is_file():
-        raise PlanFileError(f"file {path} does not exist")
-    try:
-        with np.load(path, allow_pickle=False) as data:
-            return {k: data[k] for k in data.files}
-    except (OSError, ValueError, EOFError) as exc:
-        raise PlanFileError(f"{path} is not a readable .npz file ({exc})") from None
-
-
 def load_trial(path: str | Path) -> TrialData:
     """Read a trial file written by ``simulate --out`` (or a campaign trial file)."""
-    path = Path(path)
-    arrays = _read_npz(path)
-    return _trial_from_arrays(arrays, str(path))
+    from ..files import read_npz
+
+    return _trial_from_arrays(read_npz(path, "trial file"), str(path))
 
 
 def _trial_from_arrays(arrays: Mapping[str, np.ndarray], source: str) -> TrialData:
@@ -153,10 +143,11 @@ def _trial_from_arrays(arrays: Mapping[str, np.ndarray], source: str) -> TrialDa
 
 def load_viewable(path: str | Path) -> MotionPlan | TrialData:
     """Read a plan file or a trial file, telling them apart by their keys."""
+    from ..files import read_npz
     from ..io import plan_from_arrays
 
     path = Path(path)
-    arrays = _read_npz(path)
+    arrays = read_npz(path, "plan or trial file")
     if "base_position" in arrays and "t" in arrays:
         return _trial_from_arrays(arrays, str(path))
     if "forces" in arrays and "dt" in arrays:
