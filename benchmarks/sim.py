@@ -38,7 +38,7 @@ def main() -> None:
     else:
         plan = standing_plan(load_robot("solo12"), n_intervals=PAPER_KNOTS)
         label = f"synthetic standing plan, {PAPER_KNOTS} knots"
-    scenario = scenario_for(plan.gait_type or "trot", args.scenario)
+    scenario = scenario_for(plan.gait_type or "trot", args.scenario, plan.robot)
     run_trial(plan, scenario, args.seed)  # warm-up: imports, robot model cache
 
     times, cpu = [], []

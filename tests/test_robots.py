@@ -267,3 +267,61 @@ def test_nominal_bound_of_every_robot_converges_and_certifies(name):
 
     config = _short(load_config(f"{name}_bound"))
     _check_plan(config, plan_motion(config, "nominal"))
+
+
+# ---------------------------------------------------------------- scenarios and falls
+
+
+@pytest.mark.parametrize("name", DERIVED)
+def test_scenarios_scale_with_the_robot(name):
+    """Push sigma the same share of the weight, debris the same share of the leg, PD gains in
+    m g L (stiffness) and m g^0.5 L^1.5 (damping), timing in Froude time; Solo12 the paper's."""
+    from robust_centroidal.sim import scenario_for
+
+    robot, solo = load_robot(name), load_robot("solo12")
+    for gait in GAITS:
+        for scen in ("flat", "debris"):
+            ours, paper = scenario_for(gait, scen, name), scenario_for(gait, scen)
+            assert scenario_for(gait, scen, "solo12") == paper
+            assert ours.push_sigma / robot.weight == pytest.approx(paper.push_sigma / solo.weight)
+            assert paper.push_sigma / solo.weight == pytest.approx(0.61, abs=0.01)  # paper: 60 %
+            for lo_hi in ("debris_height", "debris_size"):
+                np.testing.assert_allclose(
+                    np.array(getattr(ours, lo_hi)) / robot.leg_length,
+                    np.array(getattr(paper, lo_hi)) / solo.leg_length,
+                )
+            mgl = robot.weight * robot.leg_length
+            assert ours.kp / mgl == pytest.approx(paper.kp / (solo.weight * solo.leg_length))
+            assert ours.kd / (mgl * robot.time_scale) == pytest.approx(
+                paper.kd / (solo.weight * solo.leg_length * solo.time_scale)
+            )
+            assert ours.push_start_min / robot.time_scale == pytest.approx(
+                paper.push_start_min / solo.time_scale
+            )
+            assert ours.fall_height / robot.leg_length == pytest.approx(
+                paper.fall_height / solo.leg_length
+            )
+            assert (ours.friction, ours.debris_count, ours.sim_dt) == (
+                paper.friction,
+                paper.debris_count,
+                paper.sim_dt,
+            )
+
+
+@pytest.mark.integration
+def test_a_body_on_the_floor_is_a_fall_with_its_time():
+    """A limp robot whose base reaches the floor has fallen then, whatever the height and tilt
+    thresholds say (here disabled); non_foot_contact is the evidence."""
+    from robust_centroidal.sim import run_trial, scenario_for
+    from robust_centroidal.sim.synthetic import standing_plan
+
+    stand = standing_plan(load_robot("solo12"), n_intervals=60)
+    limp = stand.with_whole_body(tau=np.zeros_like(stand.tau))
+    sc = scenario_for("trot", "flat").with_(kp=0.0, kd=0.0, fall_height=0.0, fall_tilt_deg=180.0)
+    res = run_trial(limp, sc, seed=0)
+    m, touched = res.metrics, res.series["non_foot_contact"]
+    assert m["fell"] and m["non_foot_contact"]
+    assert m["n_steps"] < 600  # stopped at the touch, not at the end of the plan
+    first = int(np.flatnonzero(touched)[0])
+    assert m["fall_time"] == pytest.approx((first + 1) * sc.sim_dt)  # the state after that step
+    assert not touched[:first].any()

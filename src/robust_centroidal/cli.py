@@ -143,7 +143,7 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
         check_output(args.video, "--video")
     with npz_errors(args.plan, "plan file"):
         plan = load_plan(args.plan, whole_body=True)
-    scenario = scenario_for(plan.gait_type, args.scenario)
+    scenario = scenario_for(plan.gait_type, args.scenario, plan.robot)
     result = run_trial(plan, scenario, args.seed, video_path=args.video, gui=args.gui)
     path = save_trial(result, args.out)
     m = result.metrics

@@ -262,21 +262,35 @@ def base_tilt(quat: np.ndarray) -> np.ndarray:
     return np.arccos(np.clip(cos, -1.0, 1.0))
 
 
-def is_fallen(height: float, quat: Sequence[float], min_height: float, max_tilt: float) -> bool:
-    """Scalar fall test: base height above ground < min_height [m] or tilt > max_tilt [rad].
+def is_fallen(
+    height: float,
+    quat: Sequence[float],
+    min_height: float,
+    max_tilt: float,
+    body_contact: bool = False,
+) -> bool:
+    """Scalar fall test: the base or another non-foot link touches the ground
+    (``body_contact``), or base height above ground < min_height [m], or tilt > max_tilt [rad].
 
     A non-finite height (a diverged simulation) counts as a fall.
     """
-    if not math.isfinite(height) or height < min_height:
+    if body_contact or not math.isfinite(height) or height < min_height:
         return True
     return 1.0 - 2.0 * (quat[0] * quat[0] + quat[1] * quat[1]) < math.cos(max_tilt)
 
 
 def first_fall_index(
-    heights: np.ndarray, quats: np.ndarray, min_height: float, max_tilt: float
+    heights: np.ndarray,
+    quats: np.ndarray,
+    min_height: float,
+    max_tilt: float,
+    body_contact: np.ndarray | None = None,
 ) -> int | None:
-    """First sample at which :func:`is_fallen` holds, for heights [T] and quaternions [T, 4]."""
+    """First sample at which :func:`is_fallen` holds, for heights [T], quaternions [T, 4] and
+    non-foot ground contacts [T] bool (None: none)."""
     heights = np.asarray(heights, dtype=float)
     fallen = ~np.isfinite(heights) | (heights < min_height) | (base_tilt(quats) > max_tilt)
+    if body_contact is not None:
+        fallen |= np.asarray(body_contact, dtype=bool)
     idx = np.flatnonzero(fallen)
     return int(idx[0]) if idx.size else None

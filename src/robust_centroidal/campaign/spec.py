@@ -157,7 +157,9 @@ class CampaignSpec(Section):
         _check_unique("campaign.gaits", [g.name for g in self.gaits])
         _check_unique("campaign.planners", [p.name for p in self.planners])
         for gait in self.gaits:
-            check_overrides(gait.gait_type, self.simulation, "campaign.simulation")
+            check_overrides(
+                gait.gait_type, self.simulation, "campaign.simulation", gait.config.robot
+            )
             for planner in self.planners:
                 self.planner_config(gait, planner)
 
@@ -166,8 +168,12 @@ class CampaignSpec(Section):
         return apply_overrides(gait.config, planner.overrides, f"planner {planner.name!r}")
 
     def scenario(self, gait: GaitSpec, name: str) -> ScenarioConfig:
-        """The paper scenario ``name`` for the gait, with the spec's simulation overrides."""
-        return with_overrides(gait.gait_type, name, self.simulation, "campaign.simulation")
+        """The paper scenario ``name`` for the gait and its robot (Solo12's numbers scaled to
+        it, :func:`~robust_centroidal.sim.scenario.scenario_for`), with the spec's simulation
+        overrides."""
+        return with_overrides(
+            gait.gait_type, name, self.simulation, "campaign.simulation", gait.config.robot
+        )
 
     def cells(self) -> list[tuple[GaitSpec, PlannerSpec, str]]:
         """Every (gait, planner, scenario) combination, in spec order."""

@@ -13,8 +13,9 @@ Sampling conventions of :attr:`TrialResult.series` (``S`` control steps, ``dt = 
   ``feet_linear_velocities`` (of the foot links' centres of mass) and ``feet_angular_velocities``
   [S+1, n_f, 3] (world);
 * step series [S, ...], row s is the step from t_s to t_{s+1}: ``joint_torques`` [S, nj] (the
-  applied eq. (19) torques), ``push_force`` [S, 3], ``contact_forces`` [S, n_f, 3] (total force of
-  the ground on each foot, world), ``contact_normals`` [S, n_f, 3] (force-weighted unit normal),
+  applied eq. (19) torques, saturated at the model's effort limits), ``push_force`` [S, 3],
+  ``contact_forces`` [S, n_f, 3] (total force of the ground on each foot, world),
+  ``contact_normals`` [S, n_f, 3] (force-weighted unit normal),
   ``contact_points`` [S, n_f, 3] (normal-force-weighted mean of the contact points on the foot
   surface, 0 without contact), ``in_contact`` [S, n_f] (normal force > ``contact_force_min``),
   ``non_foot_contact`` [S] (any other link pressing on the ground), ``slip_velocities``
@@ -253,8 +254,13 @@ def _rollout(
     push: Push,
     ground_z: float,
     recorder: VideoRecorder | None,
+    torque_limits: np.ndarray,
 ) -> tuple[_Log, int | None]:
-    """Step the simulation; returns the log and the step at which the robot fell (or None)."""
+    """Step the simulation; returns the log and the step at which the robot fell (or None).
+
+    The torques of eq. (19) saturate at the joints' ``torque_limits`` [nj] (the model's effort
+    limits: the motors cannot give more).
+    """
     n_steps, nj, nf = ref.n_steps, len(robot.joints), len(robot.feet)
     log = _Log.empty(n_steps, nj, nf)
     dt = scenario.sim_dt
@@ -294,13 +300,16 @@ def _rollout(
 
     for s in range(n_steps):
         q, v, pos, orn = read_state(s)
+        touched = False
         if s > 0:
             _read_contacts(client, body, foot_slot, log, s - 1, fn_min)
-        if M.is_fallen(pos[2] - ground_z, orn, scenario.fall_height, max_tilt):
+            touched = bool(log.non_foot[s - 1])
+        if M.is_fallen(pos[2] - ground_z, orn, scenario.fall_height, max_tilt, touched):
             return log, s
         if recorder is not None and s % recorder.every == 0:
             recorder.capture(np.asarray(pos))
         tau = pd_torques(ref.tau[s], ref.q[s], ref.v[s], q, v, kp, kd)  # eq. (19)
+        tau = np.clip(tau, -torque_limits, torque_limits)
         log.tau[s] = tau
         set_torques(body, joints, torque_mode, forces=tau.tolist())
         if push_on[s]:
@@ -308,7 +317,8 @@ def _rollout(
         step()
     _, _, pos, orn = read_state(n_steps)
     _read_contacts(client, body, foot_slot, log, n_steps - 1, fn_min)
-    if M.is_fallen(pos[2] - ground_z, orn, scenario.fall_height, max_tilt):
+    touched = bool(log.non_foot[n_steps - 1])
+    if M.is_fallen(pos[2] - ground_z, orn, scenario.fall_height, max_tilt, touched):
         return log, n_steps
     return log, None
 
@@ -443,8 +453,10 @@ def run_trial(
 
     A fresh PyBullet client is created (DIRECT unless ``gui``) and disconnected at the end. The
     robot starts at ``q[0]``, ``v[0]``; the joints follow eq. (19) at ``scenario.sim_dt``; a fall
-    (:func:`robust_centroidal.metrics.is_fallen`) stops the trial and is reported as
-    ``metrics['fell']``, never raised.
+    (:func:`robust_centroidal.metrics.is_fallen`: the base or another non-foot link presses on
+    the floor or the debris, the base is too low or tilts too far) stops the trial and is
+    reported as ``metrics['fell']`` with ``fall_time``, never raised; ``non_foot_contact`` says
+    whether a non-foot link touched.
 
     Raises:
         PlanFileError: the plan's shapes do not fit the robot.
@@ -491,7 +503,9 @@ def run_trial(
             if render
             else None
         )
-        log, fell_step = _rollout(client, robot, ref, scenario, push, ground_z, recorder)
+        log, fell_step = _rollout(
+            client, robot, ref, scenario, push, ground_z, recorder, model_robot.torque_limits
+        )
     finally:
         client.disconnect()
     if recorder is not None:

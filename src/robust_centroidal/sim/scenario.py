@@ -10,6 +10,15 @@ Two scenarios per gait:
 The joint impedances of the PD law (19) depend on the gait and the scenario (paper §4.1):
 trot ``Kp = 4`` (flat) / ``5`` (debris), bound ``Kp = 3`` / ``4.7``, ``Kd = 0.2`` everywhere.
 Every number the simulation uses lives here, so that the simulation code has none of its own.
+
+Other robots. These are Solo12's numbers. For another robot, :func:`scenario_for` carries them
+over by the dynamic-similarity rule of :mod:`robust_centroidal.scaling` (:data:`ROBOT_SCALED`):
+the push sigma is the same 61 % of the robot's weight (the paper: 15 N, "60 % of the robot
+weight"), the debris the same 6-9 % of its leg length (the paper: 2-3 cm, "6.6-10 % of the
+robot's leg length", measured on a 0.3 m leg; ours is 0.325 m hip to foot), the push timing in
+Froude time, the PD gains with the torque (``m g L``) and damping scales, the fall height, the
+contact and slip thresholds and the tracking-cost weights in the robot's units (so the tracking
+cost is in Solo12 units for every robot). Solo12 itself keeps the paper's exact numbers.
 """
 
 from __future__ import annotations
@@ -123,11 +132,52 @@ class ScenarioConfig(Section):
         return replace(self, **changes)
 
 
-def scenario_for(gait_type: str, name: str) -> ScenarioConfig:
+#: Scenario fields that scale with the robot, and the :class:`~robust_centroidal.scaling.RobotScale`
+#: quantity each scales with (``tracking_weights``: squared (c, l, kappa) scales, inverted).
+ROBOT_SCALED: dict[str, str] = {
+    "kp": "torque",
+    "kd": "damping",
+    "push_sigma": "force",
+    "push_duration": "time",
+    "push_start_min": "time",
+    "push_recovery_time": "time",
+    "debris_height": "length",
+    "debris_size": "length",
+    "debris_margin": "length",
+    "debris_clearance": "length",
+    "fall_height": "length",
+    "contact_force_min": "force",
+    "slip_speed": "velocity",
+}
+
+
+def scaled_to(scenario: ScenarioConfig, scale: Any) -> ScenarioConfig:
+    """``scenario`` (Solo12's numbers) carried over to a robot of ratios ``scale``
+    (:class:`~robust_centroidal.scaling.RobotScale`) by :data:`ROBOT_SCALED`."""
+    changes: dict[str, Any] = {}
+    for key, quantity in ROBOT_SCALED.items():
+        factor = getattr(scale, quantity)
+        value = getattr(scenario, key)
+        changes[key] = (
+            tuple(v * factor for v in value) if isinstance(value, tuple) else (value * factor)
+        )
+    c, l, k = scale.length, scale.linear_momentum, scale.angular_momentum
+    w = scenario.tracking_weights
+    changes["tracking_weights"] = (w[0] / c**2, w[1] / l**2, w[2] / k**2)
+    return scenario.with_(**changes)
+
+
+def scenario_for(gait_type: str, name: str, robot: Any = None) -> ScenarioConfig:
     """The paper's scenario ``name`` (``'flat'`` | ``'debris'``) for a gait (§4.1).
+
+    Args:
+        robot: None or ``"solo12"`` for the paper's numbers; another robot (an example-robot-data
+            name or a :class:`~robust_centroidal.robot.RobotModel`) gets them carried over by
+            :func:`scaled_to` (see the module docstring).
 
     Raises:
         ConfigError: unknown scenario name or gait type, listing the valid ones.
+        RobotError: a robot that cannot be loaded.
     """
     if name not in SCENARIO_NAMES:
         raise ConfigError(
@@ -138,17 +188,31 @@ def scenario_for(gait_type: str, name: str) -> ScenarioConfig:
             f"no paper gains for gait {gait_type!r}; valid gait types: {', '.join(PAPER_KP)}"
         )
     debris = PAPER_DEBRIS_COUNT if name == "debris" else 0
-    return ScenarioConfig(name=name, kp=PAPER_KP[gait_type][name], kd=PAPER_KD, debris_count=debris)
+    paper = ScenarioConfig(
+        name=name, kp=PAPER_KP[gait_type][name], kd=PAPER_KD, debris_count=debris
+    )
+    if robot is None:
+        return paper
+    from ..robot import load_robot
+    from ..scaling import REFERENCE_ROBOT, robot_scale
+
+    model = load_robot(robot) if isinstance(robot, str) else robot
+    if model.name == REFERENCE_ROBOT:
+        return paper
+    return scaled_to(paper, robot_scale(model))
 
 
 #: The fields a scenario override may change (the name is the scenario's own).
 OVERRIDE_KEYS = tuple(k for k in ScenarioConfig.keys() if k != "name")
 
 
-def check_overrides(gait_type: str, overrides: Mapping[str, Any], section: str) -> dict[str, Any]:
+def check_overrides(
+    gait_type: str, overrides: Mapping[str, Any], section: str, robot: Any = None
+) -> dict[str, Any]:
     """Validate scenario overrides: fields for every scenario, or per scenario under its name
-    (``{extra_time: 0.5, debris: {debris_count: 60}}``); every paper scenario of the gait is
-    built with them, so that a bad value fails here. Returns them as a plain dict."""
+    (``{extra_time: 0.5, debris: {debris_count: 60}}``); every paper scenario of the gait (for
+    ``robot``, see :func:`scenario_for`) is built with them, so that a bad value fails here.
+    Returns them as a plain dict."""
     check_mapping(section, overrides)
     for key, sub in overrides.items():
         if key in SCENARIO_NAMES:
@@ -158,17 +222,22 @@ def check_overrides(gait_type: str, overrides: Mapping[str, Any], section: str) 
     check_keys(common, (*OVERRIDE_KEYS, *SCENARIO_NAMES), section)
     if gait_type in PAPER_KP:
         for name in SCENARIO_NAMES:
-            with_overrides(gait_type, name, overrides, section)
+            with_overrides(gait_type, name, overrides, section, robot)
     return dict(overrides)
 
 
 def with_overrides(
-    gait_type: str, name: str, overrides: Mapping[str, Any], section: str = "simulation"
+    gait_type: str,
+    name: str,
+    overrides: Mapping[str, Any],
+    section: str = "simulation",
+    robot: Any = None,
 ) -> ScenarioConfig:
-    """The paper scenario ``name`` of a gait with the common and per-scenario overrides."""
+    """The paper scenario ``name`` of a gait (for ``robot``, see :func:`scenario_for`) with the
+    common and per-scenario overrides (absolute values: they are not scaled)."""
     common = {k: v for k, v in overrides.items() if k not in SCENARIO_NAMES}
     changes = {**common, **dict(overrides.get(name) or {})}
     try:
-        return scenario_for(gait_type, name).with_(**changes)
+        return scenario_for(gait_type, name, robot).with_(**changes)
     except ConfigError as exc:
         raise ConfigError(f"{section}: {exc}") from None
