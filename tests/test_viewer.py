@@ -16,13 +16,14 @@ from scipy.spatial.transform import Rotation
 from scipy.stats import chi2
 
 from robust_centroidal.cli import main
-from robust_centroidal.errors import ConfigError
+from robust_centroidal.errors import ConfigError, PlanFileError
 from robust_centroidal.io import save_plan
 from robust_centroidal.pipeline import plan_motion
 from robust_centroidal.problem import friction_faces
 from robust_centroidal.sim import run_trial, save_trial, scenario_for
 from robust_centroidal.viewer import (
     SceneOptions,
+    TrialData,
     build_plan_scene,
     build_scene,
     build_trial_scene,
@@ -42,6 +43,7 @@ from robust_centroidal.viewer.geometry import (
 )
 from robust_centroidal.viewer.render import _key_frames
 from robust_centroidal.viewer.scene import PUSH_LIFT
+from robust_centroidal.viewer.sources import trial_from_mapping
 
 pytestmark = pytest.mark.integration
 
@@ -309,20 +311,116 @@ def test_trial_scene_frames_summarize_the_1khz_series(trial, trial_result):
                     atol=1e-12,
                 )
         assert scene.count("friction_pyramid", j) == scene.count("force", j)
-    assert sum(scene.count("slip", j) for j in range(scene.n_frames)) > 0
-    n_push = sum(scene.count("push", j) for j in range(scene.n_frames))
-    assert n_push in (20, 21)  # 0.2 s at 10 ms frames
-    arrow = next(a for a in scene.arrows if a.kind == "push")
-    j = int(np.flatnonzero(arrow.visible)[0])
-    assert scene.times[j] == pytest.approx(push.start, abs=0.01)  # the drawn push
-    np.testing.assert_allclose(
-        arrow.origin[j] + arrow.vector[j], s["base_position"][j * stride] + PUSH_LIFT
-    )
-    np.testing.assert_allclose(
-        arrow.vector[j] / np.linalg.norm(arrow.vector[j]),
-        np.array(push.force) / np.linalg.norm(push.force),
-    )
     assert scene.info["mu"] == scenario.friction
+    arrow = next(a for a in scene.arrows if a.kind == "push")
+    for j in np.flatnonzero(arrow.visible):  # the drawn push, while it acted before any fall
+        assert push.start - 0.01 < scene.times[j] < push.start + push.duration
+        np.testing.assert_allclose(
+            arrow.vector[j] / np.linalg.norm(arrow.vector[j]),
+            np.array(push.force) / np.linalg.norm(push.force),
+        )
+
+
+def _synthetic_trial(solo12) -> TrialData:
+    """A 0.4 s trial with known events: a trot stance swap at 0.2 s, foot 0 slipping for 5 ms
+    from 50 ms, a push of (0, -10, 0) N from 120 ms to 220 ms, two debris boxes."""
+    S, dt = 400, 1e-3
+    t = np.arange(S + 1) * dt
+    base = np.column_stack([0.1 * t, np.zeros_like(t), np.full_like(t, 0.2)])
+    in_contact = np.zeros((S, 4), dtype=bool)
+    in_contact[:200, [0, 3]] = True
+    in_contact[200:, [1, 2]] = True
+    forces = np.where(in_contact[..., None], np.array([1.0, -0.5, 12.0]), 0.0)
+    slip = np.zeros((S, 4, 3))
+    slip[50:55, 0] = (0.05, 0.0, 0.0)
+    push = np.zeros((S, 3))
+    push[120:220] = (0.0, -10.0, 0.0)
+    feet = np.repeat(solo12.feet0[None], S + 1, axis=0)
+    series = {
+        "t": t,
+        "base_position": base,
+        "base_orientation": np.tile([0.0, 0.0, 0.0, 1.0], (S + 1, 1)),
+        "joint_positions": np.tile(solo12.q0[7:], (S + 1, 1)),
+        "feet_positions": feet,
+        "contact_forces": forces,
+        "contact_normals": np.where(in_contact[..., None], np.array([0.0, 0.0, 1.0]), 0.0),
+        "contact_points": np.where(in_contact[..., None], feet[:-1], 0.0),
+        "in_contact": in_contact,
+        "slip_velocities": slip,
+        "push_force": push,
+    }
+    debris = [
+        {
+            "position": [0.1, 0.0],
+            "size": [0.05, 0.06],
+            "thickness": 0.02,
+            "tilt_deg": [5.0, 0.0],
+            "yaw": 0.3,
+        },
+        {
+            "position": [0.3, 0.1],
+            "size": [0.04, 0.08],
+            "thickness": 0.03,
+            "tilt_deg": [0.0, -9.0],
+            "yaw": 1.0,
+        },
+    ]
+    meta = {
+        "seed": 0,
+        "scenario": {"name": "debris", "friction": 0.4, "slip_speed": 0.02, "sim_dt": dt},
+        "disturbance": {
+            "push": {"start": 0.12, "duration": 0.1, "force": [0, -10, 0]},
+            "debris": debris,
+        },
+        "ground_height": -0.01,
+        "plan_dt": 0.01,
+    }
+    return trial_from_mapping(series, meta, source="synthetic")
+
+
+def test_trial_scene_of_known_events(solo12):
+    scene = build_trial_scene(_synthetic_trial(solo12))
+    assert scene.n_frames == 41
+    for j in range(40):
+        assert scene.count("force", j) == 2
+        expected = (
+            ["trial/forces/foot0", "trial/forces/foot3"]
+            if j < 20
+            else ["trial/forces/foot1", "trial/forces/foot2"]
+        )
+        assert sorted(scene.visible("force", j)) == expected
+        assert scene.count("friction_pyramid", j) == 2
+        assert scene.visible("slip", j) == (["trial/slip/foot0"] if j == 5 else [])
+        assert scene.count("push", j) == int(12 <= j < 22)
+    assert scene.count("force", 40) == scene.count("push", 40) == 0  # the last state: no step
+    assert scene.count("debris", 0) == 2
+    assert scene.ground_height == -0.01
+    scale = scene.info["force_scale"]
+    assert scale == pytest.approx(0.15 / np.linalg.norm([1.0, -0.5, 12.0]))
+    arrow = next(a for a in scene.arrows if a.name == "trial/forces/foot0")
+    np.testing.assert_allclose(arrow.vector[3], np.array([1.0, -0.5, 12.0]) * scale)
+    np.testing.assert_allclose(arrow.origin[3], solo12.feet0[0])
+    push = next(a for a in scene.arrows if a.kind == "push")
+    np.testing.assert_allclose(push.vector[15], [0.0, -10.0 * SceneOptions().push_scale, 0.0])
+    np.testing.assert_allclose(
+        push.origin[15] + push.vector[15], [0.1 * 0.15, 0.0, 0.2] + PUSH_LIFT, atol=1e-12
+    )
+    pyramid = next(m for m in scene.meshes if m.name == "trial/friction/foot0")
+    G = friction_faces(0.4)
+    assert np.all(pyramid.vertices / scale @ G.T <= 1e-9)
+    np.testing.assert_allclose(pyramid.quaternion[3], [0.0, 0.0, 0.0, 1.0], atol=1e-12)
+    assert scene.info["mu"] == 0.4
+
+
+def test_trial_file_lacking_series_is_named(solo12):
+    trial = _synthetic_trial(solo12)
+    series = dict(trial.series)
+    del series["push_force"]
+    with pytest.raises(PlanFileError, match="lacks the series push_force"):
+        trial_from_mapping(series, trial.meta)
+    series = dict(trial.series, in_contact=trial.series["in_contact"][:-3])
+    with pytest.raises(PlanFileError, match="in_contact has 397 rows, expected 400"):
+        trial_from_mapping(series, trial.meta)
 
 
 def test_trial_debris_boxes_match_pybullet_poses(trial, trial_result):
@@ -345,13 +443,14 @@ def test_trial_overlaid_on_its_plan(trial, wb_plan):
     assert kinds == ["planned_robot", "robot"]
     ghost = next(r for r in scene.robots if r.kind == "planned_robot")
     np.testing.assert_allclose(ghost.q, wb_plan.q[: scene.n_frames])
-    for k in range(wb_plan.n_knots):
+    for k in range(min(scene.n_frames, wb_plan.n_knots)):
         assert scene.count("planned_force", k) == int(wb_plan.contact_active[k].sum())
     measured = next(r for r in scene.robots if r.kind == "robot")
     np.testing.assert_allclose(measured.q[:, :3], trial.series["base_position"][::10])
     lean = build_trial_scene(trial, plan=wb_plan, options=SceneOptions(planned_robot=False))
     assert [r.kind for r in lean.robots] == ["robot"]
-    assert lean.count("planned_force", 20) == scene.count("planned_force", 20)
+    for k in range(scene.n_frames):
+        assert lean.count("planned_force", k) == scene.count("planned_force", k)
 
 
 def test_trial_file_round_trip(tmp_path, trial_result, wb_plan):
@@ -371,7 +470,7 @@ def test_combined_scenes_sit_side_by_side(trial, wb_plan):
     one = build_trial_scene(trial)
     both = combine_scenes({"nominal": one, "stochastic": one}, spacing=0.8)
     assert both.n_frames == one.n_frames
-    for j in (0, 50, 120):
+    for j in range(one.n_frames):
         assert both.count("force", j) == 2 * one.count("force", j)
     a = next(r for r in both.robots if r.name == "nominal/trial/robot")
     b = next(r for r in both.robots if r.name == "stochastic/trial/robot")

@@ -234,9 +234,14 @@ def test_trial_page_renders_offline_and_animates(browser, tmp_path, figures, wb_
     try:
         kinds = ("force", "planned_force", "friction_pyramid", "slip", "push")
         names = {k: [t.name for t in scene.tracks() if t.kind == k] for k in kinds}
-        push_frames = [j for j in range(scene.n_frames) if scene.count("push", j)]
-        k = max(push_frames, key=lambda j: (scene.count("slip", j), -j))
-        for j in (0, 60, push_frames[0] - 1, k, scene.n_frames - 2):
+        push_frames = [j for j in range(scene.n_frames - 1) if scene.count("push", j)]
+        # the screenshot: during the push, where most feet slip (mid-trial if it fell before)
+        k = max(push_frames, key=lambda j: (scene.count("slip", j), -j), default=None)
+        k = scene.n_frames // 2 if k is None else k
+        checked = {0, scene.n_frames // 3, k, scene.n_frames - 2}
+        if push_frames:
+            checked |= {push_frames[0] - 1, push_frames[0], push_frames[-1] + 1}
+        for j in sorted(j for j in checked if 0 <= j <= scene.n_frames - 2):
             page.seek(_frame_time(scene, j))
             for kind in kinds:
                 assert sorted(page.shown(names[kind])) == sorted(scene.visible(kind, j)), (kind, j)
@@ -246,12 +251,11 @@ def test_trial_page_renders_offline_and_animates(browser, tmp_path, figures, wb_
         layers = {
             "measured robot": ["trial/robot"],
             "planned robot": ["trial/planned_robot"],
-            "push": ["trial/push"],
             "debris": [b.name for b in scene.boxes],
-            "forces": names["force"],
         }
-        if scene.count("slip", k):
-            layers["slipping feet"] = scene.visible("slip", k)
+        for kind, layer in (("force", "forces"), ("push", "push"), ("slip", "slipping feet")):
+            if scene.count(kind, k):
+                layers[layer] = scene.visible(kind, k)
         _check_layers(page, image, layers)
         assert page.errors == []
         assert all(u.startswith(("file:", "data:", "blob:")) for u in page.requests)
