@@ -432,8 +432,11 @@ def _cmd_view(args: argparse.Namespace) -> int:
         vis = serve(scene)
         print(f"serving {scene.title} at {vis.url()} (Ctrl-C to stop)")
         webbrowser.open(vis.url(), new=2)
-        while True:
-            time.sleep(3600)
+        try:
+            while True:
+                time.sleep(3600)
+        finally:
+            vis.window.server_proc.kill()
     return EXIT_OK
 
 
