@@ -31,3 +31,8 @@ def test_reproduce_is_resumable(tmp_path, capsys):
     assert main(["campaign", "--status", str(db)]) == 0
     status = capsys.readouterr().out
     assert "16/16 trials" in status and "0 missing" in status
+
+    # the study's report, arms swapped: the stochastic plans as the baseline
+    argv = ["report", str(db), "--out", str(tmp_path / "r"), "--baseline", "stochastic"]
+    assert main(argv) == 0
+    assert "| gait | scenario | metric | pairs | stochastic | nominal |" in capsys.readouterr().out
