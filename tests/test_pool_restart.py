@@ -74,7 +74,8 @@ def test_lost_batches_are_rerun_once_and_twice_dead_batches_are_errors(tmp_path)
     assert sorted(outcomes) == list(range(7))
     assert outcomes[ALWAYS].status == "error"
     assert "worker process died twice running this batch" in outcomes[ALWAYS].error
-    assert pool.restarts >= 2 and pool.retried_trials >= 2
+    # ALWAYS and ONCE were lost (once each, or together in one break) and re-run
+    assert pool.restarts >= 1 and pool.retried_trials >= 2
     # every other batch ran to completion, with the metrics it has when nothing dies
     for i, got in outcomes.items():
         if i == ALWAYS:
