@@ -272,6 +272,13 @@ def _add_reproduce(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--trials", type=int, default=100, help="trials per cell (default: 100)")
     p.add_argument("--workers", type=int, help="worker processes (default: CPU count)")
     p.add_argument("--seed", type=int, help="base seed (default: the paper spec's)")
+    p.add_argument(
+        "--gaits",
+        nargs="+",
+        metavar="CONFIG",
+        help="planner configs to study instead of solo12_trot solo12_bound, e.g. anymal_trot "
+        "go1_trot (the scenarios scale with each config's robot)",
+    )
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=_cmd_reproduce)
 
@@ -284,7 +291,7 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
     from .files import check_output
     from .report import build_report
 
-    spec = load_campaign_spec("paper")
+    spec = load_campaign_spec("paper").with_gaits(args.gaits)
     if args.seed is not None:
         spec = dataclasses.replace(spec, seed=check_int("--seed", args.seed, 0))
     spec = spec.with_trials(args.trials)
@@ -306,6 +313,54 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
     index = build_report(db, args.out / "report", campaign=spec.name)
     print((args.out / "report" / "summary.md").read_text(), end="")
     print(f"report: {index}")
+    return EXIT_OK
+
+
+def _add_derive_config(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "derive-config",
+        help="carry a planner config over to another robot by dynamic similarity",
+        description=(
+            "Write the planner config of ROBOT derived from a config of Solo12 (shipped name or "
+            "YAML path): gait timing in Froude time, lengths with the leg length, weights, "
+            "noise, trust region and tolerances in the robot's units (robust_centroidal."
+            "scaling). The shipped anymal_*, go1_*, go2_*, a1_* and solo8_* configs are its "
+            "output."
+        ),
+    )
+    p.add_argument("robot", help="example-robot-data name, e.g. anymal")
+    p.add_argument(
+        "--from",
+        dest="source",
+        default="solo12_trot",
+        help="Solo12 config to carry over (default: %(default)s)",
+    )
+    p.add_argument("--out", type=Path, required=True, help="config file to write (.yaml)")
+    p.set_defaults(func=_cmd_derive_config)
+
+
+def _cmd_derive_config(args: argparse.Namespace) -> int:
+    from .config import config_from_dict, dump_yaml, read_config_data
+    from .files import check_output
+    from .robot import load_robot
+    from .scaling import REFERENCE_ROBOT, derive_config, robot_scale
+
+    check_output(args.out, "--out")
+    data, _ = read_config_data(args.source)
+    config_from_dict(data or {})  # a bad source is a one-line error here
+    robot = load_robot(args.robot)
+    derived = derive_config(data or {}, robot)
+    config_from_dict(derived)
+    scale = robot_scale(robot)
+    dump_yaml(derived, args.out)
+    header = (
+        f"# {derived['name']}: {args.source} carried over from {REFERENCE_ROBOT} by dynamic "
+        f"similarity (robust_centroidal.scaling):\n# leg length ratio {scale.length:.4f}, mass "
+        f"ratio {scale.mass:.4f} ({robot.mass:.2f} kg, leg {robot.leg_length:.3f} m).\n"
+        f"# Written by `robust-centroidal derive-config {args.robot} --from {args.source}`.\n"
+    )
+    args.out.write_text(header + args.out.read_text())
+    print(f"wrote {args.out}")
     return EXIT_OK
 
 
@@ -459,6 +514,7 @@ def build_parser() -> argparse.ArgumentParser:
     _add_report(sub)
     _add_reproduce(sub)
     _add_check(sub)
+    _add_derive_config(sub)
     _add_view(sub)
     return parser
 

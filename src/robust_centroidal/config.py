@@ -221,15 +221,15 @@ def read_yaml(path: str | Path) -> Any:
         raise ConfigError(f"{path}: not valid YAML ({exc})") from None
 
 
-def load_config(name_or_path: str | Path) -> PlannerConfig:
-    """Load a shipped config by name (``solo12_trot``) or any YAML file by path."""
+def read_config_data(name_or_path: str | Path) -> tuple[Any, str]:
+    """The parsed YAML of a shipped config (by name) or of a YAML file, and its default name
+    (the shipped name or the file's stem); not validated."""
     text = str(name_or_path)
     path = Path(text)
     if path.suffix in (".yaml", ".yml") or path.exists():
         if not path.is_file():
             raise ConfigError(f"config file {path} does not exist")
-        data = read_yaml(path)
-        return config_from_dict(data or {}, name=path.stem)
+        return read_yaml(path), path.stem
     root = resources.files("robust_centroidal") / "configs"
     candidate = root / f"{text}.yaml"
     if not candidate.is_file():
@@ -237,8 +237,13 @@ def load_config(name_or_path: str | Path) -> PlannerConfig:
             f"unknown config {text!r}: give a YAML path or one of {', '.join(shipped_configs())}"
         )
     with candidate.open() as fh:
-        data = yaml.safe_load(fh)
-    return config_from_dict(data or {}, name=text)
+        return yaml.safe_load(fh), text
+
+
+def load_config(name_or_path: str | Path) -> PlannerConfig:
+    """Load a shipped config by name (``solo12_trot``) or any YAML file by path."""
+    data, name = read_config_data(name_or_path)
+    return config_from_dict(data or {}, name=name)
 
 
 def dump_yaml(data: Mapping[str, Any], path: str | Path) -> None:

@@ -94,6 +94,19 @@ class RobotModel:
         take the same number of these units (same Froude number ``v^2 / (g L)``)."""
         return float(np.sqrt(self.leg_length / np.linalg.norm(self.gravity)))
 
+    @property
+    def leg_joints(self) -> int:
+        """Fewest joints between the base and a foot (3 for Solo12, 2 for Solo8): a leg with
+        fewer than 3 cannot place its foot freely, and 3-D contacts on such legs have a
+        rank-deficient Jacobian."""
+        counts = []
+        for fid in self.foot_ids:
+            joint, n = self.model.frames[fid].parentJoint, 0
+            while joint > 1:  # joint 1 is the free flyer
+                joint, n = self.model.parents[joint], n + 1
+            counts.append(n)
+        return min(counts)
+
     def create_data(self) -> Any:
         return self.model.createData()
 

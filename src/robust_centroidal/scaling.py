@@ -113,6 +113,11 @@ def robot_scale(robot: RobotModel, reference: RobotModel | None = None) -> Robot
     )
 
 
+#: Damping of the contact dynamics of a robot with fewer than 3 joints per leg, times its mass
+#: (dimensionless: the damping relative to the inverse mass 1/m in J M^-1 J^T). On Solo8, FDDP
+#: fails at the first iteration without it and converges with 1e-5 .. 1e-3 / kg (74 .. 11 warm-start
+#: iterations): 2.5e-3 gives 1.15e-3 / kg.
+CONTACT_DAMPING = 2.5e-3
 #: Significant digits of a scaled value (the derived configs stay readable; 1e-4 relative).
 SIGNIFICANT_DIGITS = 4
 
@@ -267,4 +272,11 @@ def derive_config(
         from .robot import load_robot
 
         reference = load_robot(REFERENCE_ROBOT)
-    return scale_config(data, robot.name, robot_scale(robot, reference))
+    scale = robot_scale(robot, reference)
+    out = scale_config(data, robot.name, scale)
+    if robot.leg_joints < 3:
+        # 3-D point contacts on legs that cannot move a foot sideways: a rank-deficient
+        # contact Jacobian, which the DDP's contact dynamics need damped (1/kg)
+        settings = out["wholebody"].setdefault("settings", {})
+        settings.setdefault("contact_damping", _round(CONTACT_DAMPING / robot.mass))
+    return out

@@ -179,6 +179,13 @@ class CampaignSpec(Section):
         """Every (gait, planner, scenario) combination, in spec order."""
         return [(g, p, s) for g in self.gaits for p in self.planners for s in self.scenarios]
 
+    def with_gaits(self, sources: list[str] | tuple[str, ...] | None) -> CampaignSpec:
+        """Copy with other gaits (planner config names or paths; ``None``: unchanged), e.g. the
+        paper's study on another robot: ``["anymal_trot", "anymal_bound"]``."""
+        if sources is None:
+            return self
+        return dataclasses.replace(self, gaits=_parse_gaits(list(sources), None))
+
     def with_trials(self, trials: int | None) -> CampaignSpec:
         """Copy with another trial count per cell (``None``: unchanged)."""
         if trials is None:

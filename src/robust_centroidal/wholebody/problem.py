@@ -314,11 +314,17 @@ def _action_model(
     contacts = ctx.contacts(active, points)
     if constraints is None:
         dam = crocoddyl.DifferentialActionModelContactFwdDynamics(
-            ctx.state, ctx.actuation, contacts, costs, 0.0, True
+            ctx.state, ctx.actuation, contacts, costs, ctx.settings.contact_damping, True
         )
     else:
         dam = crocoddyl.DifferentialActionModelContactFwdDynamics(
-            ctx.state, ctx.actuation, contacts, costs, constraints, 0.0, True
+            ctx.state,
+            ctx.actuation,
+            contacts,
+            costs,
+            constraints,
+            ctx.settings.contact_damping,
+            True,
         )
     return crocoddyl.IntegratedActionModelEuler(dam, dt)
 

@@ -108,6 +108,10 @@ class WholeBodySettings(Section):
     terminal_factor: float = setting(100.0, _WEIGHT)
     #: warm-start CoM progression: "linear" or "smooth" in time
     com_profile: str = setting("linear", Choice(COM_PROFILES))
+    #: damping (1/kg) added to J M^-1 J^T of the contact dynamics before its Cholesky: 0 for a
+    #: full-rank contact Jacobian; needed where it is rank deficient (Solo8's two-joint legs
+    #: cannot move a foot sideways, so four 3-D contacts are 11 independent rows, not 12)
+    contact_damping: float = setting(0.0, _WEIGHT)
     #: threads of the shooting problem; only effective with an OpenMP build of Crocoddyl (the
     #: crocoddyl 3.2.1 wheel has none: it then warns and runs on one thread)
     n_threads: int = setting(1, Integer(1))
