@@ -76,6 +76,7 @@ def test_table_equals_independent_recomputation(report):
     with open(out / "summary.csv") as fh:
         table = list(csv.DictReader(fh))
     assert len(table) == 6  # 1 gait x 2 scenarios x 3 metrics
+    compared = 0
     for line in table:
         assert (line["baseline"], line["compare"]) == ("nominal", "stochastic")
         col = {"slippage": 5, "tracking_cost": 6, "slippage_outside_push": 7}[line["metric"]]
@@ -91,6 +92,10 @@ def test_table_equals_independent_recomputation(report):
         )
         assert int(line["n_pairs"]) == len(pairs) >= 4 - n_fell
         assert int(line["n_null"]) == 0
+        if not pairs:  # every pair had a fall: nothing to compare
+            assert all(line[k] == "nan" for k in ("baseline_mean", "improvement_pct", "p_value"))
+            continue
+        compared += 1
         assert float(line["baseline_mean"]) == pytest.approx(a.mean(), rel=1e-12)
         assert float(line["compare_mean"]) == pytest.approx(b.mean(), rel=1e-12)
         imp = 100 * (a.mean() - b.mean()) / a.mean()
@@ -103,6 +108,7 @@ def test_table_equals_independent_recomputation(report):
         assert float(line["p_value"]) == pytest.approx(_sign_flip_p(d), rel=1e-9)
         lo, hi = float(line["ci_low"]), float(line["ci_high"])
         assert lo <= hi
+    assert compared >= 3, "no cell with completed pairs: the test compared nothing"
 
 
 def test_pairs_with_a_fall_or_an_error_are_left_out():
