@@ -308,20 +308,41 @@ def test_scenarios_scale_with_the_robot(name):
             )
 
 
-@pytest.mark.integration
-def test_a_body_on_the_floor_is_a_fall_with_its_time():
-    """A limp robot whose base reaches the floor has fallen then, whatever the height and tilt
-    thresholds say (here disabled); non_foot_contact is the evidence."""
+def _limp_trial(**changes):
+    """A limp Solo12 (no torques) collapsing, with the height and tilt fall tests disabled."""
     from robust_centroidal.sim import run_trial, scenario_for
     from robust_centroidal.sim.synthetic import standing_plan
 
     stand = standing_plan(load_robot("solo12"), n_intervals=60)
     limp = stand.with_whole_body(tau=np.zeros_like(stand.tau))
-    sc = scenario_for("trot", "flat").with_(kp=0.0, kd=0.0, fall_height=0.0, fall_tilt_deg=180.0)
-    res = run_trial(limp, sc, seed=0)
-    m, touched = res.metrics, res.series["non_foot_contact"]
+    sc = scenario_for("trot", "flat").with_(
+        kp=0.0, kd=0.0, fall_height=0.0, fall_tilt_deg=180.0, **changes
+    )
+    return run_trial(limp, sc, seed=0), sc
+
+
+def _first(flags: np.ndarray) -> int:
+    idx = np.flatnonzero(flags)
+    return int(idx[0]) if idx.size else len(flags)
+
+
+@pytest.mark.integration
+def test_a_body_on_the_floor_is_a_fall_with_its_time():
+    """The collapsing robot's legs reach the floor first, then its body: the fall is the first
+    of the body touching or a leg resting on the floor for fall_contact_time; without the wait
+    it is the first leg contact. non_foot_contact is the evidence."""
+    res, sc = _limp_trial()
+    m, series = res.metrics, res.series
     assert m["fell"] and m["non_foot_contact"]
     assert m["n_steps"] < 600  # stopped at the touch, not at the end of the plan
-    first = int(np.flatnonzero(touched)[0])
-    assert m["fall_time"] == pytest.approx((first + 1) * sc.sim_dt)  # the state after that step
-    assert not touched[:first].any()
+    body, leg = _first(series["body_contact"]), _first(series["leg_floor_contact"])
+    wait = int(round(sc.fall_contact_time / sc.sim_dt))
+    on = series["leg_floor_contact"]
+    rests = [t for t in range(len(on) - wait + 1) if on[t : t + wait].all()]  # runs of `wait`
+    resting = rests[0] if rests and rests[0] + wait - 1 < body else None
+    expected = resting + 1 if resting is not None else body + 1
+    assert m["fall_time"] == pytest.approx(expected * sc.sim_dt)
+    assert leg < body  # the knees land first
+    instant, sc0 = _limp_trial(fall_contact_time=0.0)
+    assert instant.metrics["fall_time"] == pytest.approx((leg + 1) * sc0.sim_dt)
+    assert not series["non_foot_contact"][: min(leg, body)].any()

@@ -95,6 +95,15 @@ class RobotModel:
         return float(np.sqrt(self.leg_length / np.linalg.norm(self.gravity)))
 
     @property
+    def base_links(self) -> tuple[str, ...]:
+        """Links welded to the base (the root link and those fixed to it): the robot's body."""
+        import pinocchio as pin
+
+        return tuple(
+            f.name for f in self.model.frames if f.type == pin.FrameType.BODY and f.parentJoint == 1
+        )
+
+    @property
     def leg_joints(self) -> int:
         """Fewest joints between the base and a foot (3 for Solo12, 2 for Solo8): a leg with
         fewer than 3 cannot place its foot freely, and 3-D contacts on such legs have a

@@ -18,7 +18,9 @@ Sampling conventions of :attr:`TrialResult.series` (``S`` control steps, ``dt = 
   ``contact_normals`` [S, n_f, 3] (force-weighted unit normal),
   ``contact_points`` [S, n_f, 3] (normal-force-weighted mean of the contact points on the foot
   surface, 0 without contact), ``in_contact`` [S, n_f] (normal force > ``contact_force_min``),
-  ``non_foot_contact`` [S] (any other link pressing on the ground), ``slip_velocities``
+  ``non_foot_contact`` [S] (any other link pressing on the floor or the debris),
+  ``body_contact`` [S] (the base or a link welded to it pressing), ``leg_floor_contact`` [S] (a
+  leg link other than a foot pressing on the floor), ``slip_velocities``
   [S, n_f, 3] (tangential velocity of the foot's material contact point during the step, 0 out of
   contact), ``slip_increments`` and ``slip_displacements`` [S, n_f] (see
   :mod:`robust_centroidal.metrics`), ``feet_displacements`` [S, n_f] (foot frame distance from
@@ -145,6 +147,8 @@ class _Log:
     point: np.ndarray
     fn: np.ndarray
     non_foot: np.ndarray
+    base_touch: np.ndarray
+    leg_floor: np.ndarray
     n_states: int = 0
 
     @classmethod
@@ -168,6 +172,8 @@ class _Log:
             point=np.zeros((n_steps, nf, 3)),
             fn=np.zeros((n_steps, nf)),
             non_foot=np.zeros(n_steps, dtype=bool),
+            base_touch=np.zeros(n_steps, dtype=bool),
+            leg_floor=np.zeros(n_steps, dtype=bool),
         )
 
 
@@ -206,14 +212,23 @@ def _initial_feet(robot: Any, plan: MotionPlan) -> np.ndarray:
 
 
 def _read_contacts(
-    client: Any, body: int, foot_slot: dict[int, int], log: _Log, row: int, fn_min: float
+    client: Any,
+    body: int,
+    foot_slot: dict[int, int],
+    log: _Log,
+    row: int,
+    fn_min: float,
+    base_links: frozenset[int] = frozenset({-1}),
+    floor: int = -2,
 ) -> None:
     """Sum the contact forces of the last step per foot into ``log`` row ``row``.
 
     The force of contact point j on the robot (body A) is ``f_n n + f_1 d_1 + f_2 d_2`` (Bullet's
     normal on B, pointing to A, and its two lateral friction directions). The contact point of a
-    foot is the normal-force-weighted mean of its points on A (the foot surface). Plain Python
-    floats: this runs at every step.
+    foot is the normal-force-weighted mean of its points on A (the foot surface). Another link
+    pressing (``f_n > fn_min``) marks ``non_foot``, and ``base_touch`` if it is one of the
+    ``base_links`` (on the floor or the debris), ``leg_floor`` if it is a leg link on the
+    ``floor`` body. Plain Python floats: this runs at every step.
     """
     sums: dict[int, list[float]] = {}
     for pt in client.getContactPoints(bodyA=body):
@@ -222,6 +237,10 @@ def _read_contacts(
         if slot < 0:
             if f_n > fn_min:
                 log.non_foot[row] = True
+                if pt[3] in base_links:
+                    log.base_touch[row] = True
+                elif pt[2] == floor:
+                    log.leg_floor[row] = True
             continue
         (nx, ny, nz), (ax, ay, az), (bx, by, bz) = pt[7], pt[11], pt[13]
         px, py, pz = pt[5]
@@ -255,11 +274,15 @@ def _rollout(
     ground_z: float,
     recorder: VideoRecorder | None,
     torque_limits: np.ndarray,
+    floor: int,
 ) -> tuple[_Log, int | None]:
     """Step the simulation; returns the log and the step at which the robot fell (or None).
 
     The torques of eq. (19) saturate at the joints' ``torque_limits`` [nj] (the model's effort
-    limits: the motors cannot give more).
+    limits: the motors cannot give more). A fall (:func:`robust_centroidal.metrics.is_fallen`)
+    is a base too low or tilted, the body (``robot.base_links``) touching the ``floor`` or the
+    debris, or a leg link other than a foot pressing on the floor for
+    ``scenario.fall_contact_time``; the fall's step is then the first of that contact.
     """
     n_steps, nj, nf = ref.n_steps, len(robot.joints), len(robot.feet)
     log = _Log.empty(n_steps, nj, nf)
@@ -273,6 +296,20 @@ def _rollout(
     kp, kd = scenario.kp, scenario.kd
     max_tilt = np.radians(scenario.fall_tilt_deg)
     fn_min = scenario.contact_force_min
+    base_links = frozenset(robot.base_links)
+    leg_steps = max(1, int(round(scenario.fall_contact_time / dt)))
+    on_floor = 0  # consecutive steps with a leg link on the floor
+
+    def touched(row: int) -> tuple[bool, int]:
+        """Whether the body has touched by step ``row`` (inclusive), and the fall's step."""
+        nonlocal on_floor
+        on_floor = on_floor + 1 if log.leg_floor[row] else 0
+        if log.base_touch[row]:
+            return True, row + 1
+        if on_floor >= leg_steps:
+            return True, row + 2 - on_floor
+        return False, row + 1
+
     get_joints, get_base = client.getJointStates, client.getBasePositionAndOrientation
     get_vel, get_links = client.getBaseVelocity, client.getLinkStates
     set_torques, step = client.setJointMotorControlArray, client.stepSimulation
@@ -300,12 +337,12 @@ def _rollout(
 
     for s in range(n_steps):
         q, v, pos, orn = read_state(s)
-        touched = False
+        contact, fall_step = False, s
         if s > 0:
-            _read_contacts(client, body, foot_slot, log, s - 1, fn_min)
-            touched = bool(log.non_foot[s - 1])
-        if M.is_fallen(pos[2] - ground_z, orn, scenario.fall_height, max_tilt, touched):
-            return log, s
+            _read_contacts(client, body, foot_slot, log, s - 1, fn_min, base_links, floor)
+            contact, fall_step = touched(s - 1)
+        if M.is_fallen(pos[2] - ground_z, orn, scenario.fall_height, max_tilt, contact):
+            return log, fall_step
         if recorder is not None and s % recorder.every == 0:
             recorder.capture(np.asarray(pos))
         tau = pd_torques(ref.tau[s], ref.q[s], ref.v[s], q, v, kp, kd)  # eq. (19)
@@ -316,10 +353,10 @@ def _rollout(
             apply_force(body, -1, push_force, pos, world)
         step()
     _, _, pos, orn = read_state(n_steps)
-    _read_contacts(client, body, foot_slot, log, n_steps - 1, fn_min)
-    touched = bool(log.non_foot[n_steps - 1])
-    if M.is_fallen(pos[2] - ground_z, orn, scenario.fall_height, max_tilt, touched):
-        return log, n_steps
+    _read_contacts(client, body, foot_slot, log, n_steps - 1, fn_min, base_links, floor)
+    contact, fall_step = touched(n_steps - 1)
+    if M.is_fallen(pos[2] - ground_z, orn, scenario.fall_height, max_tilt, contact):
+        return log, fall_step
     return log, None
 
 
@@ -416,6 +453,8 @@ def _series(
     contact = fn > scenario.contact_force_min
     series["in_contact"] = contact
     series["non_foot_contact"] = log.non_foot[:steps]
+    series["body_contact"] = log.base_touch[:steps]
+    series["leg_floor_contact"] = log.leg_floor[:steps]
     slip_vel = M.slip_velocities(
         log.foot_lin[1:n],
         log.foot_ang[1:n],
@@ -453,10 +492,10 @@ def run_trial(
 
     A fresh PyBullet client is created (DIRECT unless ``gui``) and disconnected at the end. The
     robot starts at ``q[0]``, ``v[0]``; the joints follow eq. (19) at ``scenario.sim_dt``; a fall
-    (:func:`robust_centroidal.metrics.is_fallen`: the base or another non-foot link presses on
-    the floor or the debris, the base is too low or tilts too far) stops the trial and is
-    reported as ``metrics['fell']`` with ``fall_time``, never raised; ``non_foot_contact`` says
-    whether a non-foot link touched.
+    (the body touches the floor or the debris, a leg link other than a foot rests on the floor,
+    the base is too low or tilts too far: see :func:`_rollout`) stops the trial and is reported
+    as ``metrics['fell']`` with ``fall_time``, never raised; ``non_foot_contact`` says whether a
+    link other than a foot pressed on anything.
 
     Raises:
         PlanFileError: the plan's shapes do not fit the robot.
@@ -491,12 +530,13 @@ def run_trial(
             feet,
             visual=render or gui,
             links_without_inertia=model_robot.links_without_inertia,
+            base_links=model_robot.base_links,
         )
         # The planners' floor z = 0 is where the feet are at the nominal stance q0.
         reset_robot(client, robot, model_robot.q0, np.zeros(model.nv))
         ground_z = ground_offset(client, robot)
         reset_robot(client, robot, plan.q[0], plan.v[0])
-        add_floor(client, ground_z, scenario, visual=render or gui)
+        floor = add_floor(client, ground_z, scenario, visual=render or gui)
         add_debris(client, debris, ground_z, scenario, visual=render or gui)
         recorder = (
             VideoRecorder(client, video_path, video or VideoConfig(), scenario.sim_dt)
@@ -504,7 +544,15 @@ def run_trial(
             else None
         )
         log, fell_step = _rollout(
-            client, robot, ref, scenario, push, ground_z, recorder, model_robot.torque_limits
+            client,
+            robot,
+            ref,
+            scenario,
+            push,
+            ground_z,
+            recorder,
+            model_robot.torque_limits,
+            floor,
         )
     finally:
         client.disconnect()

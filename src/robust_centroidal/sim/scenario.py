@@ -81,6 +81,13 @@ class ScenarioConfig(Section):
         extra_time: time simulated after the plan ends, holding its last knot [s].
         fall_height: the robot has fallen when its base is lower than this above the floor [m].
         fall_tilt_deg: ... or when its base z axis tilts more than this from the vertical [deg].
+        fall_contact_time: ... or when a leg link other than a foot has pressed on the floor
+            for this long [s] (an instant for the body: its base or a link welded to it touching
+            the floor or the debris is a fall at once). 20 ms is four times the knee graze of
+            the paper's Solo12 bound plan (the whole-body DDP has no knee clearance cost: its
+            front knees reach the floor at 0.70 s for 5 ms) and less than half of the shortest
+            leg resting on the floor seen after a push (55 ms). A lower leg on a debris box is a
+            foot standing on the box, not a fall.
         sim_dt: physics and control time step [s] (1 kHz).
         contact_force_min: normal force above which a foot counts as in contact and its force
             ratio is measured [N].
@@ -114,6 +121,7 @@ class ScenarioConfig(Section):
     extra_time: float = setting(0.0, Number(0.0, 60.0))
     fall_height: float = setting(0.08, Number(0.0, 10.0))
     fall_tilt_deg: float = setting(60.0, Number(0.0, 180.0))
+    fall_contact_time: float = setting(0.02, Number(0.0, 10.0))
     sim_dt: float = setting(0.001, Number(1e-5, 0.01))
     contact_force_min: float = setting(0.5, Number(0.0, 1e3))
     ratio_skip_time: float = setting(0.005, Number(0.0, 10.0))
@@ -146,6 +154,7 @@ ROBOT_SCALED: dict[str, str] = {
     "debris_margin": "length",
     "debris_clearance": "length",
     "fall_height": "length",
+    "fall_contact_time": "time",
     "contact_force_min": "force",
     "slip_speed": "velocity",
 }

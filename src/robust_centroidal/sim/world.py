@@ -109,6 +109,8 @@ class RobotHandles:
         inertial_pos: position of the base inertial frame in the URDF base frame [3].
         inertial_quat: its orientation (x, y, z, w) [4]. PyBullet reports and resets the base by
             its inertial frame; Pinocchio uses the URDF base frame.
+        base_links: PyBullet link indices of the robot's body: the root (-1) and the links
+            welded to it.
     """
 
     body: int
@@ -116,6 +118,7 @@ class RobotHandles:
     feet: tuple[int, ...]
     inertial_pos: np.ndarray
     inertial_quat: np.ndarray
+    base_links: tuple[int, ...] = (-1,)
 
 
 class Client:
@@ -160,6 +163,7 @@ def load_robot_body(
     feet: list[str],
     visual: bool = False,
     links_without_inertia: Sequence[str] = (),
+    base_links: Sequence[str] = (),
 ) -> RobotHandles:
     """Load the URDF, disable the default velocity motors, and map joints and feet by name.
 
@@ -170,6 +174,8 @@ def load_robot_body(
         links_without_inertia: URDF links without ``<inertial>``; they get
             :data:`MASSLESS_LINK_MASS` and no rotational inertia, as in Pinocchio (see the
             module docstring).
+        base_links: URDF links welded to the base (``RobotModel.base_links``); the root link
+            is always one.
     """
     flags = client.URDF_USE_INERTIA_FROM_FILE
     if not visual:
@@ -199,12 +205,14 @@ def load_robot_body(
             body, all_links[name], mass=MASSLESS_LINK_MASS, localInertiaDiagonal=[0.0] * 3
         )
     dyn = client.getDynamicsInfo(body, -1)
+    welded = {-1} | {all_links[n] for n in base_links if n in all_links}
     return RobotHandles(
         body=body,
         joints=joints,
         feet=tuple(by_link[f] for f in feet),
         inertial_pos=np.array(dyn[3], dtype=float),
         inertial_quat=np.array(dyn[4], dtype=float),
+        base_links=tuple(sorted(welded)),
     )
 
 
