@@ -346,3 +346,40 @@ def test_a_body_on_the_floor_is_a_fall_with_its_time():
     instant, sc0 = _limp_trial(fall_contact_time=0.0)
     assert instant.metrics["fall_time"] == pytest.approx((leg + 1) * sc0.sim_dt)
     assert not series["non_foot_contact"][: min(leg, body)].any()
+
+
+# ---------------------------------------------------------------- a trial of every robot
+
+#: Largest slip of a foot along the ground, as a share of the distance walked, in a push-free
+#: trial on the plan's friction (measured 0.2-0.7 %; Solo12 0.3 %).
+SLIP_PER_FOOT_SHARE = 0.01
+
+
+@pytest.mark.slow
+@pytest.mark.integration
+@pytest.mark.parametrize("name", DERIVED)
+def test_push_free_flat_trot_of_every_robot_walks_without_touching_or_slipping(name):
+    """A ~1 s whole-body trot (two cycles) in the flat scenario without the push, on the
+    friction the plan assumes (the paper's 0.4 floor is a disturbance like the push): the robot
+    completes it, no link but a foot touches the floor, and each foot slides less than 1 % of
+    the distance walked (the slip is the touchdown skid of the landing feet)."""
+    from robust_centroidal.config import load_config
+    from robust_centroidal.pipeline import plan_motion
+    from robust_centroidal.sim import run_trial, scenario_for
+
+    config = _short(load_config(f"{name}_trot"), n_steps=2)
+    outcome = plan_motion(config, "nominal", whole_body=True)
+    assert outcome.converged
+    plan = outcome.plan
+    assert 0.8 <= plan.duration <= 1.2
+    scenario = scenario_for("trot", "flat", name).with_(push_sigma=0.0, friction=plan.mu)
+    res = run_trial(plan, scenario, seed=0)
+    m = res.metrics
+    assert not m["fell"] and not m["non_foot_contact"]
+    assert m["knots_tracked"] == m["knots_planned"]
+    base_x = res.series["base_position"][:, 0]
+    walked = base_x[-1] - base_x[0]
+    assert walked == pytest.approx(config.gait.distance, rel=0.15)
+    per_foot = m["slippage"] / len(plan.feet)
+    print(f"{name}: slip per foot {per_foot:.4f} m = {per_foot / walked:.2%} of {walked:.3f} m")
+    assert per_foot < SLIP_PER_FOOT_SHARE * walked
