@@ -330,11 +330,12 @@ def test_stochastic_backoffs_and_kkt(trot_stochastic, gradient):
         assert eta[1:][sol.active[1:]].min() > 0.0
         lhs = np.einsum("jb,kib->kij", g, sol.forces)
         assert np.max((lhs + eta)[sol.active]) <= 1e-6
-        # KKT: the QP at the returned iterate, with its own linearization
-        layout = QpLayout(sol.ocp, lifted=(gradient == "exact"), all_feet=True)
+        # KKT: the QP at the returned iterate, with its own linearization (and, for exact
+        # back-offs in adjoint form, the back-off gradient weighted by the last multipliers)
+        layout = QpLayout(sol.ocp, lifted=mpc.lifted, all_feet=True)
         traj = Trajectory(sol.X, sol.U)
         lin = sol.scp.linearization
-        qp = layout.assemble(traj, lin, radius=0.05, weight=100.0)
+        qp = layout.assemble(traj, lin, radius=0.05, weight=100.0, duals=sol.scp.duals)
         res = solve_qp(qp, QpSettings())
         assert res.status.value == "solved"
         r = kkt_residuals(qp, res)

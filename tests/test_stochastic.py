@@ -14,8 +14,10 @@ import pytest
 from robust_centroidal.config import load_config
 from robust_centroidal.io import load_plan, save_plan
 from robust_centroidal.pipeline import plan_motion
+from robust_centroidal.problem import friction_rows
 from robust_centroidal.scp import ScpStatus
 from robust_centroidal.stochastic import UncertaintyParams, lqr_gains
+from robust_centroidal.transcription import QpLayout
 
 N_SAMPLES = 4000
 
@@ -241,3 +243,58 @@ def test_stationary_terminal_without_final_contact_is_a_config_error(trot_config
     flight[-1] = False
     with pytest.raises(ConfigError, match="uncertainty.lqr_terminal: stationary cannot be used"):
         lin._gains(A, B, flight)
+
+
+def _short(config, n_steps, **uncertainty):
+    """The config with fewer gait cycles and changed uncertainty settings."""
+    gait = dataclasses.replace(config.gait, n_steps=n_steps)
+    return _with_uncertainty(dataclasses.replace(config, gait=gait), **uncertainty)
+
+
+def _strongly_active(result, layout_rows, rel=1e-3):
+    """Friction rows [n_act, 5] whose multiplier in the last QP exceeds rel * the largest."""
+    z = result.duals[layout_rows]
+    return z > rel * z.max()
+
+
+@pytest.mark.parametrize(
+    "name, n_steps, uncertainty",
+    [
+        ("solo12_trot", 4, {}),
+        ("solo12_bound", 2, {}),
+        # the pace's stationary terminal weight makes the first QP infeasible (reported so)
+        ("solo12_pace", 2, {"lqr_terminal": "stage"}),
+    ],
+)
+def test_adjoint_and_lifted_exact_gradients_reach_the_same_kkt_point(name, n_steps, uncertainty):
+    """The adjoint form (frozen QP, back-off gradient in the cost) and the lifted reference
+    (covariance perturbation as QP variables, PIQP) converge to the same solution: the same
+    cost to 1e-6 relative, the same forces, the same strongly active friction rows, and the
+    adjoint run's multipliers have settled (its stationarity gap is below cost_tol)."""
+    base = _short(load_config(name), n_steps, **uncertainty)
+    out = {
+        method: plan_motion(_with_uncertainty(base, exact_method=method), "stochastic")
+        for method in ("adjoint", "lifted")
+    }
+    adj, lif = out["adjoint"].scp, out["lifted"].scp
+    assert adj.converged and lif.converged, (adj.message, lif.message)
+    assert "adjoint" in adj.message and "lifted" in lif.message
+    c_adj, c_lif = out["adjoint"].ocp.cost(adj.trajectory), out["lifted"].ocp.cost(lif.trajectory)
+    assert abs(c_adj - c_lif) <= 1e-6 * abs(c_lif)
+    # two runs stopped by cost_tol = 1e-6 (relative) differ to first order along the cost's
+    # flat directions: forces to 1e-3 N, states to 1e-4 (m, kg m/s, kg m^2/s)
+    np.testing.assert_allclose(adj.trajectory.U, lif.trajectory.U, atol=1e-3)
+    np.testing.assert_allclose(adj.trajectory.X, lif.trajectory.X, atol=1e-4)
+    rows = QpLayout(out["adjoint"].ocp).row_fric  # the same rows in both layouts
+    active = _strongly_active(adj, rows)
+    assert active.sum() > 0
+    np.testing.assert_array_equal(active, _strongly_active(lif, rows))
+    # both plans are on these faces of their tightened pyramids
+    for o in out.values():
+        plan, eta = o.plan, o.plan.stochastic["friction_backoffs"]
+        k, i = np.nonzero(plan.contact_active)
+        g = np.einsum(
+            "nfb,nb->nf", friction_rows(plan.mu, o.ocp.orientations[k, i]), plan.forces[k, i]
+        )
+        assert np.all(np.abs(g + eta[k, i])[active] <= 1e-6)
+    assert adj.history[-1].correction_gap <= base.scp.cost_tol

@@ -373,3 +373,46 @@ def test_covariance_jvp_against_jax() -> None:
         np.testing.assert_allclose(np.asarray(S_jax), case["Sigma"], rtol=1e-10, atol=1e-14)
         dS = ref.covariance_jvp(*tangent_args(case), dX, dU)
         np.testing.assert_allclose(dS, np.asarray(dS_jax), rtol=1e-9, atol=1e-12)
+
+
+# ----------------------------------------------------------------------------- adjoint (18')
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_covariance_vjp_is_the_transpose_of_the_tangent(seed: int) -> None:
+    """<G, dSigma(dz)> by the forward tangent recursion equals vjp(G) . dz for random G, dz."""
+    case = make_case("trot" if seed != 1 else "bound", seed=30 + seed)
+    rng = np.random.default_rng(seed)
+    T, D = cov.covariance_tangent(*tangent_args(case))
+    N = case["N"]
+    g = rng.standard_normal((N + 1, sv.NSYM))
+    dz = rng.standard_normal((N, D.shape[2]))
+    forward = np.sum(g * ref.tangent_rollout(T, D, dz))
+    G = sv.grad_matrix(g)
+    np.testing.assert_allclose(np.einsum("kab,kab->k", G, sv.unsymvec(g)), np.sum(g * g, 1))
+    c = case
+    vjp = cov.covariance_vjp(c["A"], c["B"], c["K"], c["C"], c["Sigma"], c["St"], c["dt"], G)
+    assert vjp.shape == dz.shape
+    np.testing.assert_allclose(np.sum(vjp * dz), forward, rtol=1e-11)
+
+
+def test_covariance_vjp_against_central_differences() -> None:
+    """The gradient of sum <G_k, Sigma_k> by central differences of the re-linearized
+    covariance (gains fixed), along random directions of the CoM and of the forces."""
+    case = make_case("trot", seed=40)
+    rng = np.random.default_rng(4)
+    N = case["N"]
+    G = rng.standard_normal((N + 1, 9, 9))
+    G = G + np.swapaxes(G, 1, 2)
+    c = case
+    vjp = cov.covariance_vjp(c["A"], c["B"], c["K"], c["C"], c["Sigma"], c["St"], c["dt"], G)
+    h = 1e-5
+    for _ in range(4):
+        dX = np.zeros_like(case["X"])
+        dX[:, :3] = rng.standard_normal((N + 1, 3))
+        dU = rng.standard_normal(case["U"].shape)
+        X, U = case["X"], case["U"]
+        up, down = sigma_of(case, X + h * dX, U + h * dU), sigma_of(case, X - h * dX, U - h * dU)
+        fd = np.sum(G * (up - down)) / (2 * h)
+        dz = ref.trajectory_direction(dX, dU)
+        np.testing.assert_allclose(np.sum(vjp * dz), fd, rtol=1e-7)

@@ -14,6 +14,13 @@ Levenberg-Marquardt style) that shortens the steps in CoM and forces, where exac
 nonlinear too. The result
 is ``converged`` only when the returned trajectory's nonlinear defect is below ``defect_tol`` and
 the predicted decrease is below ``cost_tol`` relative to the cost.
+
+With a linearization that carries an adjoint back-off gradient (``backoff_vjp``), each QP adds
+that gradient weighted by the previous QP's multipliers to the cost (see :mod:`transcription`);
+such a run is converged only when, in addition, the multipliers have settled: the change of that
+correction term between the last two QPs (``IterationRecord.correction_gap``, the stationarity
+residual of Problem 4 with exact back-off gradients) is below ``cost_tol`` relative to the QP's
+gradient.
 """
 
 from __future__ import annotations
@@ -59,11 +66,15 @@ class IterationRecord:
     linearize_s: float
     assemble_s: float
     qp_s: float
+    #: max-abs change of the adjoint back-off correction of the QP's gradient between the last
+    #: two QPs, relative to the gradient; computed when the other convergence tests pass
+    correction_gap: float = float("nan")
 
 
 @dataclass
 class ScpResult:
-    """Outcome of :func:`solve_scp`. ``trajectory`` is the last accepted iterate."""
+    """Outcome of :func:`solve_scp`. ``trajectory`` is the last accepted iterate; ``duals`` the
+    inequality multipliers of the last solved QP (to continue an adjoint-form solve)."""
 
     status: ScpStatus
     trajectory: Trajectory
@@ -73,6 +84,7 @@ class ScpResult:
     message: str
     linearization: Linearization | None = None
     stochastic: dict[str, np.ndarray] = field(default_factory=dict)
+    duals: np.ndarray | None = None
 
     @property
     def converged(self) -> bool:
@@ -128,6 +140,7 @@ def solve_scp(
     initial_prox: float = 0.0,
     layout: QpLayout | None = None,
     backend: QpBackend | None = None,
+    duals: np.ndarray | None = None,
 ) -> ScpResult:
     """Solve the centroidal OCP by SCP from ``guess`` (the simple guess if None).
 
@@ -136,6 +149,8 @@ def solve_scp(
     ``initial_prox`` starts the proximal damping above zero (see the module docstring).
     ``layout`` and ``backend`` (optional) are kept by a caller that solves many problems of one
     structure (receding horizon): the layout rebound to ``ocp``, the backend with its QP solver.
+    ``duals``: inequality multipliers of an earlier QP of this layout (``ScpResult.duals``) that
+    weight the first adjoint back-off correction; without them the first QP has none.
     """
     settings = settings or ScpSettings()
     linearizer = linearizer or linearize_nominal
@@ -175,7 +190,7 @@ def solve_scp(
 
     for it in range(1, settings.max_iterations + 1):
         t0 = time.perf_counter()
-        qp = layout.assemble(traj, lin, radius, weight, prox)
+        qp = layout.assemble(traj, lin, radius, weight, prox, duals)
         t_asm = time.perf_counter() - t0
         res = solve_qp(qp, settings.qp, backend)
         if res.status is not QpStatus.SOLVED:
@@ -191,6 +206,8 @@ def solve_scp(
                 message = f"QP solver failed: {res.status.value}"
             break
         cand, _ = layout.unpack(traj, res.x)
+        lin_used, duals_used, q_scale = lin, duals, float(np.abs(qp.q).max(initial=1.0))
+        duals = res.z
         # exact-penalty weights must dominate the multipliers of the linearized constraints
         lam = max(lam, 2.0 * float(np.abs(layout.dynamics_duals(res.y)).max(initial=0.0)))
         lam_c = max(lam_c, 2.0 * float(np.abs(res.z).max(initial=0.0)))
@@ -219,7 +236,15 @@ def solve_scp(
                 # worth of growth only after two good steps, so accept/reject never cycles
                 prox = prox / 2.0 if prox > 1e-6 else 0.0
                 weight = max(settings.trust_weight, weight * settings.radius_shrink)
-            if small and dmax_c <= settings.defect_tol and viol_c <= settings.constraint_tol:
+            done = small and dmax_c <= settings.defect_tol and viol_c <= settings.constraint_tol
+            if done and lin_used.backoff_vjp is not None:  # the multipliers' change, scaled
+                gap = np.inf
+                if duals_used is not None:
+                    change = layout.backoff_correction(lin_used, duals - duals_used)
+                    gap = float(np.abs(change).max()) / max(1.0, q_scale)
+                history[-1].correction_gap = gap
+                done = gap <= settings.cost_tol
+            if done:
                 status, message = ScpStatus.CONVERGED, "converged"
                 break
         else:
@@ -239,6 +264,7 @@ def solve_scp(
         message=message,
         linearization=lin,
         stochastic=extra,
+        duals=duals,
     )
 
 

@@ -8,9 +8,15 @@ is ``d = (dX, dF, t, ds)`` with
 * ``dF``: force steps of the feet in contact only (3 per active (knot, foot); swing feet carry no
   variable, so their force is exactly zero);
 * ``t`` [N+1, 3]: slacks of the L1 trust-region penalty on angular momentum (15, 16g);
-* ``ds`` [N, 45] (stochastic problem with exact back-off derivative only): the perturbation of the
-  state covariance ``symvec(Sigma_k)``, k = 1..N, with its own linear recursion (eq. 18 lifted into
-  the QP), so that every back-off is linearized exactly (16e-16f) while the QP stays sparse.
+* ``ds`` [N, 45] (``lifted`` layout of the exact back-off derivative only): the perturbation of
+  the state covariance ``symvec(Sigma_k)``, k = 1..N, with its own linear recursion (eq. 18 lifted
+  into the QP), so that every back-off is linearized exactly (16e-16f) while the QP stays sparse.
+
+The other exact form keeps the QP of frozen back-offs and adds the back-offs' gradient to the
+cost, weighted by the multipliers of the previous QP (``duals`` of :meth:`QpLayout.assemble`,
+computed by the adjoint product ``Linearization.backoff_vjp``): at a fixed point (multipliers
+repeat) its KKT conditions are those of the lifted QP, i.e. of Problem 3, at the cost and
+sparsity of the frozen QP.
 
 Constraints: initial and final states (16h-16i), linearized dynamics (16b), the friction pyramid of
 every active foot with its back-off (5c-5d, 12b, 16f), CoM reachability boxes with back-offs (5e,
@@ -26,6 +32,7 @@ the numerical values, in vectorized form, and scatters them into fixed CSC patte
 from __future__ import annotations
 
 import copy
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -42,8 +49,10 @@ class Linearization:
 
     ``defects`` [N, 9]; ``A`` [N, 9, 9]; ``B`` [N, 9, 3 n_f]; friction back-offs ``eta_f``
     [N, n_f, 5] and reachability back-offs ``eta_r`` [N, 3] (zeros for the nominal problem);
-    for the exact stochastic linearization also ``T`` [N, 45, 45], ``D`` [N, 45, 3 + 3 n_f],
-    ``E_f`` [N, n_f, 5, 45] and ``E_r`` [N, 3, 45] (d eta / d symvec(Sigma_k)).
+    for the lifted exact stochastic linearization also ``T`` [N, 45, 45], ``D`` [N, 45, 3 + 3 n_f],
+    ``E_f`` [N, n_f, 5, 45] and ``E_r`` [N, 3, 45] (d eta / d symvec(Sigma_k)); for the adjoint
+    form ``backoff_vjp(w_f [N, n_f, 5], w_r [N, 3])``: the gradient [N, 3 + 3 n_f] of
+    ``sum w_f eta_f + w_r eta_r`` wrt ``z_j = [dc_j; df_j]`` (CoM of knot j, forces of interval j).
     """
 
     defects: np.ndarray
@@ -55,6 +64,7 @@ class Linearization:
     D: np.ndarray | None = None
     E_f: np.ndarray | None = None
     E_r: np.ndarray | None = None
+    backoff_vjp: Callable[[np.ndarray, np.ndarray], np.ndarray] | None = None
 
 
 class _Pattern:
@@ -127,6 +137,10 @@ class QpLayout:
         if lifted:  # ds_k for k = 1..N, after t_k
             self.isig = (start[1:] + 12 + nf_k[1:])[:, None] + np.arange(NSYM)
         self.n = int(size.sum())
+        # columns of z_j = [dc_j; df_j] (the argument of a back-off gradient); -1: no variable
+        self.z_cols = -np.ones((N, 3 + 3 * n_f), dtype=int)
+        self.z_cols[:, :3] = self.ix[:N, :3]
+        self.z_cols[self.act_k[:, None], 3 + 3 * self.act_i[:, None] + np.arange(3)] = self.iF
         # ---- Hessian (upper triangle): the diagonal, and the terminal block's strict upper part
         self.P_pat = _Pattern((self.n, self.n))
         self.P_pat.add(np.arange(self.n), np.arange(self.n))
@@ -213,8 +227,13 @@ class QpLayout:
         radius: float,
         weight: float,
         prox: float = 0.0,
+        duals: np.ndarray | None = None,
     ) -> QpProblem:
-        """The QP of one SCP iteration at ``traj`` (trust radius ``radius``, penalty ``weight``)."""
+        """The QP of one SCP iteration at ``traj`` (trust radius ``radius``, penalty ``weight``).
+
+        ``duals`` [m]: inequality multipliers of a previous QP of this layout; with a
+        ``lin.backoff_vjp`` they weight the back-off gradient added to the cost (adjoint form).
+        """
         ocp, N = self.ocp, self.N
         X, F = traj.X, traj.forces
         k, i = self.act_k, self.act_i
@@ -285,6 +304,8 @@ class QpLayout:
         x_lo = np.full(self.n, -np.inf)
         x_hi = np.full(self.n, np.inf)
         x_lo[self.it] = 0.0
+        if duals is not None and lin.backoff_vjp is not None and not self.lifted:
+            q += self.backoff_correction(lin, duals)
         return QpProblem(
             P,
             q,
@@ -298,6 +319,30 @@ class QpLayout:
             stage_size=int(self.stage_sizes.max()),
             P_upper=True,
         )
+
+    def backoff_correction(self, lin: Linearization, z: np.ndarray) -> np.ndarray:
+        """``sum_r z_r d eta_r / d x`` [n] for the inequality multipliers ``z`` [m]: the gradient
+        of the back-offs that the lifted QP carries in its rows, weighted as in its Lagrangian.
+
+        A friction row ``g R' df <= -g R' F - eta`` has multiplier ``z >= 0``; a reachability
+        row pair ``lo + eta <= dc <= hi - eta`` has ``z_up >= 0`` and ``z_lo <= 0``: the back-off
+        enters with ``z_up - z_lo``, summed over the feet of a knot (their back-off is shared).
+        """
+        N, n_f = self.N, self.n_f
+        k, i = self.act_k, self.act_i
+        on = self.ocp.active[k, i].astype(float)
+        w_f = np.zeros((N, n_f, N_FRICTION_FACES))
+        w_f[k, i] = z[self.row_fric] * on[:, None]
+        zr = z[self.row_reach]  # [n_act, 2, 3]
+        w_r = np.zeros((N, 3))
+        np.add.at(w_r, k, (zr[:, 0] - zr[:, 1]) * on[:, None])
+        grad = lin.backoff_vjp(w_f, w_r)
+        out = np.zeros(self.n)
+        ok = self.z_cols >= 0
+        out[self.z_cols[ok]] = grad[ok]
+        if self.all_feet:  # forces of swing feet stay decoupled
+            out[self.iF] *= on[:, None]
+        return out
 
     def unpack(self, traj: Trajectory, d: np.ndarray) -> tuple[Trajectory, np.ndarray]:
         """New trajectory ``(X^j + dX, U^j + dU)`` and the trust-region slacks [N+1, 3]."""
@@ -322,6 +367,17 @@ class QpLayout:
             raise ValueError("rebind: the problem does not have this layout's structure")
         out = copy.copy(self)
         out.ocp = ocp
+        return out
+
+    def shift_duals(self, z: np.ndarray, knots: int) -> np.ndarray:
+        """Inequality multipliers [m] moved ``knots`` knots earlier (receding horizon, all-feet
+        layout): the rows of knot k take those of knot k + knots; the last knots get zeros."""
+        if not self.all_feet:
+            raise ValueError("shift_duals needs the all-feet layout (one row block per knot)")
+        out = np.zeros_like(z)
+        for rows in (self.row_fric, self.row_reach):
+            blocks = rows.reshape(self.N, -1)  # knot-major: every knot has n_f feet
+            out[blocks[: self.N - knots]] = z[blocks[knots:]]
         return out
 
     def dynamics_duals(self, y: np.ndarray) -> np.ndarray:

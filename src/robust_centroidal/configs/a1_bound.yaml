@@ -28,7 +28,7 @@ scp:
   max_iterations: 30
   defect_tol: 6.102e-09
   cost_tol: 1.0e-06
-  constraint_tol: 5.496e-06
+  constraint_tol: 5.496e-07
   trust_radius: 0.3761
   trust_weight: 13.3
   qp:

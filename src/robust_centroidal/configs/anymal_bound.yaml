@@ -28,7 +28,7 @@ scp:
   max_iterations: 30
   defect_tol: 1.671e-08
   cost_tol: 1.0e-06
-  constraint_tol: 1.219e-05
+  constraint_tol: 1.219e-06
   trust_radius: 1.57
   trust_weight: 3.185
   qp:

@@ -28,7 +28,7 @@ scp:
   max_iterations: 30
   defect_tol: 6.004e-09
   cost_tol: 1.0e-06
-  constraint_tol: 5.24e-06
+  constraint_tol: 5.24e-07
   trust_radius: 0.3941
   trust_weight: 12.69
   qp:

@@ -28,7 +28,7 @@ scp:
   max_iterations: 30
   defect_tol: 7.372e-09
   cost_tol: 1.0e-06
-  constraint_tol: 6.434e-06
+  constraint_tol: 6.434e-07
   trust_radius: 0.4838
   trust_weight: 10.33
   qp:

@@ -23,7 +23,7 @@ scp:
   max_iterations: 30
   defect_tol: 1.0e-9    # max-abs nonlinear dynamics defect of a converged plan
   cost_tol: 1.0e-6      # relative predicted merit decrease at convergence
-  constraint_tol: 1.0e-6  # summed violation of friction / reachability rows (N, m)
+  constraint_tol: 1.0e-7  # summed violation of friction / reachability rows (N, m)
   trust_radius: 0.05    # initial L1 trust radius on angular momentum
   trust_weight: 1.0e2   # Table 2, initial trust-region penalty weight
   qp:

@@ -28,7 +28,7 @@ scp:
   max_iterations: 30
   defect_tol: 8.711e-10
   cost_tol: 1.0e-06
-  constraint_tol: 8.711e-07
+  constraint_tol: 8.711e-08
   trust_radius: 0.04356
   trust_weight: 114.8
   qp:

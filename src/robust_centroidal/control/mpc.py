@@ -17,7 +17,9 @@ intervals of the plan's ``dt``) from the measured centroidal state ``x_hat = (c,
   over the horizon (11b) and the friction pyramids and reachability boxes are backed off (12);
   ``backoff_gradient: frozen`` re-evaluates the back-offs at every accepted iterate (constant
   within a QP; the first ones at the warm start, i.e. the previous solution), ``exact``
-  linearizes them exactly (16e-16f, 18) with the lifted QP.
+  linearizes them exactly (16e-16f, 18): by default in adjoint form (the frozen QP, its cost
+  corrected with the previous QP's multipliers, shifted with the horizon), or with the lifted
+  QP (``uncertainty.exact_method: lifted``).
 
 The feedback gains ``K_k`` of the policy ``u = v_k + K_k (x - s_k)`` are the planner's TV-LQR
 (:func:`robust_centroidal.stochastic.lqr_gains`, weights and terminal rule of the plan's
@@ -234,6 +236,7 @@ class CentroidalMPC:
         self.params = dataclasses.replace(params, backoff_gradient=opts.backoff_gradient)
         self.stochastic = opts.mode == "stochastic"
         self.exact = self.stochastic and opts.backoff_gradient == "exact"
+        self.lifted = self.exact and self.params.exact_method == "lifted"
         base = scp or ScpSettings(
             defect_tol=MPC_DEFECT_TOL, cost_tol=MPC_COST_TOL, constraint_tol=MPC_CONSTRAINT_TOL
         )
@@ -261,9 +264,10 @@ class CentroidalMPC:
             U_ref=window.U_ref,
             terminal_weight=self._cost_terminal[self._config_ids[window.intervals[-1]]],
         )
-        self._layout = QpLayout(self._template, lifted=self.exact, all_feet=True)
+        self._layout = QpLayout(self._template, lifted=self.lifted, all_feet=True)
         self._backend = make_backend(self.scp_settings.qp)
         self._last: MPCSolution | None = None
+        self._duals: np.ndarray | None = None  # the last QP's multipliers (adjoint exact form)
         self._landing: dict[int, tuple[np.ndarray, int]] = {}  # foot -> (offset, lift-off knot)
         self._times: list[float] = []
         self._statuses: list[MPCStatus] = []
@@ -370,6 +374,12 @@ class CentroidalMPC:
         self._last = sol
         return sol
 
+    def _shifted_duals(self) -> np.ndarray | None:
+        """The previous solve's QP multipliers moved one period along the horizon."""
+        if self._duals is None or self._last is None:
+            return None
+        return self._layout.shift_duals(self._duals, self.shift)
+
     def _solve(self, ocp: CentroidalOCP, window: Window, shifted: Trajectory) -> MPCSolution:
         from ..stochastic import StochasticLinearizer
 
@@ -379,7 +389,9 @@ class CentroidalMPC:
         K0 = None
         if self.stochastic:
             K0 = self._gains(ocp, window, guess.X, guess.U)
-            linearizer = StochasticLinearizer(ocp, self.params, exact=self.exact, gains=K0)
+            linearizer = StochasticLinearizer(
+                ocp, self.params, exact=self.exact, gains=K0, lifted=self.lifted
+            )
         else:
             linearizer = linearize_nominal
         res = solve_scp(
@@ -387,11 +399,13 @@ class CentroidalMPC:
             guess,
             self.scp_settings,
             linearizer=linearizer,
-            lifted=self.exact,
+            lifted=self.lifted,
             layout=self._layout.rebind(ocp),
             backend=self._backend,
             initial_prox=MPC_INITIAL_PROX,
+            duals=self._shifted_duals(),
         )
+        self._duals = res.duals
         accepted = any(h.accepted for h in res.history)
         if res.status is ScpStatus.CONVERGED:
             status = MPCStatus.CONVERGED

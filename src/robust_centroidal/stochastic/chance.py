@@ -45,17 +45,20 @@ def backoff_factor(eps: float) -> float:
     return NormalDist().inv_cdf(1.0 - eps)
 
 
+def _sqrt_and_slope(q: np.ndarray, factor: float) -> tuple[np.ndarray, np.ndarray]:
+    """``eta = factor sqrt(q)`` and ``d eta / d q`` (0 where ``q <= MIN_VARIANCE``)."""
+    q = np.maximum(q, 0.0)
+    eta = factor * np.sqrt(q)
+    ok = q > MIN_VARIANCE
+    return eta, np.where(ok, 0.5 * factor / np.sqrt(np.where(ok, q, 1.0)), 0.0)
+
+
 def _sqrt_and_grad(
     q: np.ndarray, a: np.ndarray, factor: float, with_grad: bool
 ) -> tuple[np.ndarray, np.ndarray | None]:
     """``eta = factor sqrt(q)``, ``q = a Sigma a'``, and if asked its gradient wrt symvec(Sigma)."""
-    q = np.maximum(q, 0.0)
-    eta = factor * np.sqrt(q)
-    if not with_grad:
-        return eta, None
-    ok = q > MIN_VARIANCE
-    scale = np.where(ok, 0.5 * factor / np.sqrt(np.where(ok, q, 1.0)), 0.0)
-    return eta, quadratic_form_grad(a, scale)
+    eta, slope = _sqrt_and_slope(q, factor)
+    return eta, (quadratic_form_grad(a, slope) if with_grad else None)
 
 
 def _friction_state_rows(
@@ -93,14 +96,29 @@ def friction_backoffs(
         orientations: [N, n_f, 3, 3] contact frames (columns tangent x, tangent y, normal).
         active: [N, n_f] contact mask; mu: friction coefficient; risk: per foot and knot.
     """
+    eta, a, slope = friction_backoff_form(K, Sigma, orientations, active, mu, risk)
+    return (eta, quadratic_form_grad(a, slope)) if gradient else eta
+
+
+def friction_backoff_form(
+    K: np.ndarray,
+    Sigma: np.ndarray,
+    orientations: np.ndarray,
+    active: np.ndarray,
+    mu: float,
+    risk: float,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The back-offs of :func:`friction_backoffs` with their derivative as a quadratic form:
+    ``eta`` [N, n_f, 5], rows ``a = g R' K_i`` [N, n_f, 5, 9] and slopes ``s`` [N, n_f, 5] with
+    ``d eta = s * a dSigma_k a'`` (K fixed; ``s = 0`` where the variance is below
+    ``MIN_VARIANCE``). Weighted sums of these gradients are 9x9 matrices, cheaper than ``E``."""
     N = K.shape[0]
     a = _friction_state_rows(K, orientations, active, mu)
     n_f = a.shape[1]
     a2 = a.reshape(N, n_f * N_FRICTION_FACES, NX)
     q = np.einsum("krc,krc->kr", a2 @ Sigma[:N], a2).reshape(N, n_f, N_FRICTION_FACES)
-    factor = backoff_factor(face_risk(risk, N_FRICTION_FACES))
-    eta, E = _sqrt_and_grad(q, a, factor, gradient)
-    return (eta, E) if gradient else eta
+    eta, slope = _sqrt_and_slope(q, backoff_factor(face_risk(risk, N_FRICTION_FACES)))
+    return eta, a, slope
 
 
 def _state(
@@ -123,6 +141,15 @@ def state_backoffs(Sigma: np.ndarray, risk: float, n_faces: int = N_REACH_FACES)
     independent of c_k) is neglected, i.e. the box bounds the CoM relative to the planned foothold.
     """
     return _state(Sigma, risk, n_faces, with_grad=False)[0]
+
+
+def state_backoff_slopes(
+    Sigma: np.ndarray, risk: float, n_faces: int = N_REACH_FACES
+) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`state_backoffs` [N+1, 3] and slopes ``s`` [N+1, 3] with
+    ``d eta[k, a] = s[k, a] dSigma_k[a, a]`` (0 where the variance is below ``MIN_VARIANCE``)."""
+    q = np.diagonal(Sigma[:, SLICE_C, SLICE_C], axis1=1, axis2=2)
+    return _sqrt_and_slope(q, backoff_factor(face_risk(risk, n_faces)))
 
 
 def state_backoff_gradient(

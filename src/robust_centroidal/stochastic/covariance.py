@@ -14,6 +14,8 @@ linear recursion of that dependence (18), with the gains held fixed:
     dsigma_{k+1} = T_k dsigma_k + D_k [dc_k; df_k],   dsigma_0 = 0,
 
 in the symmetric-vector coordinates of :mod:`robust_centroidal.stochastic.symmetric`.
+:func:`covariance_vjp` is its transpose: the gradient of a weighted sum of the covariances
+wrt the trajectory, by one backward (adjoint) sweep of 9x9 products.
 """
 
 from __future__ import annotations
@@ -230,3 +232,52 @@ def covariance_tangent(
     dM[:, 3:, SLICE_K] = (dAf[:, None] + dCf).reshape(N, 3 * n_f, 3, NX)
     D = np.swapaxes(sym_fold(dM), 1, 2)  # [N, 45, m]
     return T, D
+
+
+def covariance_vjp(
+    A: np.ndarray,
+    B: np.ndarray,
+    K: np.ndarray,
+    C: np.ndarray,
+    Sigma: np.ndarray,
+    sigma_theta_stacked: np.ndarray,
+    dt: float,
+    G: np.ndarray,
+) -> np.ndarray:
+    """Gradient [N, 3 + 3 n_f] of ``phi = sum_k <G_k, Sigma_k>`` wrt ``z_j = [dc_j; df_j]``.
+
+    The transpose of the tangent recursion (18), gains fixed: with the adjoint matrices
+    ``M_N = G_N``, ``M_k = G_k + Acl_k' M_{k+1} Acl_k`` (one backward sweep), the perturbation
+    ``dSigma_{j+1} = Acl dSigma_j Acl' + dAcl_j Sigma_j Acl_j' + dC_j St C_j' + transposes``
+    contributes ``<M_{j+1}, .>``, i.e. ``<2 M Acl Sigma, dAcl> + <2 M C St, dC>`` with the
+    derivatives of the Jacobians listed in :func:`covariance_tangent`. It equals
+    ``sum_k symvec_grad(G_k) . tangent_rollout(T, D, dz)_k`` for every ``dz``, without forming T.
+
+    Args:
+        A, B, C: [N, 9, ...] Jacobians; K: [N, 3 n_f, 9] gains; Sigma: [N+1, 9, 9] covariances.
+        sigma_theta_stacked: [3 n_f, 3 n_f]; dt: time step.
+        G: [M, 9, 9] symmetric weights of ``Sigma_0 .. Sigma_{M-1}`` (M <= N+1; ``G_0`` has no
+            effect, ``Sigma_0 = 0`` is fixed).
+    """
+    N, _, nu = B.shape
+    n_f = nu // 3
+    Acl = closed_loop(A, B, K)
+    M = np.zeros((N + 1, NX, NX))
+    M[: G.shape[0]] = G
+    for k in range(N - 1, 0, -1):  # M_k = G_k + Acl_k' M_{k+1} Acl_k
+        M[k] += Acl[k].T @ M[k + 1] @ Acl[k]
+    Mn = M[1:]  # M_{j+1} for j = 0..N-1
+    # kappa rows of 2 M Acl Sigma [N, 3, 9] and of 2 M C St [N, 3, 3 n_f]
+    PA = 2.0 * (Mn[:, SLICE_K] @ Acl) @ Sigma[:N]
+    PC = 2.0 * (Mn[:, SLICE_K] @ C) @ sigma_theta_stacked
+    Ea = _unit_skews(dt)  # [3 (a), 3, 3]
+    Ksum = K.reshape(N, n_f, 3, NX).sum(axis=1)  # [N, 3, 9]
+    out = np.empty((N, 3 + nu))
+    # d Acl / d c_a = -E_a Ksum on the kappa rows
+    out[:, :3] = -np.einsum("kij,aim,kmj->ka", PA, Ea, Ksum)
+    # d Acl / d f_ia = E_a on (kappa, c), the same for every foot;
+    # d C / d f_ia = -E_a on (kappa, p_i)
+    via_acl = np.einsum("kij,aij->ka", PA[:, :, SLICE_C], Ea)
+    via_c = np.einsum("kifj,aij->kfa", PC.reshape(N, 3, n_f, 3), Ea)
+    out[:, 3:] = (via_acl[:, None, :] - via_c).reshape(N, nu)
+    return out

@@ -30,6 +30,9 @@ DEFAULT_LQR_Q = (1e3, 1e3, 1e3, 1e1, 1e1, 1e1, 1e1, 1e1, 1e1)
 DEFAULT_LQR_R = (1e-2,)
 
 BACKOFF_GRADIENTS = ("exact", "frozen")
+#: how the exact back-off gradient enters the QPs: added to the cost by an adjoint product
+#: (the frozen QP's size and sparsity) or carried by lifted covariance variables (reference)
+EXACT_METHODS = ("adjoint", "lifted")
 #: terminal weight of the feedback LQR: ``Q`` itself, or the stationary Riccati solution of the
 #: final knot's dynamics (the feedback that holds the final stance indefinitely)
 LQR_TERMINALS = ("stage", "stationary")
@@ -122,10 +125,16 @@ class UncertaintyParams(Section):
         lqr_r: positive diagonal weight of the force components: 1 value for all, or 3 for
             (x, y, z) repeated over the feet.
         backoff_gradient: ``"exact"`` linearizes every back-off exactly in the trajectory
-            (16e-16f, 17-18) by carrying the covariance perturbation as QP variables with its
-            own sparse linear recursion; ``"frozen"`` keeps the back-offs constant within an SCP
-            iteration. ``"exact"`` first converges with frozen back-offs (cheap iterations),
-            then finishes with exact ones, so its result is a KKT point of Problem 3.
+            (16e-16f, 17-18); ``"frozen"`` keeps the back-offs constant within an SCP
+            iteration. Both first take a few frozen iterations while the gains settle; then
+            ``"exact"`` finishes with exact gradients, so its result is a KKT point of
+            Problem 3, and ``"frozen"`` at the fixed point of frozen back-offs.
+        exact_method: how ``exact`` gradients enter the QPs. ``"adjoint"`` (default): the QP of
+            frozen back-offs plus the back-offs' gradient in its cost, weighted by the previous
+            QP's multipliers and computed by one adjoint sweep (18 transposed); converged when
+            the multipliers repeat, which makes its KKT conditions those of ``"lifted"``: the
+            covariance perturbation as 45 QP variables per knot with its own linear recursion
+            (a QP about ten times as costly to solve; the reference).
         lqr_terminal: terminal weight of the LQR. ``"stage"``: ``Q``, so the gains fade out
             towards the end of the horizon (less future to protect) and with them the force
             back-offs; ``"stationary"``: the stationary Riccati solution of the final knot's
@@ -148,6 +157,7 @@ class UncertaintyParams(Section):
     lqr_q: np.ndarray = setting(DEFAULT_LQR_Q, Weights((NX,)))
     lqr_r: np.ndarray = setting(DEFAULT_LQR_R, Weights((1, 3), positive=True))
     backoff_gradient: str = setting("exact", Choice(BACKOFF_GRADIENTS))
+    exact_method: str = setting("adjoint", Choice(EXACT_METHODS))
     lqr_terminal: str = setting("stationary", Choice(LQR_TERMINALS))
     gain_updates: int = setting(3, Integer(0, 1000))
 
@@ -161,6 +171,7 @@ class UncertaintyParams(Section):
             "lqr_q": self.lqr_q.tolist(),
             "lqr_r": self.lqr_r.tolist(),
             "backoff_gradient": self.backoff_gradient,
+            "exact_method": self.exact_method,
             "lqr_terminal": self.lqr_terminal,
             "gain_updates": self.gain_updates,
         }

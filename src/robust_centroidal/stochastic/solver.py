@@ -4,13 +4,21 @@ problem and the solver entry point.
 At every iterate the linearization computes, in this order: the dynamics Jacobians ``A, B, C``;
 pre-stabilizing LQR gains ``K`` (rows of swing feet exactly zero); the covariance recursion (11b);
 the friction and reachability back-offs (12) with their gradients wrt the covariance (17); and,
-for exact back-off linearization, the tangent recursion of the covariance (18), which the QP
-carries as extra variables so that every back-off is linearized exactly (16e-16f).
+for exact back-off linearization, either the adjoint product of the covariance recursion (18
+transposed), which adds the back-offs' gradient, weighted by the QP multipliers, to the cost of
+the frozen QP (``exact_method: adjoint``), or the tangent recursion (18) itself, which the QP
+carries as extra variables (``lifted``). Both linearize every back-off exactly (16e-16f).
 
 The gains are recomputed at the first ``gain_updates`` accepted iterates and then held, so the
 plan's policy ``u = v + K (x - s)`` is the one its covariances were computed with.
-``backoff_gradient: exact`` first converges with frozen back-offs (cheap QPs), then continues
-from that point with the exact linearization until the KKT point of Problem 3 is reached.
+:func:`solve_stochastic` runs two phases: a short warm-up with frozen back-offs while the gains
+settle, then, on the problem with fixed gains and a fresh trust region, the exact iterations
+(KKT point of Problem 3) or, for ``backoff_gradient: frozen``, frozen ones to their fixed point.
+The restart matters for the frozen mode: a frozen step's model cannot predict the change of the
+back-offs, so its merit ratio stays near ``1 -`` (contraction of the back-off fixed point) and
+never reaches ``ratio_good``; a trust region tightened by rejected warm-up steps then never
+relaxed (measured on the bound: penalty 32x, radius 1/4 for good, violation x0.8 per iteration
+and no convergence in 60 iterations; restarted: x0.4 per iteration).
 """
 
 from __future__ import annotations
@@ -28,24 +36,30 @@ from ..errors import ConfigError
 from ..problem import CentroidalOCP, Trajectory
 from ..scp import ScpResult, ScpStatus, solve_scp
 from ..transcription import Linearization
-from .chance import friction_backoffs, state_backoff_gradient, state_backoffs
+from .chance import (
+    friction_backoff_form,
+    friction_backoffs,
+    state_backoff_gradient,
+    state_backoff_slopes,
+    state_backoffs,
+)
 from .covariance import (
     covariance_tangent,
+    covariance_vjp,
     lqr_gains,
     propagate_covariance,
     stationary_terminal_weight,
 )
 from .params import UncertaintyParams
 
-#: relative cost / absolute constraint tolerance of the frozen phase before exact iterations
+#: relative cost / absolute constraint tolerance of the warm-up phase
 WARMUP_TOL = 1e-3
-#: at most this many frozen iterations before the exact ones: with frozen back-offs the
-#: violation can creep down linearly (measured on the bound: x0.8 per iteration, 27 iterations
-#: to reach WARMUP_TOL), while the exact phase converges from there in a few iterations
-WARMUP_MAX_ITERATIONS = 8
-#: initial proximal damping of the exact phase: undamped first steps can overshoot the curvature
-#: of the back-offs (measured with the uncapped warm-up: three rejected steps on the bound without
-#: it); after the capped warm-up 0.1 takes the fewest iterations (trot 6, bound 12; 1.0: 7, 14)
+#: at most this many warm-up iterations (frozen back-offs, the gains settle in the first
+#: ``gain_updates`` accepted ones): longer warm-ups cost more than they save (measured, adjoint
+#: exact: 3 -> trot 6, bound 17, pace 11 iterations; 8 -> 7, 19, 67 with rejected steps)
+WARMUP_MAX_ITERATIONS = 3
+#: initial proximal damping of the second phase: undamped first steps can overshoot the
+#: curvature of the back-offs (three rejected steps on the bound without it)
 EXACT_PHASE_PROX = 0.1
 
 
@@ -67,9 +81,13 @@ class StochasticLinearizer:
         params: UncertaintyParams,
         exact: bool,
         gains: np.ndarray | None = None,
+        lifted: bool | None = None,
     ):
+        """``lifted`` (exact only): T, D, E for the lifted QP instead of the adjoint product;
+        default from ``params.exact_method``."""
         self.params = params
         self.exact = exact
+        self.lifted = exact and (params.exact_method == "lifted" if lifted is None else lifted)
         self.n_f, self.N = ocp.n_feet, ocp.n_knots
         self.Q, self.R = params.lqr_weights(self.n_f)
         self.St = params.sigma_theta_stacked(self.n_f)
@@ -102,18 +120,31 @@ class StochasticLinearizer:
         A, B, C = dynamics.jacobians(Xk, traj.U, problem.positions, problem.mass, problem.dt)
         K = self.K if self.K is not None else self._gains(A, B, problem.active)
         Sigma = propagate_covariance(A, B, K, C, p.sigma_w, self.St)
-        fric = friction_backoffs(
-            K, Sigma, problem.orientations, problem.active, problem.mu, p.friction_risk, self.exact
-        )
-        eta_f, E_f = fric if self.exact else (fric, None)  # the gradient only where it is used
+        args = (K, Sigma, problem.orientations, problem.active, problem.mu, p.friction_risk)
+        if self.lifted:
+            eta_f, E_f = friction_backoffs(*args, gradient=True)
+        else:  # the gradient, where used, as a quadratic form (cheaper than E)
+            eta_f, a_f, s_f = friction_backoff_form(*args)
         eta_r = state_backoffs(Sigma, p.reachability_risk)[:N]
         lin = Linearization(problem.defects(traj), A, B, eta_f, eta_r)
-        if self.exact:
+        if self.lifted:
             lin.T, lin.D = covariance_tangent(
                 A, B, K, C, Sigma, self.St, problem.positions, traj.X, traj.U, problem.dt
             )
             lin.E_f = E_f
             lin.E_r = state_backoff_gradient(Sigma, p.reachability_risk)[:N]
+        elif self.exact:
+            s_r = state_backoff_slopes(Sigma[:N], p.reachability_risk)[1]
+            St, dt = self.St, problem.dt
+
+            def backoff_vjp(w_f: np.ndarray, w_r: np.ndarray) -> np.ndarray:
+                """Gradient [N, 3 + 3 n_f] of sum w_f eta_f + w_r eta_r (17, 18 transposed)."""
+                # d(sum w eta) = <G_k, dSigma_k>: G_k = sum w s a a' + diag of the CoM rows
+                G = np.einsum("kif,kifa,kifb->kab", w_f * s_f, a_f, a_f)
+                G[:, np.arange(3), np.arange(3)] += w_r * s_r
+                return covariance_vjp(A, B, K, C, Sigma, St, dt, G)
+
+            lin.backoff_vjp = backoff_vjp
         extra = {
             "feedback_gains": K,
             "state_covariance": Sigma,
@@ -138,41 +169,51 @@ def solve_stochastic(
     t0 = time.perf_counter()
     exact = params.backoff_gradient == "exact"
     settings = config.scp
-    if exact:  # the frozen phase only brings the iterate near the solution
-        settings = dataclasses.replace(
-            settings,
-            cost_tol=max(settings.cost_tol, WARMUP_TOL),
-            constraint_tol=max(settings.constraint_tol, WARMUP_TOL),
-            max_iterations=min(settings.max_iterations, WARMUP_MAX_ITERATIONS),
-        )
-    frozen = solve_scp(
+    warmup = dataclasses.replace(  # the first phase only brings the iterate near the solution
+        settings,
+        cost_tol=max(settings.cost_tol, WARMUP_TOL),
+        constraint_tol=max(settings.constraint_tol, WARMUP_TOL),
+        max_iterations=min(settings.max_iterations, WARMUP_MAX_ITERATIONS),
+    )
+    first = solve_scp(
         ocp,
         guess,
-        settings,
+        warmup,
         linearizer=StochasticLinearizer(ocp, params, exact=False),
         callback=callback,
     )
-    warmed_up = (ScpStatus.CONVERGED, ScpStatus.MAX_ITERATIONS)
-    if not exact or frozen.status not in warmed_up:
-        return frozen
-    gains = frozen.stochastic["feedback_gains"]
-    exact = solve_scp(
+    if first.status not in (ScpStatus.CONVERGED, ScpStatus.MAX_ITERATIONS):
+        return first
+    remaining = settings.max_iterations - first.iterations  # scp.max_iterations: both phases
+    if remaining < 1:
+        return dataclasses.replace(
+            first,
+            status=ScpStatus.MAX_ITERATIONS,
+            message="maximum number of SCP iterations "
+            "reached (in the warm-up with frozen back-offs)",
+        )
+    linearizer = StochasticLinearizer(
+        ocp, params, exact=exact, gains=first.stochastic["feedback_gains"]
+    )
+    second = solve_scp(
         ocp,
-        frozen.trajectory,
-        config.scp,
-        linearizer=StochasticLinearizer(ocp, params, exact=True, gains=gains),
-        lifted=True,
+        first.trajectory,
+        dataclasses.replace(settings, max_iterations=remaining),
+        linearizer=linearizer,
+        lifted=linearizer.lifted,
         callback=callback,
         initial_prox=EXACT_PHASE_PROX,
+        duals=first.duals,
     )
-    history = frozen.history + exact.history
+    history = first.history + second.history
     for n, record in enumerate(history, start=1):
         record.iteration = n
+    kind = f"exact ({params.exact_method})" if exact else "frozen"
     return dataclasses.replace(
-        exact,
+        second,
         history=history,
         iterations=len(history),
         solve_time_s=time.perf_counter() - t0,
-        message=f"{exact.message} ({frozen.iterations} frozen + {exact.iterations} exact "
+        message=f"{second.message} ({first.iterations} warm-up + {second.iterations} {kind} "
         "back-off iterations)",
     )

@@ -60,6 +60,12 @@ def symvec_grad(G: np.ndarray) -> np.ndarray:
     return out
 
 
+def grad_matrix(g: np.ndarray) -> np.ndarray:
+    """Symmetric matrices G [..., 9, 9] with ``<G, dS>_F = g . symvec(dS)`` for gradients
+    g [..., 45] wrt symvec (the inverse of :func:`symvec_grad` on symmetric G)."""
+    return unsymvec(np.asarray(g) / SYM_WEIGHT)
+
+
 def quadratic_form_grad(a: np.ndarray, scale: np.ndarray) -> np.ndarray:
     """Gradient [..., 45] wrt ``symvec(Sigma)`` of ``scale * a Sigma a'`` for rows a [..., 9]."""
     return (scale[..., None] * a[..., IU[0]]) * (a[..., IU[1]] * SYM_WEIGHT)
