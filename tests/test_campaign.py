@@ -142,7 +142,7 @@ def _overrides(overrides: dict) -> dict:
 @pytest.mark.parametrize(
     ("change", "message"),
     [
-        ({"trials": 0}, "campaign.trials must be an integer >= 1, got 0"),
+        ({"trials": 0}, "campaign.trials must be >= 1, got 0"),
         ({"seed": -1}, "campaign.seed must be"),
         ({"scenarios": ["rocky"]}, "campaign.scenarios[0] must be one of ['flat', 'debris']"),
         ({"planners": ["robust"]}, "campaign.planners[0].mode must be one of ['nominal', 'sto"),
@@ -161,7 +161,7 @@ def _overrides(overrides: dict) -> dict:
         # every section of a planner's overrides is validated when the spec loads
         (_overrides({"uncertainty": {"friction_rsk": 0.1}}), "uncertainty: friction_rsk; valid"),
         (_overrides({"uncertainty": {"friction_risk": 0.7}}), "friction_risk must be in (0, 0.5)"),
-        (_overrides({"wholebody": {"rounds": 0}}), "wholebody.rounds must be an integer in"),
+        (_overrides({"wholebody": {"rounds": 0}}), "wholebody.rounds must be in [1, 20], got 0"),
         (_overrides({"wholebody": {"settings": {"sovler": "fddp"}}}), "wholebody.settings: sovler"),
         (_overrides({"wholebody": {"weights": {"swing_foot": -1}}}), "swing_foot must be >= 0"),
         (_overrides({"simulation": {"fricton": 0.3}}), "unknown key(s) in simulation: fricton"),

@@ -34,7 +34,7 @@ def test_shipped_configs_load():
         ({"scp": {"qp": {"solver": "cplex"}}}, r"scp.qp.solver must be one of"),
         (
             {"scp": {"max_iterations": 0}},
-            r"scp.max_iterations must be an integer in \[1, 10000\], got 0",
+            r"scp.max_iterations must be in \[1, 10000\], got 0",
         ),
         ({"gait": {"n_steps": 1.5}}, r"gait.n_steps must be an integer >= 1"),
         ({"constraints": {"reach": [1, 1]}}, r"constraints.reach must have 3 entries"),

@@ -131,9 +131,7 @@ def test_scp_reference_option():
 
 def test_wholebody_section_validation():
     """The section is checked when the config loads, not when the whole-body stage runs."""
-    with pytest.raises(
-        ConfigError, match=r"wholebody.rounds must be an integer in \[1, 20\], got 0"
-    ):
+    with pytest.raises(ConfigError, match=r"wholebody.rounds must be in \[1, 20\], got 0"):
         config_from_dict({"wholebody": {"rounds": 0}})
     with pytest.raises(ConfigError, match="unknown key.*weight.*valid keys"):
         config_from_dict({"wholebody": {"weight": {}}})

@@ -74,7 +74,7 @@ def test_swing_curves_are_smooth(solo12):
     "field,value,match",
     [
         ("type", "gallop", "gait.type must be one of"),
-        ("step_knots", 0, "gait.step_knots must be an integer >= 1"),
+        ("step_knots", 0, "gait.step_knots must be >= 1, got 0"),
         ("dt", -0.01, r"gait.dt must be in \[0.0001, 0.1\] s, got -0.01"),
         ("step_height", 2.0, "gait.step_height"),
     ],

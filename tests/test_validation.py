@@ -42,7 +42,7 @@ class _Outer(Section):
 @pytest.mark.parametrize(
     ("data", "message"),
     [
-        ({"count": 0}, r"outer.count must be an integer in \[1, 5\], got 0"),
+        ({"count": 0}, r"outer.count must be in \[1, 5\], got 0"),
         ({"count": True}, r"outer.count must be an integer in \[1, 5\], got True"),
         ({"span": [2.0, 1.0]}, r"outer.span must have min <= max, got \(2.0, 1.0\)"),
         ({"axes": [1, -1, 1]}, r"outer.axes\[y\] must be >= 0, got -1"),
@@ -135,23 +135,25 @@ def test_no_library_module_imports_jax():
     assert not any(m == "jax" or m.startswith("jax.") for m in modules)
 
 
-def test_plan_hashes_of_the_paper_campaign_are_those_of_earlier_databases():
-    """A campaign resumes with the plans already in its store only while a plan's config hash
-    (config, mode, planner name) is unchanged: these are the hashes the store of version 0.1.0
-    recorded for the paper campaign (``reproduce``), before the package was reorganized."""
-    from robust_centroidal.campaign import load_campaign_spec
+def test_plan_hashes_are_those_of_earlier_databases():
+    """A campaign reuses the plans in its store while a plan's config hash (config, mode,
+    planner name) is unchanged, so reorganizing the code must not change it. The hashes below
+    were computed for this config by the code before the package was reorganized (version
+    0.1.0, which recorded e.g. 3c898ca2220178a6 for the paper's nominal trot)."""
     from robust_centroidal.campaign.runner import config_hash, default_planner, planner_id
 
     assert planner_id(default_planner) == "robust_centroidal.campaign.runner.default_planner"
-    spec = load_campaign_spec("paper")
-    hashes = {
-        (g.name, p.name): config_hash(spec.planner_config(g, p), p.mode, default_planner)
-        for g in spec.gaits
-        for p in spec.planners
-    }
-    assert hashes == {
-        ("solo12_trot", "nominal"): "3c898ca2220178a6",
-        ("solo12_trot", "stochastic"): "3fb26e96c15c6e47",
-        ("solo12_bound", "nominal"): "a5ca2fc14cd8085d",
-        ("solo12_bound", "stochastic"): "b7c687589e14023a",
-    }
+    config = config_from_dict(
+        {
+            "name": "pinned",
+            "robot": "solo12",
+            "gait": {"type": "bound", "n_steps": 2, "step_length": 0.2},
+            "cost": {"com": 10000, "force_y": "1e2"},  # an int and a YAML exponent string
+            "constraints": {"mu": 0.6, "reach": [1, 1.0, 0.5]},
+            "scp": {"max_iterations": 40, "qp": {"eps_abs": 1e-8}},
+            "uncertainty": {"friction_risk": 0.05, "sigma_w": [0.01] * 9},
+            "wholebody": {"rounds": 2, "weights": {"swing_foot": 1e5}},
+        }
+    )
+    assert config_hash(config, "stochastic", default_planner) == "69aa345a236e7c48"
+    assert config_hash(config, "nominal", default_planner) == "818d3da7abb5b822"

@@ -117,7 +117,7 @@ def test_unknown_weight_key_lists_valid_ones() -> None:
     ("key", "value", "message"),
     [
         ("solver", "ipopt", r"solver must be one of \['fddp', 'csqp'\]"),
-        ("max_iterations", 0, r"max_iterations must be an integer >= 1, got 0"),
+        ("max_iterations", 0, r"max_iterations must be >= 1, got 0"),
         ("max_iterations", 2.5, r"max_iterations must be an integer >= 1"),
         ("th_stop", 0.0, r"th_stop must be > 0, got 0"),
         ("mu", -0.3, r"mu must be > 0, got -0.3"),

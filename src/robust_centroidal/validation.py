@@ -39,7 +39,7 @@ def coerce_number(value: Any) -> Any:
 
 
 def _fmt(x: float) -> str:
-    return f"{x:g}"
+    return str(x) if isinstance(x, int) else f"{x:g}"
 
 
 def describe_range(
@@ -79,14 +79,13 @@ def check_range(
 
 
 def check_int(name: str, value: Any, lo: int, hi: int | None = None) -> int:
-    """``value`` if it is an integer (not a bool) in ``[lo, hi]``, else a ConfigError."""
-    if (
-        isinstance(value, bool)
-        or not isinstance(value, int)
-        or value < lo
-        or (hi is not None and value > hi)
-    ):
-        raise ConfigError(f"{name} must be an integer {describe_range(lo, hi)}, got {value!r}")
+    """``value`` if it is an integer (not a bool) in ``[lo, hi]``, else a ConfigError:
+    ``n must be an integer >= 1, got 2.5``, ``n must be in [1, 20], got 0``."""
+    rng = describe_range(lo, hi)
+    if isinstance(value, bool) or not isinstance(value, int):
+        raise ConfigError(f"{name} must be an integer {rng}, got {value!r}")
+    if value < lo or (hi is not None and value > hi):
+        raise ConfigError(f"{name} must be {rng}, got {value!r}")
     return value
 
 
