@@ -383,3 +383,42 @@ def test_push_free_flat_trot_of_every_robot_walks_without_touching_or_slipping(n
     per_foot = m["slippage"] / len(plan.feet)
     print(f"{name}: slip per foot {per_foot:.4f} m = {per_foot / walked:.2%} of {walked:.3f} m")
     assert per_foot < SLIP_PER_FOOT_SHARE * walked
+
+
+# ---------------------------------------------------------------- command line
+
+
+def test_derive_config_writes_the_shipped_config(tmp_path, capsys):
+    from robust_centroidal.cli import main
+    from robust_centroidal.config import load_config
+
+    out = tmp_path / "derived.yaml"
+    assert main(["derive-config", "go1", "--from", "solo12_bound", "--out", str(out)]) == 0
+    assert load_config(out).to_dict() == load_config("go1_bound").to_dict()
+    assert main(["derive-config", "nosuchrobot", "--out", str(out)]) == 2
+    assert "nosuchrobot" in capsys.readouterr().err
+
+
+@pytest.mark.slow
+@pytest.mark.integration
+def test_reproduce_runs_the_paper_study_on_another_robot(tmp_path):
+    """``reproduce --gaits go1_trot``: the study's cells for Go1, with Go1's scenarios."""
+    import sqlite3
+
+    from robust_centroidal.campaign import load_campaign_spec
+    from robust_centroidal.cli import main
+    from robust_centroidal.sim import scenario_for
+
+    spec = load_campaign_spec("paper").with_gaits(["go1_trot"])
+    (gait,) = spec.gaits
+    assert spec.scenario(gait, "debris") == scenario_for("trot", "debris", "go1")
+    out = tmp_path / "study"
+    argv = ["reproduce", "--out", str(out), "--trials", "1", "--gaits", "go1_trot"]
+    assert main([*argv, "--no-progress"]) == 0
+    con = sqlite3.connect(out / "results.sqlite")
+    rows = con.execute("SELECT gait, planner, scenario, status FROM trials").fetchall()
+    con.close()
+    assert sorted(r[:3] for r in rows) == sorted(
+        ("go1_trot", p, s) for p in ("nominal", "stochastic") for s in ("flat", "debris")
+    )
+    assert all(r[3] in ("ok", "fell") for r in rows)
