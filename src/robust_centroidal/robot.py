@@ -199,30 +199,27 @@ def _links_without_inertia(model_path: str) -> tuple[str, ...]:
 @functools.lru_cache(maxsize=8)
 def load_robot(name: str = "solo12") -> RobotModel:
     """Load a quadruped from example-robot-data by name (config key ``robot``)."""
-    import example_robot_data as erd
     import pinocchio as pin
 
     try:
-        wrapper = erd.load(name)
+        model, q_ref, urdf = _load_kinematics(name)
     except Exception as exc:  # erd raises a bare ValueError / KeyError with little context
         raise RobotError(
             f"robot '{name}' could not be loaded from example-robot-data ({exc}); "
             f"known quadrupeds: {', '.join(KNOWN_QUADRUPEDS)}"
         ) from None
-    model = wrapper.model
     if model.joints[1].shortname() != "JointModelFreeFlyer":
         raise RobotError(f"robot '{name}' has no free-flyer root joint: not a legged robot")
     if "standing" in model.referenceConfigurations:
         q0 = np.array(model.referenceConfigurations["standing"], dtype=float)
     else:
-        q0 = np.array(wrapper.q0, dtype=float)
+        q0 = np.array(q_ref, dtype=float)
     feet = _foot_frames(model, q0)
     data = model.createData()
     pin.forwardKinematics(model, data, q0)
     pin.updateFramePlacements(model, data)
     feet0 = np.array([data.oMf[model.getFrameId(f)].translation for f in feet])
     links = [model.frames[model.frames[model.getFrameId(f)].parentFrame].name for f in feet]
-    urdf = str(getattr(wrapper, "urdf", ""))
     radius = _foot_radius(urdf, links + list(feet))
     # Put the ground under the feet: foot frames sit one foot radius above z = 0.
     q0 = q0.copy()
@@ -246,6 +243,45 @@ def load_robot(name: str = "solo12") -> RobotModel:
         torque_limits=np.array(model.effortLimit[6:], dtype=float),
         links_without_inertia=_links_without_inertia(urdf),
     )
+
+
+def _load_kinematics(name: str) -> tuple[Any, np.ndarray, str]:
+    """Pinocchio model, reference configuration and URDF path of an example-robot-data robot.
+
+    The model is the one ``example_robot_data.load`` builds (URDF, free flyer, the SRDF's
+    reference configurations and rotor parameters), without the collision and visual geometry
+    it also parses (meshes: 0.45 s of a 0.6 s Solo12 load), which no planner uses; loaders
+    that are not plain URDF ones go through ``load``.
+    """
+    import example_robot_data as erd
+    import pinocchio as pin
+    from example_robot_data.robots_loader import ROBOTS
+    from example_robot_data.utils import RobotLoader, getModelPath, readParamsFromSrdf
+
+    cls = ROBOTS.get(name)
+    plain = (
+        cls is not None
+        and cls.__init__ is RobotLoader.__init__
+        and cls.urdf_filename
+        and not cls.sdf_filename
+    )
+    if not plain:
+        wrapper = erd.load(name)
+        return wrapper.model, np.asarray(wrapper.q0), str(getattr(wrapper, "urdf", ""))
+    rel = Path(cls.path) / cls.urdf_subpath / cls.urdf_filename
+    base = cls.model_path or getModelPath(str(rel))
+    urdf = str(Path(base) / rel)
+    root = pin.JointModelFreeFlyer() if cls.free_flyer else None
+    model = pin.buildModelFromUrdf(urdf, root) if root is not None else pin.buildModelFromUrdf(urdf)
+    if cls.free_flyer:  # the free flyer's position limits that example-robot-data sets
+        lo, hi = model.lowerPositionLimit, model.upperPositionLimit
+        lo[:7], hi[:7] = -1.0, 1.0
+        model.lowerPositionLimit, model.upperPositionLimit = lo, hi
+    q_ref = pin.neutral(model)
+    if cls.srdf_filename:
+        srdf = str(Path(base) / cls.path / cls.srdf_subpath / cls.srdf_filename)
+        q_ref = readParamsFromSrdf(model, srdf, False, cls.has_rotor_parameters, cls.ref_posture)
+    return model, np.asarray(q_ref), urdf
 
 
 def urdf_package_dir(robot: RobotModel) -> Path:
