@@ -5,6 +5,9 @@ sub-stream for the push and one for the debris. Every draw is made in a fixed or
 variates that are then scaled to the scenario's ranges, so two plans of the same horizon and
 footprint (e.g. the nominal and the stochastic plan of one gait) get the same push (force, start)
 and the same debris for the same seed, and changing the debris count does not change the push.
+Both force components are always drawn: a push along fewer axes (``scenario.push_axes``) keeps
+the drawn components of its axes and zeroes the others, so ``[y]`` pushes have the y force of the
+planar push of the same seed.
 """
 
 from __future__ import annotations
@@ -15,7 +18,7 @@ from typing import Any
 import numpy as np
 
 from ..errors import ConfigError
-from .scenario import ScenarioConfig
+from .scenario import PUSH_AXES, ScenarioConfig
 
 #: Boxes are symmetric under a quarter turn, so their heading is drawn in [0, pi/2).
 _YAW_RANGE = 0.5 * np.pi
@@ -28,7 +31,8 @@ class Push:
     Attributes:
         start: push start time [s].
         duration: push length [s].
-        force: (f_x, f_y, 0) [N], f_x, f_y ~ N(0, sigma^2).
+        force: (f_x, f_y, 0) [N], f_x, f_y ~ N(0, sigma^2) along the scenario's push axes, 0
+            along the others.
     """
 
     start: float
@@ -74,13 +78,15 @@ def trial_streams(seed: int) -> tuple[np.random.Generator, np.random.Generator]:
 
 
 def draw_push(rng: np.random.Generator, scenario: ScenarioConfig, plan_end: float) -> Push:
-    """The push of a trial: start ~ U[push_start_min, plan_end - push_duration], force ~ N(0, s^2).
+    """The push of a trial: start ~ U[push_start_min, plan_end - push_duration], force ~ N(0, s^2)
+    along each of ``scenario.push_axes`` (0 along the other horizontal axis).
 
     When the plan is too short for the window, the push starts at ``push_start_min`` (it may
     then act after the plan's end, during ``extra_time``, or not at all).
     """
     u_start = float(rng.random())
-    f_xy = rng.standard_normal(2) * scenario.push_sigma
+    along = np.array([axis in scenario.push_axes for axis in PUSH_AXES])
+    f_xy = np.where(along, rng.standard_normal(2) * scenario.push_sigma, 0.0)
     latest = max(plan_end - scenario.push_duration, scenario.push_start_min)
     start = scenario.push_start_min + u_start * (latest - scenario.push_start_min)
     return Push(

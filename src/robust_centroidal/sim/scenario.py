@@ -54,6 +54,22 @@ PAPER_KP: dict[str, dict[str, float]] = {
 PAPER_KD = 0.2
 #: Number of debris boxes of the ``debris`` scenario (the paper does not state it).
 PAPER_DEBRIS_COUNT = 40
+#: The horizontal axes a push may act along (the paper's push: both).
+PUSH_AXES = ("x", "y")
+
+
+def _push_axes(name: str, value: Any) -> tuple[str, ...]:
+    """A non-empty set of :data:`PUSH_AXES`, returned in their order (``[y, x]`` -> ``(x, y)``)."""
+    if isinstance(value, str):
+        value = [value]
+    if not isinstance(value, list | tuple) or not value:
+        raise ConfigError(f"{name} must be a non-empty list of {list(PUSH_AXES)}, got {value!r}")
+    for axis in value:
+        if axis not in PUSH_AXES:
+            raise ConfigError(f"{name} entries must be one of {list(PUSH_AXES)}, got {axis!r}")
+    if len(set(value)) != len(value):
+        raise ConfigError(f"{name} names an axis twice, got {list(value)!r}")
+    return tuple(a for a in PUSH_AXES if a in value)
 
 
 @dataclass(frozen=True)
@@ -67,6 +83,9 @@ class ScenarioConfig(Section):
         kp: joint stiffness of the PD law (19) [Nm/rad].
         kd: joint damping of the PD law (19) [Nm s/rad].
         push_sigma: standard deviation of the x and y push components [N] (paper 15).
+        push_axes: the world axes the push acts along, ``("x", "y")`` (the paper's planar push,
+            default) or one of them: ``("y",)`` is the lateral-only push of the authors'
+            published code (which draws ``N(0, 15 I)``, i.e. ``push_sigma = 3.87`` N).
         push_duration: push length [s] (paper 0.2).
         push_start_min: earliest push start [s] (paper: after the first second).
         push_recovery_time: how long after the push ends its window lasts for the metric
@@ -109,6 +128,7 @@ class ScenarioConfig(Section):
     kp: float = setting(PAPER_KP["trot"]["flat"], Number(0.0, 1e3))
     kd: float = setting(PAPER_KD, Number(0.0, 1e2))
     push_sigma: float = setting(15.0, Number(0.0, 1e4))
+    push_axes: tuple[str, ...] = setting(PUSH_AXES, _push_axes)
     push_duration: float = setting(0.2, Number(0.0, 10.0))
     push_start_min: float = setting(1.0, Number(0.0, 1e3))
     push_recovery_time: float = setting(0.3, Number(0.0, 60.0))
