@@ -62,22 +62,27 @@ def serial_sample(spec, summary, n: int, scratch: Path) -> tuple[float, float]:
     model, plan cache) is not counted. Per step, because a trial that falls ends early.
     """
     plans = {(p.gait, p.planner): p for p in summary.plans if p.status != "error"}
-    cells = [c for c in spec.cells() if (c[0].name, c[1].name) in plans]
+    cells = [c for c in spec.cells() if (c.gait.name, c.planner.name) in plans]
     quiet_import_pybullet()
 
     def task(k: int) -> BatchTask:
-        gait, planner, scenario = cells[k % len(cells)]
+        cell = cells[k % len(cells)]
+        gait, planner, arm = cell.gait, cell.planner, cell.controller
         plan = plans[(gait.name, planner.name)]
         index = (k * 37) % spec.trials
         return BatchTask(
             campaign=spec.name,
             gait=gait.name,
             planner=planner.name,
-            scenario=spec.scenario(gait, scenario),
+            scenario=spec.scenario(gait, cell.scenario, cell.point),
             config_hash=plan.config_hash,
             plan_path=str(plan.path),
             trials=((index, trial_seed(spec.seed, index)),),
-            series_dir=str(scratch / f"{gait.name}_{planner.name}_{scenario}"),
+            series_dir=str(scratch / f"{gait.name}_{planner.name}_{arm.name}_{cell.scenario}"),
+            controller=arm.name,
+            controller_type=arm.controller,
+            controller_options=dict(arm.options),
+            point=cell.point.key,
         )
 
     run_batch(task(0))

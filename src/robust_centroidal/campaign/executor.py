@@ -1,9 +1,9 @@
 """Where trials run: in-process (``serial``), a local process pool (``local``) or Ray (``ray``).
 
 Every executor runs the same function, :func:`run_batch`, on :class:`BatchTask` objects (a few
-trials of one plan in one scenario) and hands back :class:`BatchOutcome` objects; only the
-campaign's main process writes to the database. Trial seeds travel with the task, so the metrics
-do not depend on the executor, the number of workers or the batch size.
+trials of one plan in one scenario, under one controller) and hands back :class:`BatchOutcome`
+objects; only the campaign's main process writes to the database. Trial seeds travel with the
+task, so the metrics do not depend on the executor, the number of workers or the batch size.
 
 Worker processes run single-threaded numerics: the ``*_NUM_THREADS`` variables are set in the
 parent's environment while a pool lives (a ``spawn`` child reads them before importing NumPy).
@@ -63,7 +63,7 @@ log = logging.getLogger(__name__)
 
 @dataclass(frozen=True)
 class BatchTask:
-    """Some trials of one plan in one scenario.
+    """Some trials of one plan in one scenario under one controller.
 
     Attributes:
         campaign, gait, planner: labels of the cell.
@@ -73,6 +73,11 @@ class BatchTask:
         trials: (trial index, trial seed) pairs.
         series_dir: absolute folder where the worker writes ``trial_<index>.npz``; ``None``: the
             worker returns the results and the main process writes the files.
+        controller: label of the controller arm (the store's ``controller`` column).
+        controller_type, controller_options: the controller and its options
+            (:func:`robust_centroidal.control.make_controller`; ``pd`` takes the scenario's
+            gains); built in the worker.
+        point: key of the sweep point (``''``: none).
     """
 
     campaign: str
@@ -83,11 +88,27 @@ class BatchTask:
     plan_path: str
     trials: tuple[tuple[int, int], ...]
     series_dir: str | None = None
+    controller: str = "pd"
+    controller_type: str = "pd"
+    controller_options: Mapping[str, Any] = field(default_factory=dict)
+    point: str = ""
+
+    def make_controller(self) -> Any:
+        """The task's :class:`~robust_centroidal.control.ControllerSpec`."""
+        from ..control import make_controller
+
+        return make_controller(
+            self.controller_type,
+            dict(self.controller_options),
+            kp=self.scenario.kp,
+            kd=self.scenario.kd,
+        )
 
 
 @dataclass
 class TrialOutcome:
-    """What a worker reports of one trial (``result`` only when it did not write the file)."""
+    """What a worker reports of one trial (``result`` only when it did not write the file;
+    ``controller_spec``: the controller's ``to_dict()``, when it could be built)."""
 
     trial: int
     seed: int
@@ -97,6 +118,7 @@ class TrialOutcome:
     runtime_s: float = 0.0
     written: bool = False
     result: Any = None
+    controller_spec: dict[str, Any] | None = None
 
 
 @dataclass
@@ -144,8 +166,13 @@ def _run_trial(task: BatchTask, plan: Any, index: int, seed: int) -> TrialOutcom
     from ..sim import run_trial, save_trial
 
     start = time.perf_counter()
+    spec = None
     try:
-        result = run_trial(plan, task.scenario, seed)
+        controller = task.make_controller()
+        spec = controller.to_dict()
+        # pd is the scenario's own joint PD, run_trial's default
+        extra = {"controller": controller} if task.controller_type != "pd" else {}
+        result = run_trial(plan, task.scenario, seed, **extra)
         written = task.series_dir is not None
         if written:
             path = Path(task.series_dir) / trial_filename(index)
@@ -158,10 +185,16 @@ def _run_trial(task: BatchTask, plan: Any, index: int, seed: int) -> TrialOutcom
             runtime_s=time.perf_counter() - start,
             written=written,
             result=None if written else result,
+            controller_spec=spec,
         )
     except Exception as exc:
         return TrialOutcome(
-            index, seed, "error", error=describe_error(exc), runtime_s=time.perf_counter() - start
+            index,
+            seed,
+            "error",
+            error=describe_error(exc),
+            runtime_s=time.perf_counter() - start,
+            controller_spec=spec,
         )
 
 

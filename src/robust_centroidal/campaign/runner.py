@@ -1,9 +1,12 @@
-"""Run a campaign: plan every (gait, planner) once, run the missing trials, store each result.
+"""Run a campaign: plan every distinct planner config once, run the missing trials, store them.
 
-The main process plans the (gait, planner) pairs one after the other (a plan already in the
-store under the same config hash is reused) and submits the trial batches of each plan as soon as
-it exists, so the workers simulate while the next plan is being made. Results are written to the
-store as batches complete (see :mod:`robust_centroidal.campaign.store`).
+The cells of a campaign are (gait, planner, controller, scenario, sweep point). The main process
+groups them by the plan they need, (gait, planner, config hash): the controllers, the scenarios
+and the sweep points that do not change the planner config share one plan. It makes the plans
+one after the other (a plan already in the store under the same config hash is reused) and
+submits the trial batches of each plan as soon as it exists, so the workers simulate while the
+next plan is being made. Results are written to the store as batches complete (see
+:mod:`robust_centroidal.campaign.store`).
 """
 
 from __future__ import annotations
@@ -36,7 +39,9 @@ from .executor import (
     make_executor,
 )
 from .spec import (
+    FINGERPRINT_DEFAULTS,
     MAX_WORKERS,
+    CampaignCell,
     CampaignError,
     CampaignSpec,
     GaitSpec,
@@ -65,6 +70,8 @@ SIM_STEPS_PER_S = 5000.0
 SAVE_S = 0.05
 #: Tasks per worker at least, so that the last batches spread over the workers.
 MIN_TASKS_PER_WORKER = 4
+#: Rough cost of a control step of each controller relative to ``pd`` (batch sizing only).
+CONTROLLER_COST = {"pd": 1.0, "wbc": 4.0, "mpc": 10.0}
 
 
 def default_planner(config: PlannerConfig, mode: str) -> Any:
@@ -280,6 +287,21 @@ class _Progress:
 
 
 @dataclass
+class PlanWork:
+    """The missing trials of the cells that share one plan: (gait, planner, config hash)."""
+
+    gait: GaitSpec
+    planner: PlannerSpec
+    config: PlannerConfig
+    config_hash: str
+    cells: list[tuple[CampaignCell, list[int]]] = field(default_factory=list)
+
+    @property
+    def n_trials(self) -> int:
+        return sum(len(ix) for _, ix in self.cells)
+
+
+@dataclass
 class _Run:
     """State of one run_campaign call."""
 
@@ -290,7 +312,7 @@ class _Run:
     executor: Executor
     progress: _Progress
     version: str
-    todo: dict[tuple[str, str], dict[str, list[int]]]
+    todo: list[PlanWork]
     plans: list[PlanInfo] = field(default_factory=list)
     batch_sizes: list[int] = field(default_factory=list)
     runtime_s: float = 0.0
@@ -306,8 +328,9 @@ def _register(store: CampaignStore, spec: CampaignSpec, resume: bool, version: s
             "(resume=True, --resume) or write to another database"
         )
     if existing is not None and stored:
-        old = {k: v for k, v in existing["spec"].items() if k in spec.fingerprint()}
-        changed = sorted(k for k, v in spec.fingerprint().items() if old.get(k) != v)
+        new = spec.fingerprint()
+        old = {**FINGERPRINT_DEFAULTS, **{k: v for k, v in existing["spec"].items() if k in new}}
+        changed = sorted(k for k, v in new.items() if old.get(k) != v)
         if changed:
             raise ConfigError(
                 f"campaign {spec.name!r} in {store.path} was run with other "
@@ -316,16 +339,32 @@ def _register(store: CampaignStore, spec: CampaignSpec, resume: bool, version: s
     store.save_campaign(spec.name, spec.to_dict(), version)
 
 
-def _missing(spec: CampaignSpec, done: set[tuple[str, str, str, int]]) -> dict:
-    """{(gait, planner): {scenario: [missing trial indices]}} for the pairs with work left."""
-    todo: dict[tuple[str, str], dict[str, list[int]]] = {}
-    for gait, planner, scenario in spec.cells():
-        missing = [
-            i for i in range(spec.trials) if (gait.name, planner.name, scenario, i) not in done
-        ]
-        if missing:
-            todo.setdefault((gait.name, planner.name), {})[scenario] = missing
-    return todo
+def plan_work(
+    spec: CampaignSpec, done: set[tuple[str, str, str, str, str, int]], planner: Planner
+) -> list[PlanWork]:
+    """The cells with missing trials, grouped by the plan they need, in spec order.
+
+    Args:
+        done: the (gait, planner, controller, scenario, point, trial) keys already stored.
+        planner: the planner function (part of the config hash).
+    """
+    todo: dict[tuple[str, str, str], PlanWork] = {}
+    hashes: dict[tuple[str, str, str], tuple[PlannerConfig, str]] = {}
+    for cell in spec.cells():
+        missing = [i for i in range(spec.trials) if (*cell.key, i) not in done]
+        if not missing:
+            continue
+        pair = (cell.gait.name, cell.planner.name, cell.point.key)
+        if pair not in hashes:
+            config = spec.planner_config(cell.gait, cell.planner, cell.point)
+            hashes[pair] = (config, config_hash(config, cell.planner.mode, planner))
+        config, key = hashes[pair]
+        work = todo.setdefault(
+            (cell.gait.name, cell.planner.name, key),
+            PlanWork(cell.gait, cell.planner, config, key),
+        )
+        work.cells.append((cell, missing))
+    return list(todo.values())
 
 
 def _load_arrays(path: Path) -> dict[str, Any] | None:
@@ -358,10 +397,9 @@ def _plan_and_save(run: _Run, config: PlannerConfig, mode: str, path: Path, labe
     return arrays, converged
 
 
-def _make_plan(run: _Run, gait: GaitSpec, planner: PlannerSpec) -> PlanInfo:
-    """The (gait, planner) plan: from the store when its config hash is there, else planned."""
-    config = run.spec.planner_config(gait, planner)
-    key = config_hash(config, planner.mode, run.planner)
+def _make_plan(run: _Run, work: PlanWork) -> PlanInfo:
+    """The plan of a work item: from the store when its config hash is there, else planned."""
+    gait, planner, config, key = work.gait, work.planner, work.config, work.config_hash
     path = plans_dir(run.db) / f"{key}.npz"
     record = run.store.plan(gait.name, planner.name, key)
     info = {"gait": gait.name, "planner": planner.name, "config_hash": key, "path": path}
@@ -412,56 +450,65 @@ def auto_batch_size(
     return min(by_time, by_spread)
 
 
-def _estimated_trial_s(plan: PlanInfo, spec: CampaignSpec, gait: GaitSpec, scenario: str) -> float:
-    sc = spec.scenario(gait, scenario)
-    steps = (plan.duration_s + sc.extra_time) / sc.sim_dt
-    return steps / SIM_STEPS_PER_S + SAVE_S
+def _estimated_trial_s(plan: PlanInfo, scenario: Any, controller: str) -> float:
+    steps = (plan.duration_s + scenario.extra_time) / scenario.sim_dt
+    return steps * CONTROLLER_COST.get(controller, 1.0) / SIM_STEPS_PER_S + SAVE_S
 
 
 def _chunks(items: list[int], size: int) -> list[list[int]]:
     return [items[i : i + size] for i in range(0, len(items), size)]
 
 
-def _submit_trials(run: _Run, gait: GaitSpec, planner: PlannerSpec, plan: PlanInfo) -> None:
-    """Submit the missing trials of a planned pair, in batches, for every scenario."""
+def _submit_trials(run: _Run, work: PlanWork, plan: PlanInfo) -> None:
+    """Submit the missing trials of the cells of a plan, in batches."""
     spec, total = run.spec, run.progress.total
-    for scenario, indices in run.todo[(gait.name, planner.name)].items():
+    for cell, indices in work.cells:
+        scenario = spec.scenario(cell.gait, cell.scenario, cell.point)
+        arm = cell.controller
         size = spec.batch_size or auto_batch_size(
-            _estimated_trial_s(plan, spec, gait, scenario), total, run.executor.workers
+            _estimated_trial_s(plan, scenario, arm.controller), total, run.executor.workers
         )
         run.batch_sizes.append(size)
-        rel_dir = Path(series_relpath(run.db, spec.name, gait.name, planner.name, scenario, 0))
-        series_dir = (run.db.parent / rel_dir).parent
+        rel = series_relpath(
+            run.db, spec.name, *cell.key[:2], cell.scenario, 0, arm.name, cell.point.key
+        )
+        series_dir = (run.db.parent / rel).parent
         for chunk in _chunks(indices, size):
             task = BatchTask(
                 campaign=spec.name,
-                gait=gait.name,
-                planner=planner.name,
-                scenario=spec.scenario(gait, scenario),
+                gait=cell.gait.name,
+                planner=cell.planner.name,
+                scenario=scenario,
                 config_hash=plan.config_hash,
                 plan_path=str(plan.path.resolve()),
                 trials=tuple((i, trial_seed(spec.seed, i)) for i in chunk),
                 series_dir=str(series_dir) if run.executor.workers_write_series else None,
+                controller=arm.name,
+                controller_type=arm.controller,
+                controller_options=dict(arm.options),
+                point=cell.point.key,
             )
             run.executor.submit(task, plan.arrays or {})
 
 
-def _plan_error_rows(run: _Run, plan: PlanInfo) -> list[TrialRow]:
+def _plan_error_rows(run: _Run, work: PlanWork, plan: PlanInfo) -> list[TrialRow]:
     rows = []
-    for scenario, indices in run.todo[(plan.gait, plan.planner)].items():
+    for cell, indices in work.cells:
         for i in indices:
             rows.append(
                 TrialRow(
                     campaign=run.spec.name,
                     gait=plan.gait,
                     planner=plan.planner,
-                    scenario=scenario,
+                    scenario=cell.scenario,
                     trial=i,
                     seed=trial_seed(run.spec.seed, i),
                     status="error",
                     config_hash=plan.config_hash,
                     version=run.version,
                     error=plan.error,
+                    controller=cell.controller.name,
+                    point=cell.point.key,
                 )
             )
     return rows
@@ -474,7 +521,14 @@ def _rows_of(run: _Run, outcome: BatchOutcome) -> list[TrialRow]:
     task, rows = outcome.task, []
     for trial in outcome.trials:
         rel = series_relpath(
-            run.db, task.campaign, task.gait, task.planner, task.scenario.name, trial.trial
+            run.db,
+            task.campaign,
+            task.gait,
+            task.planner,
+            task.scenario.name,
+            trial.trial,
+            task.controller,
+            task.point,
         )
         if trial.status != "error" and not trial.written:
             result = trial.result
@@ -494,6 +548,9 @@ def _rows_of(run: _Run, outcome: BatchOutcome) -> list[TrialRow]:
                 error=trial.error,
                 runtime_s=trial.runtime_s,
                 series_path=None if trial.status == "error" else rel,
+                controller=task.controller,
+                point=task.point,
+                controller_spec=trial.controller_spec,
             )
         )
         run.runtime_s += trial.runtime_s
@@ -511,18 +568,15 @@ def _drain(run: _Run, block: bool) -> None:
 
 
 def _execute(run: _Run) -> None:
-    """Plan each pair with work left and submit its trials; store results as they come."""
-    for gait in run.spec.gaits:
-        for planner in run.spec.planners:
-            if (gait.name, planner.name) not in run.todo:
-                continue
-            plan = _make_plan(run, gait, planner)
-            run.plans.append(plan)
-            if plan.status == "error":
-                _store(run, _plan_error_rows(run, plan))
-            else:
-                _submit_trials(run, gait, planner, plan)
-            _drain(run, block=False)
+    """Make each plan with work left and submit its trials; store results as they come."""
+    for work in run.todo:
+        plan = _make_plan(run, work)
+        run.plans.append(plan)
+        if plan.status == "error":
+            _store(run, _plan_error_rows(run, work, plan))
+        else:
+            _submit_trials(run, work, plan)
+        _drain(run, block=False)
     run.progress.set_stage(run.spec.name)
     _drain(run, block=True)
 
@@ -576,13 +630,14 @@ def run_campaign(
         _register(store, spec, resume, __version__)
         remove_stale_temporaries(db)
         store.drop_rows_without_series(spec.name)
-        todo = _missing(spec, store.done_keys(spec.name))
-        total = sum(len(ix) for cells in todo.values() for ix in cells.values())
+        planner = planner or default_planner
+        todo = plan_work(spec, store.done_trials(spec.name), planner)
+        total = sum(w.n_trials for w in todo)
         bar = _Progress(progress, total, spec.name)
         stack.callback(bar.close)
         pool = make_executor(executor, n_workers, address) if total else SerialExecutor()
         stack.callback(pool.close)
-        run = _Run(spec, db, store, planner or default_planner, pool, bar, __version__, todo)
+        run = _Run(spec, db, store, planner, pool, bar, __version__, todo)
         if total:
             _execute(run)
     return _summary(run, executor, n_workers, time.perf_counter() - start)

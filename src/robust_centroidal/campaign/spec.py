@@ -1,4 +1,5 @@
-"""Campaign specs: which gaits x planners x scenarios x trials a Monte Carlo study runs (§4.1).
+"""Campaign specs: which gaits x planners x controllers x scenarios (x sweep points) x trials a
+Monte Carlo study runs (§4.1).
 
 A spec is a YAML mapping, validated here into a frozen :class:`CampaignSpec` before any work
 starts::
@@ -9,8 +10,15 @@ starts::
       - nominal
       - stochastic
       - {name: cautious, mode: stochastic, overrides: {uncertainty: {friction_risk: 0.05}}}
+    controllers:                       # 'pd', 'wbc', 'mpc', or a mapping (default [pd]):
+      - pd
+      - wbc
+      - {name: smpc, controller: mpc, options: {mode: stochastic}}
     scenarios: [flat, debris]          # paper scenarios (robust_centroidal.sim.scenario)
-    trials: 100                        # trials per (gait, planner, scenario) cell
+    sweep:                             # optional: dotted field -> values (campaign.sweep), or a
+      simulation.push_sigma: [0, 15]   # list of such groups; product of the lists by default
+    sweep_mode: product                # product | zip
+    trials: 100                        # trials per (gait, planner, controller, scenario, point)
     seed: 2022                         # base seed of the trial seeds
     simulation: {extra_time: 0.5}      # ScenarioConfig overrides, for every scenario, or per
                                        # scenario under its name: {debris: {debris_count: 60}}
@@ -18,15 +26,21 @@ starts::
     workers: null                      # worker processes (null: os.cpu_count())
 
 Trial ``i`` gets the seed :func:`trial_seed` ``(seed, i)`` in every cell, so the nominal and the
-stochastic plan, and the flat and the debris scenario of a gait, meet the same push in trial
-``i`` (common random numbers, see :mod:`robust_centroidal.sim.disturbance`).
+stochastic plan, every controller, the flat and the debris scenario of a gait and every sweep
+point meet the same push draws in trial ``i`` (common random numbers, see
+:mod:`robust_centroidal.sim.disturbance`).
+
+A controller arm's options are those of :func:`robust_centroidal.control.make_controller` (a bad
+one fails when the spec loads). A sweep point changes the planner configs (a nominal planner
+ignores the ``uncertainty`` section), the scenarios and the controller options it names
+(:mod:`.sweep`); a plan is made once per distinct planner config.
 """
 
 from __future__ import annotations
 
 import dataclasses
 import re
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
@@ -34,8 +48,16 @@ from typing import Any
 
 import numpy as np
 
-from ..config import PlannerConfig, config_from_dict, load_config, plain, read_yaml
+from ..config import PlannerConfig, load_config, plain, read_yaml
 from ..errors import ConfigError, RobustCentroidalError
+from ..fields import (
+    CONTROLLER,
+    PLANNER,
+    SIMULATION,
+    apply_planner_overrides,
+    deep_merge,
+    parse_path,
+)
 from ..sim.scenario import SCENARIO_NAMES, ScenarioConfig, check_overrides, with_overrides
 from ..validation import (
     Choice,
@@ -46,13 +68,31 @@ from ..validation import (
     check_mapping,
     setting,
 )
+from .sweep import NO_POINT, SWEEP_MODES, SweepGroup, SweepPoint, parse_sweep, points_for
+
+__all__ = [
+    "CampaignCell",
+    "CampaignError",
+    "CampaignSpec",
+    "ControllerArm",
+    "GaitSpec",
+    "PlannerSpec",
+    "deep_merge",
+    "load_campaign_spec",
+    "shipped_campaigns",
+    "spec_from_dict",
+    "trial_seed",
+]
 
 PLANNER_MODES = ("nominal", "stochastic")
 SPEC_KEYS = (
     "name",
     "gaits",
     "planners",
+    "controllers",
     "scenarios",
+    "sweep",
+    "sweep_mode",
     "trials",
     "seed",
     "simulation",
@@ -60,6 +100,17 @@ SPEC_KEYS = (
     "workers",
 )
 PLANNER_KEYS = ("name", "mode", "overrides")
+CONTROLLER_KEYS = ("name", "controller", "options")
+#: The controller of specs without a controller axis (the paper's joint PD, eq. 19).
+DEFAULT_CONTROLLER = "pd"
+#: Spec keys a ``--set KEY=VALUE`` may change directly (the others take dotted paths).
+SETTABLE_KEYS = ("name", "trials", "seed", "batch_size", "workers")
+#: What specs stored before a key existed meant by it (resume compares specs).
+FINGERPRINT_DEFAULTS: dict[str, Any] = {
+    "controllers": [{"name": "pd", "controller": "pd", "options": {}}],
+    "sweep": [],
+    "sweep_mode": "product",
+}
 #: Names used in file paths and database keys: letters, digits, ``_ . -``.
 _NAME_RE = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]*$")
 MAX_WORKERS = 4096
@@ -88,6 +139,37 @@ class PlannerSpec:
 
 
 @dataclass(frozen=True)
+class ControllerArm:
+    """One controller of a campaign: its label (the store's ``controller`` column), which
+    controller (``pd``, ``wbc``, ``mpc``) and its options (:func:`~robust_centroidal.control.
+    make_controller`)."""
+
+    name: str
+    controller: str = DEFAULT_CONTROLLER
+    options: Mapping[str, Any] = dataclasses.field(default_factory=dict)
+
+    def with_options(self, options: Mapping[str, Any]) -> ControllerArm:
+        """Copy with some options changed (a sweep point's)."""
+        if not options:
+            return self
+        return dataclasses.replace(self, options={**self.options, **options})
+
+    def build(self, scenario: ScenarioConfig) -> Any:
+        """The :class:`~robust_centroidal.control.ControllerSpec` for a scenario (``pd`` takes
+        the scenario's joint gains).
+
+        Raises:
+            ConfigError: an unknown controller or option, or an option out of range.
+        """
+        from ..control import make_controller
+
+        return make_controller(self.controller, dict(self.options), kp=scenario.kp, kd=scenario.kd)
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"name": self.name, "controller": self.controller, "options": plain(self.options)}
+
+
+@dataclass(frozen=True)
 class GaitSpec:
     """One gait of a campaign: its label (the config name), where it came from, its config."""
 
@@ -98,6 +180,30 @@ class GaitSpec:
     @property
     def gait_type(self) -> str:
         return self.config.gait.type
+
+
+@dataclass(frozen=True)
+class CampaignCell:
+    """One cell of a campaign: trials ``0 .. trials-1`` of (gait, planner, controller, scenario)
+    at a sweep point (:data:`~.sweep.NO_POINT` without a sweep). ``controller`` carries the
+    point's options."""
+
+    gait: GaitSpec
+    planner: PlannerSpec
+    controller: ControllerArm
+    scenario: str
+    point: SweepPoint = NO_POINT
+
+    @property
+    def key(self) -> tuple[str, str, str, str, str]:
+        """(gait, planner, controller, scenario, point key): the cell's rows in the store."""
+        return (
+            self.gait.name,
+            self.planner.name,
+            self.controller.name,
+            self.scenario,
+            self.point.key,
+        )
 
 
 def _check_name(field_name: str, value: Any) -> str:
@@ -130,13 +236,21 @@ def _scenario_names(field_name: str, value: Any) -> tuple[str, ...]:
     return tuple(names)
 
 
+def _named(where: str, build: Any) -> Any:
+    """``build()``, its ConfigError prefixed with ``where``."""
+    try:
+        return build()
+    except ConfigError as exc:
+        raise ConfigError(f"{where}: {exc}") from None
+
+
 @dataclass(frozen=True)
 class CampaignSpec(Section):
     """A validated campaign (see the module docstring for the fields).
 
-    On construction every field is checked, and every planner config (overrides applied) and
-    every scenario (simulation overrides applied) is built once, so that a bad value fails
-    before any work starts.
+    On construction every field is checked, and every planner config (overrides applied),
+    every scenario (simulation overrides applied) and every controller is built once, at every
+    sweep point, so that a bad value fails before any work starts.
     """
 
     section = "campaign"
@@ -152,32 +266,91 @@ class CampaignSpec(Section):
     )
     batch_size: int | None = setting(None, OrNone(Integer(1, MAX_BATCH)))
     workers: int | None = setting(None, OrNone(Integer(1, MAX_WORKERS)))
+    controllers: tuple[ControllerArm, ...] = setting(
+        rule=lambda n, v: tuple(_check_list(n, v)), factory=lambda: (ControllerArm("pd"),)
+    )
+    sweep: tuple[SweepGroup, ...] = setting(rule=lambda n, v: tuple(v), factory=tuple)
+    sweep_mode: str = setting("product", Choice(SWEEP_MODES))
 
     def check(self) -> None:
         _check_unique("campaign.gaits", [g.name for g in self.gaits])
         _check_unique("campaign.planners", [p.name for p in self.planners])
+        _check_unique("campaign.controllers", [c.name for c in self.controllers])
         for gait in self.gaits:
             check_overrides(
                 gait.gait_type, self.simulation, "campaign.simulation", gait.config.robot
             )
             for planner in self.planners:
                 self.planner_config(gait, planner)
+            scenario = self.scenario(gait, self.scenarios[0])
+            for i, arm in enumerate(self.controllers):
+                where = f"campaign.controllers[{i}] ({arm.name})"
+                _named(where, lambda a=arm, s=scenario: a.build(s))
+        for group in self.sweep:
+            self._check_group(group)
 
-    def planner_config(self, gait: GaitSpec, planner: PlannerSpec) -> PlannerConfig:
-        """The gait's config with the planner's overrides applied."""
-        return apply_overrides(gait.config, planner.overrides, f"planner {planner.name!r}")
+    def _check_point(self, point: SweepPoint, gaits: Sequence[GaitSpec]) -> None:
+        """Build everything a point changes: configs, scenarios, controllers."""
+        for gait in gaits:
+            for planner in self.planners:
+                self.planner_config(gait, planner, point)
+            scenarios = [self.scenario(gait, s, point) for s in SCENARIO_NAMES]
+            for arm in self.controllers:
+                self.controller_arm(arm, point).build(scenarios[0])
 
-    def scenario(self, gait: GaitSpec, name: str) -> ScenarioConfig:
+    def _check_group(self, group: SweepGroup) -> None:
+        """Each value alone first (the error names its field and index), then every point."""
+        gaits = [g for g in self.gaits if group.applies_to(g.name)]
+        if not gaits:
+            raise ConfigError(f"campaign.sweep[{group.index}] applies to none of the gaits")
+        for path, values in zip(group.fields, group.values, strict=True):
+            for i, value in enumerate(values):
+                where = f"campaign.sweep[{group.index}].{path.text}[{i}]"
+                point = SweepPoint(((path, value),), group.index)
+                _named(where, lambda p=point: self._check_point(p, gaits))
+        for point in group.points():
+            where = f"campaign.sweep[{group.index}] at {point.label}"
+            _named(where, lambda p=point: self._check_point(p, gaits))
+
+    def planner_config(
+        self, gait: GaitSpec, planner: PlannerSpec, point: SweepPoint = NO_POINT
+    ) -> PlannerConfig:
+        """The gait's config with the planner's overrides and the point's config fields."""
+        overrides = deep_merge(planner.overrides, point.planner_overrides(planner.mode))
+        return apply_overrides(gait.config, overrides, f"planner {planner.name!r}")
+
+    def scenario(self, gait: GaitSpec, name: str, point: SweepPoint = NO_POINT) -> ScenarioConfig:
         """The paper scenario ``name`` for the gait and its robot (Solo12's numbers scaled to
         it, :func:`~robust_centroidal.sim.scenario.scenario_for`), with the spec's simulation
-        overrides."""
+        overrides and the point's scenario fields."""
+        overrides = deep_merge(self.simulation, point.simulation_overrides())
         return with_overrides(
-            gait.gait_type, name, self.simulation, "campaign.simulation", gait.config.robot
+            gait.gait_type, name, overrides, "campaign.simulation", gait.config.robot
         )
 
-    def cells(self) -> list[tuple[GaitSpec, PlannerSpec, str]]:
-        """Every (gait, planner, scenario) combination, in spec order."""
-        return [(g, p, s) for g in self.gaits for p in self.planners for s in self.scenarios]
+    def controller_arm(self, arm: ControllerArm, point: SweepPoint = NO_POINT) -> ControllerArm:
+        """The controller arm with the point's options."""
+        return arm.with_options(point.controller_options(arm.name))
+
+    def points(self, gait: GaitSpec) -> list[SweepPoint]:
+        """The sweep points of a gait, in spec order (``[NO_POINT]`` without a sweep)."""
+        return points_for(self.sweep, gait.name)
+
+    def cells(self) -> list[CampaignCell]:
+        """Every (gait, planner, controller, scenario, point), in spec order (gait, point,
+        planner, controller, scenario)."""
+        return [
+            CampaignCell(g, p, self.controller_arm(c, pt), s, pt)
+            for g in self.gaits
+            for pt in self.points(g)
+            for p in self.planners
+            for c in self.controllers
+            for s in self.scenarios
+        ]
+
+    def swept_fields(self) -> list[str]:
+        """The swept paths of every group, in order, each once."""
+        return list(dict.fromkeys(p.text for g in self.sweep for p in g.fields))
 
     def with_gaits(self, sources: list[str] | tuple[str, ...] | None) -> CampaignSpec:
         """Copy with other gaits (planner config names or paths; ``None``: unchanged), e.g. the
@@ -191,6 +364,58 @@ class CampaignSpec(Section):
         if trials is None:
             return self
         return dataclasses.replace(self, trials=trials)
+
+    def with_settings(
+        self, settings: Sequence[tuple[str, Any]], option: str = "--set"
+    ) -> CampaignSpec:
+        """Copy with ``(FIELD, VALUE)`` settings: a dotted path (:mod:`robust_centroidal.fields`;
+        planner config fields go to every planner, a nominal planner skipping ``uncertainty``;
+        ``simulation.*`` to every scenario; ``controllers.<arm>.<option>`` to one arm) or one of
+        :data:`SETTABLE_KEYS`. Validated like the YAML.
+
+        Raises:
+            ConfigError: a bad path or value, or a field the spec sweeps (naming it).
+        """
+        spec = self
+        swept = set(self.swept_fields())
+        for text, value in settings:
+            if text in SETTABLE_KEYS:
+                spec = _named(
+                    f"{option} {text}", lambda s=spec, t=text, v=value: s._replace(**{t: v})
+                )
+                continue
+            arms = [c.name for c in spec.controllers]
+            try:
+                path = parse_path(text, (PLANNER, SIMULATION, CONTROLLER), arms)
+            except ConfigError as exc:
+                raise ConfigError(f"{option} {exc}") from None
+            if path.text in swept:
+                raise ConfigError(
+                    f"{option} {path.text}: the spec sweeps this field; change its values in "
+                    "the sweep instead"
+                )
+            spec = _named(f"{option} {path.text}", lambda s=spec, p=path, v=value: s._set(p, v))
+        return spec
+
+    def _replace(self, **changes: Any) -> CampaignSpec:
+        return dataclasses.replace(self, **changes)
+
+    def _set(self, path: Any, value: Any) -> CampaignSpec:
+        if path.domain == SIMULATION:
+            return self._replace(simulation=deep_merge(self.simulation, path.override(value)))
+        if path.domain == CONTROLLER:
+            arm, option = path.keys
+            arms = tuple(
+                c.with_options({option: value}) if c.name == arm else c for c in self.controllers
+            )
+            return self._replace(controllers=arms)
+        planners = tuple(
+            p
+            if p.mode == "nominal" and path.section in ("uncertainty",)
+            else dataclasses.replace(p, overrides=deep_merge(p.overrides, path.override(value)))
+            for p in self.planners
+        )
+        return self._replace(planners=planners)
 
     def fingerprint(self) -> dict[str, Any]:
         """What identifies the campaign's results: everything but trials, batches and workers."""
@@ -206,7 +431,10 @@ class CampaignSpec(Section):
             "gaits": [g.source for g in self.gaits],
             "gait_names": [g.name for g in self.gaits],
             "planners": [p.to_dict() for p in self.planners],
+            "controllers": [c.to_dict() for c in self.controllers],
             "scenarios": list(self.scenarios),
+            "sweep": [g.to_dict() for g in self.sweep],
+            "sweep_mode": self.sweep_mode,
             "trials": self.trials,
             "seed": self.seed,
             "simulation": plain(self.simulation),
@@ -215,25 +443,13 @@ class CampaignSpec(Section):
         }
 
 
-def deep_merge(base: Mapping[str, Any], overrides: Mapping[str, Any]) -> dict[str, Any]:
-    """``base`` with ``overrides`` merged in, recursively for nested mappings."""
-    out = dict(base)
-    for key, value in overrides.items():
-        if isinstance(value, Mapping) and isinstance(out.get(key), Mapping):
-            out[key] = deep_merge(out[key], value)
-        else:
-            out[key] = value
-    return out
-
-
 def apply_overrides(
     config: PlannerConfig, overrides: Mapping[str, Any], where: str
 ) -> PlannerConfig:
-    """Validate ``config`` with ``overrides`` deep-merged; errors name ``where``."""
-    if not overrides:
-        return config
+    """Validate ``config`` with ``overrides`` deep-merged (:func:`~robust_centroidal.fields.
+    apply_planner_overrides`); errors name ``where``."""
     try:
-        return config_from_dict(deep_merge(config.to_dict(), overrides), name=config.name)
+        return apply_planner_overrides(config, overrides)
     except ConfigError as exc:
         raise ConfigError(f"campaign.planners: {where} overrides: {exc}") from None
 
@@ -285,6 +501,33 @@ def _parse_planners(value: Any) -> tuple[PlannerSpec, ...]:
     return tuple(_parse_planner(i, p) for i, p in enumerate(items))
 
 
+def _parse_controller(i: int, item: Any) -> ControllerArm:
+    from ..control import CONTROLLER_NAMES
+
+    where = f"campaign.controllers[{i}]"
+    if isinstance(item, str):
+        item = {"name": item, "controller": item}
+    if not isinstance(item, Mapping):
+        raise ConfigError(
+            f"{where} must be one of {', '.join(CONTROLLER_NAMES)} or a mapping with keys "
+            f"{', '.join(CONTROLLER_KEYS)}, got {item!r}"
+        )
+    check_keys(item, CONTROLLER_KEYS, where)
+    kind = Choice(tuple(CONTROLLER_NAMES))(
+        f"{where}.controller", item.get("controller", item.get("name"))
+    )
+    name = _check_name(f"{where}.name", item.get("name", kind))
+    options = check_mapping(f"{where}.options", item.get("options") or {})
+    return ControllerArm(name=name, controller=kind, options=plain(dict(options)))
+
+
+def _parse_controllers(value: Any) -> tuple[ControllerArm, ...]:
+    if value is None:
+        return (ControllerArm(DEFAULT_CONTROLLER),)
+    items = _check_list("campaign.controllers", value)
+    return tuple(_parse_controller(i, c) for i, c in enumerate(items))
+
+
 def spec_from_dict(data: Any, base_dir: str | Path | None = None) -> CampaignSpec:
     """Validate a parsed spec mapping; relative gait paths are looked up in ``base_dir`` first.
 
@@ -297,9 +540,15 @@ def spec_from_dict(data: Any, base_dir: str | Path | None = None) -> CampaignSpe
         if key not in data:
             raise ConfigError(f"campaign.{key} is required")
     base = Path(base_dir) if base_dir is not None else None
+    gaits = _parse_gaits(data["gaits"], base)
+    controllers = _parse_controllers(data.get("controllers"))
+    mode = data.get("sweep_mode", "product")
+    sweep = parse_sweep(
+        data.get("sweep"), mode, [g.name for g in gaits], [c.name for c in controllers]
+    )
     return CampaignSpec(
         name=data["name"],
-        gaits=_parse_gaits(data["gaits"], base),
+        gaits=gaits,
         planners=_parse_planners(data["planners"]),
         scenarios=data.get("scenarios", SCENARIO_NAMES),
         trials=data.get("trials", 100),
@@ -307,6 +556,9 @@ def spec_from_dict(data: Any, base_dir: str | Path | None = None) -> CampaignSpe
         simulation=data.get("simulation") or {},
         batch_size=data.get("batch_size"),
         workers=data.get("workers"),
+        controllers=controllers,
+        sweep=sweep,
+        sweep_mode=mode,
     )
 
 

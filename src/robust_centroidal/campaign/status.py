@@ -6,8 +6,10 @@ from pathlib import Path
 from typing import Any
 
 from .store import DEFAULT_CONTROLLER, CampaignStore, database_errors
+from .sweep import point_label, stored_points
 
 _STATUS_KEYS = ("ok", "fell", "error")
+_LABELS = ("gait", "planner", "controller", "scenario", "point")
 
 
 def spec_controllers(spec: dict[str, Any]) -> list[str]:
@@ -16,36 +18,45 @@ def spec_controllers(spec: dict[str, Any]) -> list[str]:
     return [c["name"] if isinstance(c, dict) else str(c) for c in items]
 
 
+def swept_fields(spec: dict[str, Any]) -> list[str]:
+    """The swept field paths of a stored spec, in order, each once (``[]``: no sweep)."""
+    fields: dict[str, None] = {}
+    for group in spec.get("sweep") or []:
+        fields.update(dict.fromkeys(k for k in group if k not in ("mode", "gaits")))
+    return list(fields)
+
+
+def _cell(labels: dict[str, str], row: dict[str, Any], trials: int) -> dict[str, Any]:
+    done = int(row.get("done") or 0)
+    cell: dict[str, Any] = dict(labels)
+    cell.update({k: int(row.get(k) or 0) for k in _STATUS_KEYS})
+    cell.update(
+        trials=trials,
+        done=done,
+        missing=max(trials - done, 0),
+        mean_slippage=row.get("mean_slippage"),
+        mean_tracking_cost=row.get("mean_tracking_cost"),
+        runtime_s=float(row.get("runtime_s") or 0.0),
+    )
+    return cell
+
+
 def _cells(store: CampaignStore, campaign: dict[str, Any]) -> list[dict[str, Any]]:
-    """One dict per (gait, planner, controller, scenario) of the stored spec, with counts and
-    means."""
+    """One dict per (gait, point, planner, controller, scenario) of the stored spec (the
+    order of :meth:`~.spec.CampaignSpec.cells`), with counts and means."""
     spec = campaign["spec"]
     trials = int(spec["trials"])
-    counts = store.cell_counts(campaign["name"])
+    counts = store.cell_counts(campaign["name"], by_point=True)
     planners = [p["name"] for p in spec["planners"]]
     cells = []
     for gait in spec["gait_names"]:
-        for planner in planners:
-            for controller in spec_controllers(spec):
-                for scenario in spec["scenarios"]:
-                    row = counts.get((gait, planner, controller, scenario), {})
-                    done = int(row.get("done") or 0)
-                    cell = {
-                        "gait": gait,
-                        "planner": planner,
-                        "controller": controller,
-                        "scenario": scenario,
-                    }
-                    cell.update({k: int(row.get(k) or 0) for k in _STATUS_KEYS})
-                    cell.update(
-                        trials=trials,
-                        done=done,
-                        missing=max(trials - done, 0),
-                        mean_slippage=row.get("mean_slippage"),
-                        mean_tracking_cost=row.get("mean_tracking_cost"),
-                        runtime_s=float(row.get("runtime_s") or 0.0),
-                    )
-                    cells.append(cell)
+        for point in stored_points(spec, gait):
+            for planner in planners:
+                for controller in spec_controllers(spec):
+                    for scenario in spec["scenarios"]:
+                        key = (gait, planner, controller, scenario, point)
+                        labels = dict(zip(_LABELS, key, strict=True))
+                        cells.append(_cell(labels, counts.get(key, {}), trials))
     return cells
 
 
@@ -59,10 +70,11 @@ def campaign_status(db_path: str | Path) -> dict[str, Any]:
 
     Returns:
         ``{"db": path, "campaigns": [...], "plans": [...]}``; each campaign has ``name``,
-        ``created``, ``updated``, ``version``, ``trials`` (per cell), ``controllers``, ``cells``
-        (one dict per gait, planner, controller, scenario: ``ok``, ``fell``, ``error``, ``done``,
-        ``missing``, ``trials``, ``mean_slippage``, ``mean_tracking_cost``, ``runtime_s``) and
-        ``totals``. The database is opened read-only.
+        ``created``, ``updated``, ``version``, ``trials`` (per cell), ``controllers``,
+        ``swept`` (the swept fields), ``cells`` (one dict per gait, point, planner, controller,
+        scenario: those labels (``point``: the sweep point's key, ``''`` without a sweep) and
+        ``ok``, ``fell``, ``error``, ``done``, ``missing``, ``trials``, ``mean_slippage``,
+        ``mean_tracking_cost``, ``runtime_s``) and ``totals``. The database is opened read-only.
 
     Raises:
         CampaignError: the database is missing, a folder, not a database or of another schema.
@@ -80,6 +92,7 @@ def campaign_status(db_path: str | Path) -> dict[str, Any]:
                     "version": campaign["version"],
                     "trials": int(campaign["spec"]["trials"]),
                     "controllers": spec_controllers(campaign["spec"]),
+                    "swept": swept_fields(campaign["spec"]),
                     "cells": cells,
                     "totals": _totals(cells),
                 }
@@ -119,6 +132,8 @@ def format_status(status: dict[str, Any]) -> str:
     for campaign in status["campaigns"]:
         with_controller = len(campaign["controllers"]) > 1
         labels = ["gait", "planner", *(["controller"] if with_controller else []), "scenario"]
+        if campaign.get("swept"):
+            labels.append("point")
         t = campaign["totals"]
         title = (
             f"campaign {campaign['name']} ({status['db']}, version {campaign['version']}, "
@@ -129,6 +144,7 @@ def format_status(status: dict[str, Any]) -> str:
         for c in campaign["cells"]:
             counts = [str(c[k]) for k in ("done", "ok", "fell", "error", "missing")]
             means = [_fmt(c["mean_slippage"]), _fmt(c["mean_tracking_cost"])]
-            rows.append([c[k] for k in labels] + counts + means)
+            names = [point_label(c[k]) if k == "point" else c[k] for k in labels]
+            rows.append(names + counts + means)
         blocks.append("\n".join([title, *_table(rows, len(labels))]))
     return "\n\n".join(blocks)

@@ -4,10 +4,11 @@ Layout for a database ``results.sqlite``::
 
     results.sqlite                       the tables below
     results_plans/<config_hash>.npz      one plan per (gait, planner) config (io.save_plan format)
-    results_trials/<campaign>/<gait>/<arm>/<scenario>/trial_00042.npz
+    results_trials/<campaign>/<gait>/<arm>/<scenario>[/<point>]/trial_00042.npz
                                          the time series of one trial (sim.save_trial format);
                                          <arm> is the planner, or <planner>+<controller> for a
-                                         controller other than the default ``pd``
+                                         controller other than the default ``pd``; <point>
+                                         (sweeps only) names the sweep point (sweep.point_dirname)
 
 Schema (paths are relative to the database's folder)::
 
@@ -20,8 +21,10 @@ Schema (paths are relative to the database's folder)::
           error TEXT, planning_s REAL, created TEXT, version TEXT)
     trials(id INTEGER PRIMARY KEY,
            campaign TEXT, gait TEXT, planner TEXT,
-           controller TEXT,                        -- the trial's controller ('pd': joint PD)
+           controller TEXT,                        -- the trial's controller arm ('pd': joint PD)
            scenario TEXT,
+           point TEXT,                             -- the sweep point: canonical JSON of the
+                                                   -- swept {field: value} ('' without a sweep)
            trial INTEGER,                          -- index 0 .. trials-1 in its cell
            seed INTEGER,                           -- spec.trial_seed(campaign seed, trial)
            status TEXT,                            -- ok | fell | error
@@ -31,20 +34,25 @@ Schema (paths are relative to the database's folder)::
            slip_deviation_integral REAL, slip_ncs_final REAL,
            tracking_cost REAL, tracking_ncs_final REAL, max_tangential_ratio REAL,
            slip_time REAL, non_foot_contact INTEGER, n_steps INTEGER,
-           knots_tracked INTEGER, knots_planned INTEGER,   -- TrialResult.metrics, one column each
+           knots_tracked INTEGER, knots_planned INTEGER,
+           demand_violation_rate REAL, qp_failures INTEGER,   -- TrialResult.metrics, one column
+                                                   -- each (the last two: NULL for pd)
            metrics TEXT,                           -- every metric as JSON (also future ones)
+           controller_spec TEXT,                   -- the controller and all its settings, JSON
+                                                   -- (ControllerSpec.to_dict())
            runtime_s REAL,                         -- trial wall time in its worker (with saving)
            version TEXT, config_hash TEXT,         -- package version, the plan's config hash
            series_path TEXT,                       -- the trial .npz (NULL for error rows)
            created TEXT,
-           UNIQUE(campaign, gait, planner, controller, scenario, trial))
+           UNIQUE(campaign, gait, planner, controller, scenario, point, trial))
 
 Format changes (older databases are migrated when opened for writing, and read as migrated when
 opened read-only):
 
-* ``slippage_outside_push`` (and any later metric column): added, NULL in older rows;
-* ``controller``: added with the value ``'pd'`` in older rows (the table is rebuilt, since its
-  unique key gains the column; row ids are kept).
+* ``slippage_outside_push``, ``demand_violation_rate``, ``qp_failures`` (and any later metric
+  column), ``controller_spec``: added, NULL in older rows;
+* ``controller`` and ``point``: added with the values ``'pd'`` and ``''`` in older rows (the
+  table is rebuilt, since its unique key gains the columns; row ids are kept).
 
 Crash safety: a trial's ``.npz`` is written to a temporary file, flushed to disk and renamed into
 place (``os.replace``) before its row is inserted; rows are inserted only by the main process, a
@@ -83,13 +91,22 @@ METRIC_COLUMNS: tuple[tuple[str, str], ...] = (
     ("n_steps", "INTEGER"),
     ("knots_tracked", "INTEGER"),
     ("knots_planned", "INTEGER"),
+    ("demand_violation_rate", "REAL"),
+    ("qp_failures", "INTEGER"),
 )
 METRIC_NAMES = tuple(name for name, _ in METRIC_COLUMNS)
-#: Metrics that are NULL by design in a complete row (fall_time: the robot did not fall).
-NULLABLE_METRICS = ("fall_time",)
+#: Metrics that are NULL by design in a complete row (fall_time: the robot did not fall; the
+#: controller metrics: a controller that has none, ``pd``).
+NULLABLE_METRICS = ("fall_time", "demand_violation_rate", "qp_failures")
+#: Columns added to older tables by ALTER TABLE (NULL in their rows), besides the metrics.
+ADDED_COLUMNS: tuple[tuple[str, str], ...] = (("controller_spec", "TEXT"),)
 TRIAL_STATUSES = ("ok", "fell", "error")
 #: The controller of rows written before the controller column existed.
 DEFAULT_CONTROLLER = "pd"
+#: The sweep point of rows without a sweep (and of rows written before the point column).
+NO_POINT = ""
+#: The columns of the trials table's unique key.
+TRIAL_KEY = ("campaign", "gait", "planner", "controller", "scenario", "point", "trial")
 #: Columns a table must have for the file to be read as a campaign database.
 _REQUIRED_COLUMNS = {
     "campaigns": ("name", "spec", "created", "updated", "version"),
@@ -139,18 +156,20 @@ CREATE TABLE IF NOT EXISTS {{table}} (
     planner TEXT NOT NULL,
     controller TEXT NOT NULL DEFAULT 'pd',
     scenario TEXT NOT NULL,
+    point TEXT NOT NULL DEFAULT '',
     trial INTEGER NOT NULL,
     seed INTEGER NOT NULL,
     status TEXT NOT NULL CHECK (status IN ('ok', 'fell', 'error')),
     error TEXT,
     {", ".join(f"{name} {kind}" for name, kind in METRIC_COLUMNS)},
     metrics TEXT,
+    controller_spec TEXT,
     runtime_s REAL,
     version TEXT NOT NULL,
     config_hash TEXT NOT NULL,
     series_path TEXT,
     created TEXT NOT NULL,
-    UNIQUE (campaign, gait, planner, controller, scenario, trial)
+    UNIQUE (campaign, gait, planner, controller, scenario, point, trial)
 );
 """
 
@@ -160,12 +179,14 @@ _TRIAL_COLUMNS = (
     "planner",
     "controller",
     "scenario",
+    "point",
     "trial",
     "seed",
     "status",
     "error",
     *METRIC_NAMES,
     "metrics",
+    "controller_spec",
     "runtime_s",
     "version",
     "config_hash",
@@ -178,6 +199,8 @@ _INSERT_TRIAL = (
 )
 
 CellKey = tuple[str, str, str, int]
+#: (gait, planner, controller, scenario, point, trial): a row of one campaign.
+TrialKey = tuple[str, str, str, str, str, int]
 
 
 def now_iso() -> str:
@@ -210,10 +233,16 @@ def series_relpath(
     scenario: str,
     trial: int,
     controller: str = DEFAULT_CONTROLLER,
+    point: str = NO_POINT,
 ) -> str:
-    """Path of a trial's ``.npz``, relative to the database's folder (POSIX separators)."""
+    """Path of a trial's ``.npz``, relative to the database's folder (POSIX separators); a sweep
+    point (its key) adds a folder level (:func:`~.sweep.point_dirname`)."""
+    from .sweep import point_dirname
+
     arm = arm_dirname(planner, controller)
     name = f"{Path(db_path).stem}_trials/{campaign}/{gait}/{arm}/{scenario}"
+    if point:
+        name = f"{name}/{point_dirname(point)}"
     return f"{name}/trial_{trial:05d}.npz"
 
 
@@ -286,11 +315,18 @@ class TrialRow:
     runtime_s: float | None = None
     series_path: str | None = None
     controller: str = DEFAULT_CONTROLLER
+    point: str = NO_POINT
+    controller_spec: dict[str, Any] | None = None
 
     @property
     def key(self) -> CellKey:
-        """(gait, planner, scenario, trial): the key among the rows of one controller."""
+        """(gait, planner, scenario, trial): the key among the rows of one controller and point."""
         return (self.gait, self.planner, self.scenario, self.trial)
+
+    @property
+    def trial_key(self) -> TrialKey:
+        """(gait, planner, controller, scenario, point, trial): the row's key in its campaign."""
+        return (self.gait, self.planner, self.controller, self.scenario, self.point, self.trial)
 
     def values(self) -> tuple[Any, ...]:
         """Values in the order of the INSERT statement."""
@@ -301,13 +337,16 @@ class TrialRow:
             self.planner,
             self.controller,
             self.scenario,
+            self.point,
             int(self.trial),
             int(self.seed),
             self.status,
             self.error,
         )
+        spec = json.dumps(self.controller_spec) if self.controller_spec is not None else None
         tail = (
             json.dumps(metrics) if metrics else None,
+            spec,
             self.runtime_s,
             self.version,
             self.config_hash,
@@ -419,12 +458,13 @@ class CampaignStore:
 
     def _migrate_trials(self) -> None:
         """Bring an older trials table to this format (see the module docstring)."""
-        if "controller" not in self._trial_key():
+        if not set(TRIAL_KEY) <= set(self._trial_key()):
             self._rebuild_trials()
         self._add_missing_metric_columns()
 
     def _rebuild_trials(self) -> None:
-        """Copy the rows into a table with the controller column and key ('pd' in old rows)."""
+        """Copy the rows into a table with the controller and point columns and key (``'pd'``
+        and ``''`` in old rows)."""
         old = self._columns("trials")
         new_table = _TRIALS_TABLE.format(table="trials_migrated")
         with self.transaction() as conn:
@@ -439,7 +479,7 @@ class CampaignStore:
     def _add_missing_metric_columns(self) -> None:
         """Databases written before a metric column existed get it (NULL in their old rows)."""
         have = self._columns("trials")
-        for name, kind in METRIC_COLUMNS:
+        for name, kind in (*METRIC_COLUMNS, *ADDED_COLUMNS):
             if name not in have:
                 self.conn.execute(f"ALTER TABLE trials ADD COLUMN {name} {kind}")
 
@@ -448,7 +488,9 @@ class CampaignStore:
         out = dict(row)
         if "controller" not in out:
             out["controller"] = DEFAULT_CONTROLLER
-        for name in METRIC_NAMES:
+        if "point" not in out:
+            out["point"] = NO_POINT
+        for name in (*METRIC_NAMES, *(c for c, _ in ADDED_COLUMNS)):
             out.setdefault(name, None)
         return out
 
@@ -554,14 +596,25 @@ class CampaignStore:
         row = self.conn.execute("SELECT COUNT(*) FROM trials WHERE campaign = ?", (campaign,))
         return int(row.fetchone()[0])
 
-    def done_keys(self, campaign: str, controller: str = DEFAULT_CONTROLLER) -> set[CellKey]:
-        """(gait, planner, scenario, trial) of every row of the campaign and controller."""
+    def done_keys(
+        self, campaign: str, controller: str = DEFAULT_CONTROLLER, point: str = NO_POINT
+    ) -> set[CellKey]:
+        """(gait, planner, scenario, trial) of every row of the campaign, controller and point."""
         rows = self.conn.execute(
             "SELECT gait, planner, scenario, trial FROM trials "
-            "WHERE campaign = ? AND controller = ?",
-            (campaign, controller),
+            "WHERE campaign = ? AND controller = ? AND point = ?",
+            (campaign, controller, point),
         )
         return {(g, p, s, int(t)) for g, p, s, t in rows}
+
+    def done_trials(self, campaign: str) -> set[TrialKey]:
+        """(gait, planner, controller, scenario, point, trial) of every row of the campaign."""
+        rows = self.conn.execute(
+            "SELECT gait, planner, controller, scenario, point, trial FROM trials "
+            "WHERE campaign = ?",
+            (campaign,),
+        )
+        return {(g, p, c, s, pt, int(t)) for g, p, c, s, pt, t in rows}
 
     def drop_rows_without_series(self, campaign: str) -> int:
         """Delete ok / fell rows whose series file is gone (so they are redone); their count."""
@@ -596,25 +649,31 @@ class CampaignStore:
         if campaign is not None:
             query += " WHERE campaign = ?"
             args = (campaign,)
-        order = "controller, " if "controller" in self._columns("trials") else ""
+        cols = self._columns("trials")
+        order = "".join(f"{c}, " for c in ("controller", "point") if c in cols)
         query += f" ORDER BY campaign, gait, planner, {order}scenario, trial"
         return [self._complete(r) for r in self.conn.execute(query, args)]
 
-    def cell_counts(self, campaign: str) -> dict[tuple[str, str, str, str], dict[str, Any]]:
-        """Per (gait, planner, controller, scenario): counts per status, mean metrics of run
-        trials (NULLs left out) and their summed run time."""
+    def cell_counts(
+        self, campaign: str, by_point: bool = False
+    ) -> dict[tuple[str, ...], dict[str, Any]]:
+        """Per (gait, planner, controller, scenario), or with ``by_point`` per (gait, planner,
+        controller, scenario, point): counts per status, mean metrics of run trials (NULLs left
+        out) and their summed run time."""
         if not self.has_table("trials"):
             return {}
         cols = self._columns("trials")
         controller = "controller" if "controller" in cols else f"'{DEFAULT_CONTROLLER}'"
+        point = "point" if "point" in cols else f"'{NO_POINT}'"
+        group = ["gait", "planner", "controller", "scenario", *(["point"] if by_point else [])]
         rows = self.conn.execute(
-            f"SELECT gait, planner, {controller} AS controller, scenario, "
+            f"SELECT gait, planner, {controller} AS controller, scenario, {point} AS point, "
             "SUM(status = 'ok') AS ok, SUM(status = 'fell') AS fell, "
             "SUM(status = 'error') AS error, COUNT(*) AS done, "
             "AVG(CASE WHEN status != 'error' THEN slippage END) AS mean_slippage, "
             "AVG(CASE WHEN status != 'error' THEN tracking_cost END) AS mean_tracking_cost, "
             "SUM(runtime_s) AS runtime_s "
-            "FROM trials WHERE campaign = ? GROUP BY gait, planner, controller, scenario",
+            f"FROM trials WHERE campaign = ? GROUP BY {', '.join(group)}",
             (campaign,),
         )
-        return {(r["gait"], r["planner"], r["controller"], r["scenario"]): dict(r) for r in rows}
+        return {tuple(r[k] for k in group): dict(r) for r in rows}

@@ -20,12 +20,21 @@ from .tables import (
     ArmRow,
     Cell,
     ComparisonRow,
+    SensitivityRow,
+    SweepAxes,
     arm_table,
     arms_of,
     cells_of,
     comparison_table,
+    points_of,
     select_arms,
+    sensitivity_table,
+    sweep_axes,
+    swept_of,
 )
+
+#: The metric of the sensitivity figures (the tables hold every metric).
+SENSITIVITY_METRIC = "slippage"
 
 METRIC_NOTE = (
     "`slippage` is the length the feet slid [m]; `slippage_outside_push` the part of it outside "
@@ -39,7 +48,9 @@ class Figure:
     """A figure of the report.
 
     Attributes:
-        key: ``force_ratio``, ``outcomes``, ``slip_split`` or ``cell/<gait>/<scenario>``.
+        key: ``force_ratio``, ``outcomes``, ``slip_split``, ``cell/<gait>/<scenario>``, or
+            ``sensitivity/<group>/<field>`` (one axis) and ``sensitivity/<group>/<field>+<field>``
+            (two axes).
         title, caption: what to print above and beside it.
         files: file names relative to the report folder, PNG first, then SVG.
         cell: the (gait, scenario) of a per-cell figure, else None.
@@ -71,12 +82,20 @@ class ReportContent:
         arms: every arm with trials, in spec order; baseline, compare: the two compared.
         cells: the (gait, scenario) cells, sorted.
         metrics: the metrics of the tables.
-        comparison: one :class:`~.tables.ComparisonRow` per cell x metric (baseline vs
-            compared, paired by trial index).
-        arm_rows: one :class:`~.tables.ArmRow` per cell x arm (outcomes, mean metrics).
+        comparison: one :class:`~.tables.ComparisonRow` per cell x sweep point x metric
+            (baseline vs compared, paired by trial index).
+        arm_rows: one :class:`~.tables.ArmRow` per cell x sweep point x arm (outcomes, mean
+            metrics).
         figures: the figures that were drawn (none with ``figures=False``).
-        notes: ``statistics``, ``metrics``, ``arms``: Markdown sentences that explain the
-            tables (plain text with backticks for names).
+        notes: ``statistics``, ``metrics``, ``arms`` (and ``sweep`` for a sweep campaign):
+            Markdown sentences that explain the tables (plain text with backticks for names).
+        points: the sweep point keys, in spec order (``('',)`` without a sweep; see
+            :func:`~robust_centroidal.campaign.sweep.point_label` for a readable form).
+        swept: the swept fields (the columns of the points).
+        sweep: the sweep groups (:class:`~.tables.SweepAxes`).
+        sensitivity: one :class:`~.tables.SensitivityRow` per sweep group x cell x point x
+            metric: the comparison row there and every arm's falls (empty without a sweep).
+        sensitivity_metric: the metric of the sensitivity figures.
     """
 
     db: Path
@@ -92,6 +111,15 @@ class ReportContent:
     arm_rows: tuple[ArmRow, ...]
     figures: tuple[Figure, ...]
     notes: dict[str, str]
+    points: tuple[str, ...] = ("",)
+    swept: tuple[str, ...] = ()
+    sweep: tuple[SweepAxes, ...] = ()
+    sensitivity: tuple[SensitivityRow, ...] = ()
+    sensitivity_metric: str = SENSITIVITY_METRIC
+
+    @property
+    def has_sweep(self) -> bool:
+        return bool(self.swept)
 
     def figure(self, key: str) -> Figure | None:
         """The figure ``key`` or None."""
@@ -114,6 +142,11 @@ class ReportContent:
                 "arm_rows": [r.to_dict() for r in self.arm_rows],
                 "figures": [f.to_dict() for f in self.figures],
                 "notes": dict(self.notes),
+                "points": list(self.points),
+                "swept": list(self.swept),
+                "sweep": [g.to_dict() for g in self.sweep],
+                "sensitivity": [r.to_dict() for r in self.sensitivity],
+                "sensitivity_metric": self.sensitivity_metric,
             }
         )
 
@@ -144,6 +177,20 @@ def statistics_note(baseline: Arm, compare: Arm) -> str:
     )
 
 
+def sweep_note(swept: tuple[str, ...], points: tuple[str, ...], metric: str) -> str:
+    """What the rows of a sweep campaign are, in words."""
+    fields = ", ".join(f"`{f}`" for f in swept)
+    return (
+        f"The campaign sweeps {fields} over {len(points)} points: every table has one row per "
+        "cell and point (the point's values in its columns; a field its group does not sweep "
+        "keeps the spec's value there). Trial `i` has the same seed at every point, so the "
+        "push and debris draws are the same unit variates, scaled by the point's scenario. "
+        "The sensitivity section follows the improvement of the compared arm and every arm's "
+        f"falls along each swept axis (figures: `{metric}`); the per-trial slippage and "
+        "tracking curves are not drawn (they would mix the points)."
+    )
+
+
 def arms_note(arms: tuple[Arm, ...]) -> str:
     names = ", ".join(f"`{a.name}` ({a.planner}, {a.controller})" for a in arms)
     return (
@@ -152,8 +199,45 @@ def arms_note(arms: tuple[Arm, ...]) -> str:
     )
 
 
+def _sensitivity_figures(
+    rows: tuple[SensitivityRow, ...],
+    groups: tuple[SweepAxes, ...],
+    arms: tuple[Arm, Arm],
+    metric: str,
+    out: Path,
+) -> list[Figure]:
+    drawn = []
+    base, comp = arms
+    for group in groups:
+        mine = [r for r in rows if r.group == group.index and r.metric == metric]
+        for axis in fig.sensitivity_axes(group):
+            title = f"Sensitivity to {axis}"
+            caption = (
+                f"Top: improvement of `{comp.name}` over `{base.name}` in `{metric}` [%] with "
+                "its 95 % CI (paired by trial), per cell, against the swept value; one line per "
+                "value of the group's other axes. Bottom: the fraction of trials that fell, per "
+                "arm."
+            )
+            files = fig.sensitivity_lines(mine, group, axis, (base.name, comp.name), out)
+            drawn.append(Figure(f"sensitivity/{group.index}/{axis}", title, caption, files))
+        for a, b in fig.sensitivity_pairs(group):
+            title = f"Sensitivity map: {a} x {b}"
+            caption = (
+                f"Improvement of `{comp.name}` over `{base.name}` in `{metric}` [%] (its 95 % "
+                "CI below it) and each arm's fall rate at every point of the grid, per cell."
+            )
+            files = fig.sensitivity_heatmap(mine, group, (a, b), (base.name, comp.name), out)
+            drawn.append(Figure(f"sensitivity/{group.index}/{a}+{b}", title, caption, files))
+    return drawn
+
+
 def _draw(
-    data: Any, arms: tuple[Arm, ...], cells: tuple[Cell, ...], arm_rows: list[ArmRow], out: Path
+    data: Any,
+    arms: tuple[Arm, ...],
+    cells: tuple[Cell, ...],
+    arm_rows: list[ArmRow],
+    out: Path,
+    sweep: bool = False,
 ) -> tuple[Figure, ...]:
     planners = list(dict.fromkeys(a.planner for a in arms))
     drawn = [
@@ -164,6 +248,10 @@ def _draw(
             "plan's friction coefficient μ.",
             fig.force_ratio(data.plans, planners, data.db, out),
         ),
+    ]
+    if sweep:  # the other figures would mix the sweep points
+        return tuple(f for f in drawn if f.files)
+    drawn += [
         Figure(
             "outcomes",
             "Outcomes",
@@ -222,12 +310,30 @@ def report_content(
     arms = arms_of(data.spec, data.trials)
     base, comp = select_arms(arms, baseline, compare)
     cells = cells_of(data.trials)
-    comparison = comparison_table(data.trials, base, comp, cells, METRICS, seed=seed)
-    arm_rows = arm_table(data.trials, arms, cells, METRICS)
+    points = points_of(data.spec, data.trials)
+    swept = swept_of(data.spec)
+    groups = sweep_axes(data.spec)
+    comparison = comparison_table(data.trials, base, comp, cells, METRICS, seed=seed, points=points)
+    arm_rows = arm_table(data.trials, arms, cells, METRICS, points=points)
+    sensitivity = tuple(sensitivity_table(comparison, arm_rows, groups))
     drawn: tuple[Figure, ...] = ()
     if figures:
         out.mkdir(parents=True, exist_ok=True)
-        drawn = _draw(data, arms, cells, arm_rows, out)
+        drawn = _draw(data, arms, cells, arm_rows, out, sweep=bool(swept))
+        if sensitivity:
+            metric = SENSITIVITY_METRIC
+            drawn += tuple(
+                f
+                for f in _sensitivity_figures(sensitivity, groups, (base, comp), metric, out)
+                if f.files
+            )
+    notes = {
+        "statistics": statistics_note(base, comp),
+        "metrics": METRIC_NOTE,
+        "arms": arms_note(arms),
+    }
+    if swept:
+        notes["sweep"] = sweep_note(swept, points, SENSITIVITY_METRIC)
     return ReportContent(
         db=data.db,
         out=out,
@@ -241,9 +347,9 @@ def report_content(
         comparison=tuple(comparison),
         arm_rows=tuple(arm_rows),
         figures=drawn,
-        notes={
-            "statistics": statistics_note(base, comp),
-            "metrics": METRIC_NOTE,
-            "arms": arms_note(arms),
-        },
+        notes=notes,
+        points=points,
+        swept=swept,
+        sweep=groups,
+        sensitivity=sensitivity,
     )

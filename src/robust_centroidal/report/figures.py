@@ -6,15 +6,18 @@ first (empty when there is nothing to draw).
 
 from __future__ import annotations
 
+import itertools
+import re
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from ..campaign.sweep import format_value, point_values
 from ..errors import PlanFileError
 from ..files import check_npz, npz_errors, read_npz
-from .tables import Arm, ArmRow
+from .tables import Arm, ArmRow, SensitivityRow, SweepAxes
 
 
 def _pyplot() -> Any:
@@ -198,3 +201,207 @@ def slip_split(
     ax.legend(fontsize=8, loc="upper center", ncol=2)
     fig.tight_layout()
     return _save(fig, out, "slip_split")
+
+
+# ------------------------------------------------------------------------------------------
+# sensitivity (sweep campaigns)
+# ------------------------------------------------------------------------------------------
+
+#: Heatmaps are drawn for the pairs of axes of product groups of at most this many fields.
+MAX_HEATMAP_FIELDS = 3
+
+
+def sensitivity_axes(group: SweepAxes) -> list[str]:
+    """The axes of a sweep group that get a line plot: each field of a product group, the first
+    field of a zip group (its other fields move with it)."""
+    return list(group.fields) if group.mode == "product" else list(group.fields[:1])
+
+
+def sensitivity_pairs(group: SweepAxes) -> list[tuple[str, str]]:
+    """The pairs of axes of a sweep group that get a heatmap (product groups of 2 or 3 fields)."""
+    if group.mode != "product" or not 2 <= len(group.fields) <= MAX_HEATMAP_FIELDS:
+        return []
+    return list(itertools.combinations(group.fields, 2))
+
+
+def _stem(group: SweepAxes, axes: Sequence[str]) -> str:
+    name = "+".join(axes)
+    return "sensitivity_g{}_{}".format(group.index, re.sub(r"[^A-Za-z0-9_.+-]", "_", name))
+
+
+def _numeric(values: Sequence[Any]) -> bool:
+    return all(isinstance(v, int | float) and not isinstance(v, bool) for v in values)
+
+
+def _positions(values: Sequence[Any]) -> np.ndarray:
+    return np.asarray(values, dtype=float) if _numeric(values) else np.arange(len(values))
+
+
+def _combo_label(combo: Mapping[str, Any]) -> str:
+    return ", ".join(f"{k.split('.')[-1]}={format_value(v)}" for k, v in combo.items())
+
+
+def _sensitivity_cells(rows: Sequence[SensitivityRow]) -> list[tuple[str, str]]:
+    return sorted({(r.gait, r.scenario) for r in rows})
+
+
+def sensitivity_lines(
+    rows: Sequence[SensitivityRow],
+    group: SweepAxes,
+    axis: str,
+    arms: tuple[str, str],
+    out: Path,
+) -> tuple[str, ...]:
+    """Improvement of ``arms[1]`` over ``arms[0]`` with its CI (top) and every arm's fall rate
+    (bottom) against ``axis``, one panel column per cell; one line per value of the group's
+    other axes (a zip group: its other fields move with ``axis``, named in the ticks)."""
+    cells = _sensitivity_cells(rows)
+    if not cells:
+        return ()
+    plt = _pyplot()
+    values = group.values(axis)
+    others = [f for f in group.fields if f != axis] if group.mode == "product" else []
+    combos = [
+        dict(zip(others, c, strict=True))
+        for c in itertools.product(*(group.values(f) for f in others))
+    ]
+    x_all = _positions(values)
+    arm_names = sorted({a for r in rows for a in r.ran}, key=lambda a: (a not in arms, a))
+    styles = ["-", "--", ":", "-."]
+    fig, axes = plt.subplots(
+        2, len(cells), figsize=(4.6 * len(cells), 6.2), squeeze=False, sharex="col"
+    )
+    colors = plt.rcParams["axes.prop_cycle"].by_key()["color"]
+    for col, (gait, scenario) in enumerate(cells):
+        top, bottom = axes[0][col], axes[1][col]
+        for k, combo in enumerate(combos or [{}]):
+            color = colors[k % len(colors)]
+            mine = [
+                r
+                for r in rows
+                if (r.gait, r.scenario) == (gait, scenario)
+                and all(point_values(r.point).get(f) == v for f, v in combo.items())
+            ]
+            at = {repr(r.values[axis]): r for r in mine}
+            picked = [(x, at[repr(v)]) for x, v in zip(x_all, values, strict=True) if repr(v) in at]
+            if not picked:
+                continue
+            x = np.array([p[0] for p in picked])
+            imp = np.array([p[1].improvement_pct for p in picked])
+            lo = np.array([p[1].ci_low for p in picked])
+            hi = np.array([p[1].ci_high for p in picked])
+            err = np.vstack(
+                [np.where(np.isfinite(lo), imp - lo, 0), np.where(np.isfinite(hi), hi - imp, 0)]
+            )
+            label = _combo_label(combo) or None
+            top.errorbar(x, imp, yerr=err, color=color, marker="o", ms=4, capsize=3, label=label)
+            for j, arm in enumerate(arm_names):
+                rate = [p[1].fall_rate(arm) if arm in p[1].ran else np.nan for p in picked]
+                name = f"{arm}" + (f" ({label})" if label else "")
+                bottom.plot(
+                    x, rate, color=color, ls=styles[j % len(styles)], marker=".", label=name
+                )
+        top.axhline(0.0, color="k", lw=0.7)
+        top.set_title(f"{gait} — {scenario}")
+        top.set_ylabel(f"improvement of {arms[1]} [%]")
+        bottom.set_ylabel("fall rate")
+        bottom.set_ylim(-0.02, 1.02)
+        bottom.set_xlabel(axis)
+        if not _numeric(values) or group.mode == "zip":
+            ticks = (
+                [
+                    " / ".join(format_value(point_values(k)[f]) for f in group.fields)
+                    for k in group.points
+                ]
+                if group.mode == "zip"
+                else [format_value(v) for v in values]
+            )
+            bottom.set_xticks(x_all, ticks[: len(x_all)], fontsize=7)
+        for ax in (top, bottom):
+            if ax.get_legend_handles_labels()[0]:
+                ax.legend(fontsize=7)
+    fig.tight_layout()
+    return _save(fig, out, _stem(group, [axis]))
+
+
+def sensitivity_heatmap(
+    rows: Sequence[SensitivityRow],
+    group: SweepAxes,
+    pair: tuple[str, str],
+    arms: tuple[str, str],
+    out: Path,
+) -> tuple[str, ...]:
+    """Heatmaps over two axes of a product group: the improvement of ``arms[1]`` over
+    ``arms[0]`` (annotated with its CI) and every arm's fall rate, one row of panels per cell
+    (and per value of a third axis)."""
+    a, b = pair
+    others = [f for f in group.fields if f not in pair]
+    combos = [
+        dict(zip(others, c, strict=True))
+        for c in itertools.product(*(group.values(f) for f in others))
+    ]
+    cells = _sensitivity_cells(rows)
+    panels = [(cell, combo) for cell in cells for combo in combos]
+    if not panels:
+        return ()
+    va, vb = group.values(a), group.values(b)
+    arm_names = sorted({n for r in rows for n in r.ran}, key=lambda n: (n not in arms, n))
+    plt = _pyplot()
+    ncol = 1 + len(arm_names)
+    fig, axes = plt.subplots(
+        len(panels),
+        ncol,
+        figsize=(3.2 * ncol + 1.0, 2.6 * len(panels) + 0.4),
+        squeeze=False,
+    )
+    for i, ((gait, scenario), combo) in enumerate(panels):
+        grid = {}
+        for r in rows:
+            if (r.gait, r.scenario) != (gait, scenario):
+                continue
+            v = point_values(r.point)
+            if all(v.get(f) == x for f, x in combo.items()):
+                grid[(repr(v[a]), repr(v[b]))] = r
+        imp = np.full((len(va), len(vb)), np.nan)
+        text = [["" for _ in vb] for _ in va]
+        rates = {n: np.full((len(va), len(vb)), np.nan) for n in arm_names}
+        for ia, xa in enumerate(va):
+            for ib, xb in enumerate(vb):
+                r = grid.get((repr(xa), repr(xb)))
+                if r is None:
+                    continue
+                imp[ia, ib] = r.improvement_pct
+                ci = (
+                    f"\n[{r.ci_low:+.1f}, {r.ci_high:+.1f}]"
+                    if np.isfinite(r.ci_low) and np.isfinite(r.ci_high)
+                    else ""
+                )
+                text[ia][ib] = (
+                    f"{r.improvement_pct:+.1f}{ci}" if np.isfinite(r.improvement_pct) else "n/a"
+                )
+                for n in arm_names:
+                    rates[n][ia, ib] = r.fall_rate(n) if n in r.ran else np.nan
+        where = f"{gait} — {scenario}" + (f" ({_combo_label(combo)})" if combo else "")
+        span = np.nanmax(np.abs(imp)) if np.isfinite(imp).any() else 1.0
+        span = max(float(span), 1e-9)
+        maps = [(imp, "RdBu", -span, span, f"improvement of {arms[1]} [%]", text)]
+        maps += [(rates[n], "Oranges", 0.0, 1.0, f"fall rate {n}", None) for n in arm_names]
+        for j, (values, cmap, lo, hi, title, notes) in enumerate(maps):
+            ax = axes[i][j]
+            im = ax.imshow(values, cmap=cmap, vmin=lo, vmax=hi, origin="lower", aspect="auto")
+            ax.set_xticks(range(len(vb)), [format_value(v) for v in vb], fontsize=7)
+            ax.set_yticks(range(len(va)), [format_value(v) for v in va], fontsize=7)
+            ax.set_xlabel(b, fontsize=8)
+            ax.set_ylabel(a, fontsize=8)
+            ax.set_title(f"{where}\n{title}", fontsize=8)
+            for ia in range(len(va)):
+                for ib in range(len(vb)):
+                    label = (
+                        notes[ia][ib]
+                        if notes is not None
+                        else (f"{values[ia, ib]:.2f}" if np.isfinite(values[ia, ib]) else "")
+                    )
+                    ax.text(ib, ia, label, ha="center", va="center", fontsize=6)
+            fig.colorbar(im, ax=ax, shrink=0.8)
+    fig.tight_layout()
+    return _save(fig, out, _stem(group, [a, b]))

@@ -5,8 +5,9 @@ from __future__ import annotations
 import math
 from typing import Any
 
+from ..campaign.sweep import format_value, point_values
 from .content import ReportContent
-from .tables import ArmRow, ComparisonRow
+from .tables import ArmRow, ComparisonRow, SensitivityRow, SweepAxes
 
 
 def fmt(v: Any) -> str:
@@ -39,18 +40,34 @@ def _interval(r: ComparisonRow) -> str:
     return f"[{r.ci_low:+.1f}, {r.ci_high:+.1f}]"
 
 
+def _point_cells(content: ReportContent, point: str) -> str:
+    """`` value | value |`` of the swept fields at a point (``—`` where its group does not
+    sweep the field); ``''`` without a sweep."""
+    at = point_values(point)
+    return "".join(f" {format_value(at[f]) if f in at else '—'} |" for f in content.swept)
+
+
+def _point_head(content: ReportContent) -> tuple[str, str]:
+    names = "".join(f" {f} |" for f in content.swept)
+    return names, "---:|" * len(content.swept)
+
+
 def summary_markdown(content: ReportContent) -> str:
-    """The comparison table (one row per cell x metric)."""
+    """The comparison table (one row per cell x sweep point x metric; a sweep campaign's has a
+    column per swept field)."""
     base, comp = content.baseline.name, content.compare.name
+    names, rule = _point_head(content)
     lines = [
-        f"| gait | scenario | metric | pairs | {base} | {comp} | improvement % | 95 % CI | p |",
-        "|---|---|---|---:|---:|---:|---:|---|---:|",
+        f"| gait | scenario |{names} metric | pairs | {base} | {comp} | improvement % | 95 % CI "
+        "| p |",
+        f"|---|---|{rule}---|---:|---:|---:|---:|---|---:|",
     ]
     for r in content.comparison:
         p = "—" if r.deterministic else fmt(r.p_value)
         lines.append(
-            f"| {r.gait} | {r.scenario} | {r.metric} | {_pairs(r)} | {fmt(r.baseline_mean)} | "
-            f"{fmt(r.compare_mean)} | {_signed(r.improvement_pct)} | {_interval(r)} | {p} |"
+            f"| {r.gait} | {r.scenario} |{_point_cells(content, r.point)} {r.metric} | "
+            f"{_pairs(r)} | {fmt(r.baseline_mean)} | {fmt(r.compare_mean)} | "
+            f"{_signed(r.improvement_pct)} | {_interval(r)} | {p} |"
         )
     return "\n".join(lines) + "\n"
 
@@ -64,16 +81,84 @@ def _mean(row: ArmRow, metric: str) -> str:
 def arms_markdown(content: ReportContent) -> str:
     """Outcomes and mean metrics of every arm in every cell."""
     metrics = " | ".join(content.metrics)
+    names, rule = _point_head(content)
     lines = [
-        f"| gait | scenario | arm | ok | fell | error | {metrics} |",
-        "|---|---|---|---:|---:|---:|" + "---:|" * len(content.metrics),
+        f"| gait | scenario |{names} arm | ok | fell | error | {metrics} |",
+        f"|---|---|{rule}---|---:|---:|---:|" + "---:|" * len(content.metrics),
     ]
     for r in content.arm_rows:
         means = " | ".join(_mean(r, m) for m in content.metrics)
         lines.append(
-            f"| {r.gait} | {r.scenario} | {r.arm} | {r.ok} | {r.fell} | {r.error} | {means} |"
+            f"| {r.gait} | {r.scenario} |{_point_cells(content, r.point)} {r.arm} | {r.ok} | "
+            f"{r.fell} | {r.error} | {means} |"
         )
     return "\n".join(lines) + "\n"
+
+
+def _falls(row: SensitivityRow, arm: str) -> str:
+    if not row.ran.get(arm):
+        return "n/a"
+    return f"{row.fell[arm]}/{row.ran[arm]} ({100 * row.fall_rate(arm):.0f} %)"
+
+
+def _sensitivity_interval(r: SensitivityRow) -> str:
+    if r.deterministic:
+        return "deterministic"
+    if not (math.isfinite(r.ci_low) and math.isfinite(r.ci_high)):
+        return "n/a"
+    return f"[{r.ci_low:+.1f}, {r.ci_high:+.1f}]"
+
+
+def sensitivity_markdown(content: ReportContent, group: SweepAxes, metric: str) -> str:
+    """One sweep group's table: per cell and point, the improvement of the compared arm in
+    ``metric`` with its CI and p, and every arm's falls (fell / ran)."""
+    rows = [r for r in content.sensitivity if r.group == group.index and r.metric == metric]
+    arms = [a.name for a in content.arms]
+    fields = " | ".join(group.fields)
+    falls = " | ".join(f"falls {a}" for a in arms)
+    lines = [
+        f"| gait | scenario | {fields} | pairs | improvement % | 95 % CI | p | {falls} |",
+        "|---|---|" + "---:|" * len(group.fields) + "---:|---:|---|---:|" + "---:|" * len(arms),
+    ]
+    for r in rows:
+        values = " | ".join(format_value(r.values[f]) for f in group.fields)
+        p = "—" if r.deterministic else fmt(r.p_value)
+        counts = " | ".join(_falls(r, a) for a in arms)
+        lines.append(
+            f"| {r.gait} | {r.scenario} | {values} | {r.n_pairs} | {_signed(r.improvement_pct)} "
+            f"| {_sensitivity_interval(r)} | {p} | {counts} |"
+        )
+    return "\n".join(lines) + "\n"
+
+
+def _group_title(group: SweepAxes) -> str:
+    fields = " x ".join(f"`{f}`" for f in group.fields)
+    mode = "" if len(group.fields) == 1 else f" ({group.mode})"
+    gaits = f", {', '.join(group.gaits)} only" if group.gaits is not None else ""
+    return f"Sweep {group.index}: {fields}{mode}, {len(group.points)} points{gaits}"
+
+
+def sensitivity_section(content: ReportContent) -> list[str]:
+    """The Markdown lines of the sensitivity section (none without a sweep)."""
+    if not content.sensitivity:
+        return []
+    metric = content.sensitivity_metric
+    comp, base = content.compare.name, content.baseline.name
+    lines = [
+        "## Sensitivity",
+        "",
+        f"Improvement of `{comp}` over `{base}` in `{metric}` (the comparison above, at each "
+        "point of each sweep group) and every arm's falls (fell / trials run). The other "
+        "metrics at every point are in the summary table and `report.json`.",
+        "",
+    ]
+    for group in content.sweep:
+        lines += [f"### {_group_title(group)}", ""]
+        for f in content.figures:
+            if f.key.startswith(f"sensitivity/{group.index}/"):
+                lines += [f"**{f.title}.** {f.caption}", "", f"![{f.title}]({f.files[0]})", ""]
+        lines += [sensitivity_markdown(content, group, metric)]
+    return lines
 
 
 def _figure(content: ReportContent, key: str, level: str = "##") -> list[str]:
@@ -96,6 +181,7 @@ def render_markdown(content: ReportContent) -> str:
         "",
         content.notes["statistics"],
         content.notes["metrics"],
+        *([content.notes["sweep"]] if "sweep" in content.notes else []),
         "",
         summary_markdown(content),
         "## Arms",
@@ -104,6 +190,7 @@ def render_markdown(content: ReportContent) -> str:
         "",
         arms_markdown(content),
     ]
+    lines += sensitivity_section(content)
     for key in ("outcomes", "force_ratio", "slip_split"):
         lines += _figure(content, key)
     cells = [f for f in content.figures if f.cell is not None]
