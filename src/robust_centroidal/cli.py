@@ -26,6 +26,25 @@ def _not_a_folder(path: str | Path, what: str) -> None:
         raise ConfigError(f"{what} {path} is a folder, not a file")
 
 
+def _add_set(p: argparse.ArgumentParser, what: str) -> None:
+    """The repeatable ``--set FIELD=VALUE`` option (dotted paths of robust_centroidal.fields)."""
+    p.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="FIELD=VALUE",
+        help=f"change {what} (repeatable; the value is read as YAML), e.g. "
+        "--set simulation.push_sigma=3.87 or --set gait.step_length=0.2",
+    )
+
+
+def _settings(args: argparse.Namespace) -> list[tuple[str, object]]:
+    """The parsed ``--set`` options: (dotted field, YAML value) pairs."""
+    from .fields import parse_setting
+
+    return [parse_setting(text) for text in args.set]
+
+
 def _add_plan(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
         "plan",
@@ -51,11 +70,17 @@ def _add_plan(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--whole-body", action="store_true", help="add the whole-body DDP stage")
     p.add_argument("--out", required=True, type=Path, help="plan file to write (.npz)")
     p.add_argument("--plot", type=Path, help="also draw the plan to this image (.png, .svg)")
+    _add_set(
+        p,
+        "a planner config field (gait., cost., constraints., scp., uncertainty., "
+        "wholebody.; uncertainty.sigma_w_scale scales the noise std devs)",
+    )
     p.set_defaults(func=_cmd_plan)
 
 
 def _cmd_plan(args: argparse.Namespace) -> int:
     from .config import load_config
+    from .fields import config_with_settings
     from .files import check_output, text_errors
     from .io import save_plan
     from .pipeline import plan_motion
@@ -63,6 +88,7 @@ def _cmd_plan(args: argparse.Namespace) -> int:
     _not_a_folder(args.config, "config file")
     with text_errors(args.config, "config file"):
         config = load_config(args.config)
+    config = config_with_settings(config, _settings(args))
     check_output(args.out, "--out")
     if args.plot:
         check_output(args.plot, "--plot")
@@ -130,6 +156,7 @@ def _add_simulate(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--out", required=True, type=Path, help="trial file to write (.npz)")
     p.add_argument("--video", type=Path, help="also render an offscreen video (.mp4)")
     p.add_argument("--gui", action="store_true", help="watch the trial in the PyBullet GUI")
+    _add_set(p, "a scenario field (simulation.<field> or simulation.<scenario>.<field>)")
     p.set_defaults(func=_cmd_simulate)
 
 
@@ -144,7 +171,12 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
         check_output(args.video, "--video")
     with npz_errors(args.plan, "plan file"):
         plan = load_plan(args.plan, whole_body=True)
-    scenario = scenario_for(plan.gait_type, args.scenario, plan.robot)
+    from .fields import simulation_with_settings
+    from .sim.scenario import with_overrides
+
+    scenario_for(plan.gait_type, args.scenario)  # an unknown name or gait: a one-line error
+    overrides = simulation_with_settings({}, _settings(args))
+    scenario = with_overrides(plan.gait_type, args.scenario, overrides, "--set", plan.robot)
     result = run_trial(plan, scenario, args.seed, video_path=args.video, gui=args.gui)
     path = save_trial(result, args.out)
     m = result.metrics
@@ -180,6 +212,11 @@ def _add_campaign(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--resume", action="store_true", help="finish a campaign already in --out")
     p.add_argument("--status", type=Path, metavar="DB", help="print the state of a database")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    _add_set(
+        p,
+        "a field of the spec: a planner config field (every planner), simulation.<field>, "
+        "controllers.<arm>.<option>, or trials, seed, name",
+    )
     p.set_defaults(func=_cmd_campaign)
 
 
@@ -196,6 +233,7 @@ def _cmd_campaign(args: argparse.Namespace) -> int:
     _not_a_folder(args.spec, "campaign spec")
     with text_errors(args.spec, "campaign spec"):
         spec = load_campaign_spec(args.spec)
+    spec = spec.with_settings(_settings(args))
     check_output(args.out, "--out")
     summary = run_campaign(
         spec,
