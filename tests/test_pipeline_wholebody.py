@@ -155,3 +155,26 @@ def test_simulated_trot_completes_without_push(trot_wb):
     advance = result.series["base_position"][-1, 0] - result.series["base_position"][0, 0]
     assert advance >= 0.8 * 0.48  # 4 cycles of 0.12 m steps
     assert result.metrics["slippage"] < 0.05
+
+
+@pytest.mark.parametrize("mode", ["nominal", "stochastic"])
+def test_bound_whole_body_follows_the_scp(mode, solo12):
+    """The bound's tracking solve reproduces the SCP: the CoM recomputed with Pinocchio from the
+    returned q is within 5 mm RMS of the SCP's CoM, and the whole-body contact forces are inside
+    the plan's friction pyramids (5c-5d) to 1e-3 N."""
+    import pinocchio as pin
+
+    from robust_centroidal.problem import friction_rows
+
+    out = plan_motion(load_config("solo12_bound"), mode=mode, whole_body=True)
+    track = out.stages["tracking"]
+    assert out.scp.converged and track.converged
+    data = solo12.model.createData()
+    com = np.array([pin.centerOfMass(solo12.model, data, q) for q in track.q])
+    err = np.linalg.norm(com - out.scp.trajectory.X[:, :3], axis=1)
+    assert np.sqrt(np.mean(err**2)) <= 5e-3
+    k, i = np.nonzero(out.ocp.active)
+    g = np.einsum(
+        "nfb,nb->nf", friction_rows(out.ocp.mu, out.ocp.orientations[k, i]), track.forces[k, i]
+    )
+    assert g.max() <= 1e-3

@@ -102,6 +102,11 @@ class WholeBodySettings(Section):
     joint_position_weight: float = setting(0.01, _WEIGHT)  #: state-reg. of the joint positions
     base_velocity_weight: float = setting(10.0, _WEIGHT)  #: state-reg. of the base twist
     joint_velocity_weight: float = setting(1.0, _WEIGHT)  #: state-reg. of the joint velocities
+    #: factor on the two velocity weights above in the tracking solve (the warm start keeps
+    #: them): there the SCP's momentum and forces set the motion, and the full velocity
+    #: regularization outweighed their tracking (Solo12 bound: 57 of a cost of 75, the CoM of
+    #: the whole body 16 mm RMS off the SCP's; with 0.01: 4 mm, trot 3.4 -> 1.1 mm)
+    tracking_velocity_factor: float = setting(0.01, _WEIGHT)
     #: stance-foot position weight, relative to the swing foot
     stance_foot_factor: float = setting(0.1, _WEIGHT)
     #: state regularization factor of the terminal model

@@ -12,6 +12,7 @@ Crocoddyl, which it links against) and the friction cones are hard constraints.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 from typing import Any
@@ -178,6 +179,12 @@ def solve_tracking(
     refs = ProblemReferences(
         com=X_ref[:, 0:3], momentum=X_ref[:, 3:9], forces=F_ref, force_weight=weights.force_tracking
     )
-    problem = build_problem(robot, plan, weights, settings, refs)
+    f = settings.tracking_velocity_factor  # the references set the motion: lighter velocity reg.
+    tracking = dataclasses.replace(
+        settings,
+        base_velocity_weight=f * settings.base_velocity_weight,
+        joint_velocity_weight=f * settings.joint_velocity_weight,
+    )
+    problem = build_problem(robot, plan, weights, tracking, refs)
     solver, status, elapsed = _solve(problem, settings, init)
     return _result(robot, plan, problem, solver, status, elapsed)
