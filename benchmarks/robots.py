@@ -1,0 +1,190 @@
+"""The robot gallery of the README: every shipped robot config planned, tracked and pictured.
+
+For each robot x gait (the shipped ``<robot>_<gait>`` configs, derived from Solo12's by
+``robust_centroidal.scaling``): the solve time of the nominal and of the stochastic centroidal
+SCP, the time of the stochastic whole-body pipeline (DDP warm start, SCP, DDP tracking), and
+trials of that whole-body plan in the robot's ``flat`` scenario (Solo12's numbers scaled to it):
+without the push on the paper's floor (mu = 0.4) and on the plan's friction (0.5), and with the
+push of seed 0. Slip is per foot, as a share of the distance the base walked; the tracking cost
+is in Solo12 units (the scenario's tracking weights are scaled to the robot). Prints a Markdown
+table and writes one picture per robot (a PyBullet render of the plan's middle knot) to
+``docs/figures/robot_<name>.png``.
+
+    python benchmarks/robots.py [--robots solo12 anymal ...] [--gaits trot bound] [--no-pictures]
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import os
+import sys
+import time
+from collections.abc import Iterator
+from pathlib import Path
+
+import numpy as np
+
+from robust_centroidal.config import load_config
+from robust_centroidal.pipeline import plan_motion
+from robust_centroidal.robot import load_robot
+from robust_centroidal.sim import run_trial, scenario_for
+
+ROBOTS = ("solo12", "anymal", "go1", "go2", "a1", "solo8")
+GAITS = ("trot", "bound")
+FIGURES = Path(__file__).resolve().parents[1] / "docs" / "figures"
+
+
+@contextlib.contextmanager
+def _bullet_to_stderr() -> Iterator[None]:
+    """Bullet writes its URDF warnings to the C-level stdout: send them to stderr meanwhile, so
+    that stdout is the table."""
+    sys.stdout.flush()
+    saved = os.dup(1)
+    os.dup2(2, 1)
+    try:
+        yield
+    finally:
+        os.dup2(saved, 1)
+        os.close(saved)
+
+
+def _timed(config, mode: str, whole_body: bool) -> tuple[object, float]:
+    start = time.perf_counter()
+    outcome = plan_motion(config, mode=mode, whole_body=whole_body)
+    return outcome, time.perf_counter() - start
+
+
+def _trial(plan, robot: str, **changes) -> dict:
+    scenario = scenario_for(plan.gait_type, "flat", robot).with_(**changes)
+    res = run_trial(plan, scenario, seed=0)
+    m = res.metrics
+    x = res.series["base_position"][:, 0]
+    walked = max(float(x[-1] - x[0]), 1e-9)
+    return {
+        "ok": not m["fell"] and not m["non_foot_contact"],
+        "fell": m["fell"],
+        "slip": 100.0 * m["slippage"] / len(plan.feet) / walked,
+        "tracking": m["tracking_cost"],
+        "push": float(np.linalg.norm(res.push.force)),
+    }
+
+
+def picture(plan, robot_name: str, path: Path, size: tuple[int, int] = (480, 360)) -> Path:
+    """A TinyRenderer image of the plan's middle configuration on a floor [png]."""
+    import imageio.v3 as iio
+
+    from robust_centroidal.sim.rollout import _pin_joint_names
+    from robust_centroidal.sim.world import (
+        FLOOR_COLOR,
+        FLOOR_VISUAL_HALF_EXTENT,
+        connect,
+        ground_offset,
+        load_robot_body,
+        reset_robot,
+    )
+
+    robot = load_robot(robot_name)
+    client = connect(robot.gravity)
+    try:
+        handles = load_robot_body(
+            client,
+            robot.urdf_path,
+            _pin_joint_names(robot.model),
+            list(robot.feet),
+            visual=True,
+            links_without_inertia=robot.links_without_inertia,
+            base_links=robot.base_links,
+        )
+        reset_robot(client, handles, robot.q0, np.zeros(robot.model.nv))
+        ground = ground_offset(client, handles)
+        k = plan.q.shape[0] // 2
+        reset_robot(client, handles, plan.q[k], np.zeros(robot.model.nv))
+        half = FLOOR_VISUAL_HALF_EXTENT
+        shape = client.createVisualShape(
+            client.GEOM_BOX, halfExtents=[half, half, 1e-3], rgbaColor=FLOOR_COLOR
+        )
+        client.createMultiBody(0.0, -1, shape, basePosition=[plan.q[k][0], 0.0, ground - 1e-3])
+        target = [float(plan.q[k][0]), float(plan.q[k][1]), float(plan.q[k][2]) * 0.6]
+        view = client.computeViewMatrixFromYawPitchRoll(
+            target, 3.2 * robot.leg_length, 35, -20, 0, 2
+        )
+        proj = client.computeProjectionMatrixFOV(50, size[0] / size[1], 0.01, 20.0)
+        _, _, rgba, _, _ = client.getCameraImage(
+            size[0],
+            size[1],
+            view,
+            proj,
+            lightDirection=[1.0, 1.0, 2.0],
+            shadow=1,
+            renderer=client.ER_TINY_RENDERER,
+        )
+    finally:
+        client.disconnect()
+    image = np.asarray(rgba, dtype=np.uint8).reshape(size[1], size[0], 4)[..., :3]
+    path.parent.mkdir(parents=True, exist_ok=True)
+    iio.imwrite(path, image)
+    return path
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--robots", nargs="+", default=list(ROBOTS))
+    parser.add_argument("--gaits", nargs="+", default=list(GAITS))
+    parser.add_argument("--no-pictures", action="store_true")
+    args = parser.parse_args()
+
+    load_robot("solo12")
+    plan_motion(load_config("solo12_trot"), "nominal")  # imports and caches out of the timings
+    print(
+        "| robot | mass kg | leg m | gait | nominal s | stochastic s | whole-body s | "
+        "no push, mu 0.4: done / slip % / tracking | no push, mu 0.5: done / slip % | "
+        "push seed 0: done (push N) |"
+    )
+    print("|---|---:|---:|---|---:|---:|---:|---|---|---|")
+    for name in args.robots:
+        robot = load_robot(name)
+        pictured = args.no_pictures
+        for gait in args.gaits:
+            config = load_config(f"{name}_{gait}")
+            nominal, t_nom = _timed(config, "nominal", False)
+            stochastic, t_sto = _timed(config, "stochastic", False)
+            whole, t_wb = _timed(config, "stochastic", True)
+            if not whole.plan.has_whole_body:
+                status = {k: v.status.value for k, v in whole.stages.items()}
+                cells = f"no whole-body plan ({whole.scp.status.value}, {status}) | | |"
+            else:
+                plan = whole.plan
+                with _bullet_to_stderr():
+                    low = _trial(plan, name, push_sigma=0.0)
+                    high = _trial(plan, name, push_sigma=0.0, friction=plan.mu)
+                    pushed = _trial(plan, name)
+
+                def done(t: dict) -> str:
+                    return "yes" if t["ok"] else ("fell" if t["fell"] else "touched")
+
+                cells = (
+                    f"{done(low)} / {low['slip']:.2f} / {low['tracking']:.3g} | "
+                    f"{done(high)} / {high['slip']:.2f} | {done(pushed)} ({pushed['push']:.0f})"
+                )
+                if not pictured:
+                    with _bullet_to_stderr():
+                        picture(plan, name, FIGURES / f"robot_{name}.png")
+                    pictured = True
+            flags = ", ".join(
+                f"{label} {o.scp.status.value}"
+                for label, o in (("nominal", nominal), ("stochastic", stochastic), ("wb", whole))
+                if not o.converged
+            )
+            flags = f" ({flags})" if flags else ""
+            print(
+                f"| {name} | {robot.mass:.1f} | {robot.leg_length:.3f} | {gait}{flags} | "
+                f"{t_nom:.2f} | {t_sto:.2f} | {t_wb:.1f} | {cells} |",
+                flush=True,
+            )
+    if not args.no_pictures:
+        print(f"\npictures: {FIGURES}/robot_<name>.png")
+
+
+if __name__ == "__main__":
+    main()
