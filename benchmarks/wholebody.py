@@ -9,12 +9,16 @@ prints, per solver:
   output takes their place in the pipeline), warm-started from the warm start and cold;
 * the tracking solve of the centroidal states integrated by (5b) from the warm start's forces
   (dynamically consistent with the forces, as an SCP output is), warm-started;
-* the consensus residuals between tracked and reference centroidal trajectories.
+* the consensus residuals between tracked and reference centroidal trajectories;
+* the whole pipeline (``plan_motion(..., whole_body=True)`` of the shipped Solo12 configs,
+  nominal and stochastic): the CoM recomputed with Pinocchio from the returned ``q`` against
+  the SCP's CoM (RMS, max) and the largest excess of the whole-body contact forces over the
+  plan's friction pyramids (5c-5d) and, for stochastic plans, over the backed-off ones (12b).
 
 Usage::
 
     .venv/bin/python benchmarks/wholebody.py [--gaits trot bound] [--solvers fddp csqp]
-                                             [--repeat 3]
+                                             [--repeat 3] [--no-pipeline]
 
 Timings are wall-clock medians over ``--repeat`` runs; they depend on the load of the machine.
 """
@@ -135,11 +139,56 @@ def _print_table(rows: list[Row]) -> None:
     )
 
 
+def _pipeline_consensus(gaits: list[str]) -> None:
+    """Consensus figures of the planning pipeline with whole-body tracking (see the docstring)."""
+    import pinocchio as pin
+
+    from robust_centroidal.config import load_config
+    from robust_centroidal.pipeline import plan_motion
+    from robust_centroidal.problem import friction_rows
+
+    header = (
+        f"{'config':<14} {'mode':<11} {'wall s':>7} {'track it':>8} {'status':<10} "
+        f"{'CoM rms mm':>10} {'CoM max mm':>10} {'pyramid N':>10} {'backed-off N':>12}"
+    )
+    print("\n" + header)
+    print("-" * len(header))
+    for gait in gaits:
+        name = f"solo12_{gait}"
+        for mode in ("nominal", "stochastic"):
+            start = time.perf_counter()
+            out = plan_motion(load_config(name), mode=mode, whole_body=True)
+            wall = time.perf_counter() - start
+            track = out.stages.get("tracking")
+            if track is None:
+                print(f"{name:<14} {mode:<11} {wall:7.2f} (no tracking: {out.scp.message})")
+                continue
+            model = load_robot(load_config(name).robot).model
+            data = model.createData()
+            com = np.array([pin.centerOfMass(model, data, q) for q in track.q])
+            err = np.linalg.norm(com - out.scp.trajectory.X[:, :3], axis=1)
+            k, i = np.nonzero(out.ocp.active)
+            rows = friction_rows(out.ocp.mu, out.ocp.orientations[k, i])
+            g = np.einsum("nfb,nb->nf", rows, track.forces[k, i])
+            eta = out.plan.stochastic.get("friction_backoffs")
+            backed = "-" if eta is None else f"{max(0.0, float((g + eta[k, i]).max())):.3g}"
+            print(
+                f"{name:<14} {mode:<11} {wall:7.2f} {track.iterations:>8} "
+                f"{track.status.value:<10} {1e3 * np.sqrt(np.mean(err**2)):10.2f} "
+                f"{1e3 * err.max():10.2f} {max(0.0, float(g.max())):10.3g} {backed:>12}"
+            )
+    print(
+        "\nCoM: Pinocchio's CoM of the returned q against the SCP's CoM; pyramid: largest"
+        "\nexcess of g R' f over 0 (5c-5d) of the whole-body forces; backed-off: over -eta (12b)."
+    )
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--gaits", nargs="+", default=list(GAITS), choices=list(GAITS))
     parser.add_argument("--solvers", nargs="+", default=["fddp"], choices=["fddp", "csqp"])
     parser.add_argument("--repeat", type=int, default=3)
+    parser.add_argument("--no-pipeline", action="store_true", help="skip the pipeline figures")
     args = parser.parse_args()
     robot = load_robot("solo12")
     rows: list[Row] = []
@@ -148,6 +197,8 @@ def main() -> None:
         for solver in args.solvers:
             rows += _bench_gait(robot, gait, plan, solver, args.repeat)
     _print_table(rows)
+    if not args.no_pipeline:
+        _pipeline_consensus(args.gaits)
 
 
 if __name__ == "__main__":
