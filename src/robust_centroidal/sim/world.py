@@ -21,7 +21,7 @@ URDF's inertia tensors by those of the collision shapes (Solo12's base would get
 multibody; Pinocchio merges the links welded by fixed joints into one body per joint. The
 simulated rigid body of a joint (its link and the links welded to it) therefore has the mass,
 CoM and inertia of Pinocchio's ``model.inertias[joint]`` when every link's own inertial is
-loaded as written, which ``tests/test_sim.py`` checks for every robot. Two URDF features break
+loaded as written, which ``tests/test_robots.py`` checks for every robot. Two URDF features break
 that:
 
 * a link without ``<inertial>`` (A1's root link ``base``): Pinocchio gives it no mass, Bullet
