@@ -302,14 +302,14 @@ class CampaignSpec(Section):
         """Each value alone first (the error names its field and index), then every point."""
         gaits = [g for g in self.gaits if group.applies_to(g.name)]
         if not gaits:
-            raise ConfigError(f"campaign.sweep[{group.index}] applies to none of the gaits")
+            raise ConfigError(f"{group.where} applies to none of the gaits")
         for path, values in zip(group.fields, group.values, strict=True):
             for i, value in enumerate(values):
-                where = f"campaign.sweep[{group.index}].{path.text}[{i}]"
+                where = f"{group.where}.{path.text}[{i}]"
                 point = SweepPoint(((path, value),), group.index)
                 _named(where, lambda p=point: self._check_point(p, gaits))
         for point in group.points():
-            where = f"campaign.sweep[{group.index}] at {point.label}"
+            where = f"{group.where} at {point.label}"
             _named(where, lambda p=point: self._check_point(p, gaits))
 
     def planner_config(

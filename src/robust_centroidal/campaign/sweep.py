@@ -137,7 +137,8 @@ class SweepGroup:
     Attributes:
         fields: the swept paths; values: one tuple of values per field.
         mode: ``product`` or ``zip``; gaits: the gaits it applies to (None: all).
-        index: its position in the spec's list.
+        index: its position in the spec's list; where: its name in messages
+            (``campaign.sweep[0]``, or ``campaign.sweep`` for a spec with one group mapping).
     """
 
     fields: tuple[FieldPath, ...]
@@ -145,6 +146,7 @@ class SweepGroup:
     mode: str = "product"
     gaits: tuple[str, ...] | None = None
     index: int = 0
+    where: str = "campaign.sweep"
 
     def applies_to(self, gait: str) -> bool:
         return self.gaits is None or gait in self.gaits
@@ -272,6 +274,6 @@ def parse_sweep(
         if group_mode == "zip" and len({len(v) for v in values}) > 1:
             lengths = ", ".join(f"{p.text}: {len(v)}" for p, v in zip(paths, values, strict=True))
             raise ConfigError(f"{where}: mode zip needs lists of one length, got {lengths}")
-        groups.append(SweepGroup(tuple(paths), tuple(values), group_mode, group_gaits, g))
+        groups.append(SweepGroup(tuple(paths), tuple(values), group_mode, group_gaits, g, where))
     texts = [p.text for grp in groups for p in grp.fields]
     return tuple(groups) if texts else ()

@@ -12,15 +12,19 @@ from .tables import SUMMARY_COLUMNS
 
 
 def write_summary_csv(content: ReportContent, path: str | Path) -> Path:
-    """The comparison table as CSV (columns :data:`~.tables.SUMMARY_COLUMNS`)."""
+    """The comparison table as CSV (columns :data:`~.tables.SUMMARY_COLUMNS`, then one per swept
+    field: its value at the row's sweep point)."""
+    from .tables import summary_values
+
     path = Path(path)
+    columns = (*SUMMARY_COLUMNS, *content.swept)
     with open(path, "w", newline="") as fh:
-        w = csv.DictWriter(fh, fieldnames=SUMMARY_COLUMNS)
+        w = csv.DictWriter(fh, fieldnames=columns)
         w.writeheader()
         for row in content.comparison:
-            values = row.to_dict()
+            values = summary_values(row, content.swept)
             values.update(baseline=content.baseline.name, compare=content.compare.name)
-            w.writerow({k: values[k] for k in SUMMARY_COLUMNS})
+            w.writerow({k: values[k] for k in columns})
     return path
 
 

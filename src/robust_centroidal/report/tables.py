@@ -205,7 +205,7 @@ class ComparisonRow:
 
 
 #: Columns of ``summary.csv``, in order (``baseline``, ``compare``: the arms' names); a sweep
-#: campaign's has one more column per swept field (:func:`summary_columns`).
+#: campaign's has one more column per swept field (:func:`summary_values`).
 SUMMARY_COLUMNS = (
     "gait",
     "scenario",
@@ -224,11 +224,6 @@ SUMMARY_COLUMNS = (
     "p_value",
     "deterministic",
 )
-
-
-def summary_columns(swept: Sequence[str]) -> tuple[str, ...]:
-    """Columns of ``summary.csv``: :data:`SUMMARY_COLUMNS`, then the swept fields."""
-    return (*SUMMARY_COLUMNS, *swept)
 
 
 def summary_values(row: ComparisonRow, swept: Sequence[str]) -> dict[str, Any]:
