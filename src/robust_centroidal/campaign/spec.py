@@ -13,7 +13,7 @@ starts::
     controllers:                       # 'pd', 'wbc', 'mpc', or a mapping (default [pd]):
       - pd
       - wbc
-      - {name: smpc, controller: mpc, options: {mode: stochastic}}
+      - {name: smpc, controller: mpc, options: {mode: stochastic}, planners: [stochastic]}
     scenarios: [flat, debris]          # paper scenarios (robust_centroidal.sim.scenario)
     sweep:                             # optional: dotted field -> values (campaign.sweep), or a
       simulation.push_sigma: [0, 15]   # list of such groups; product of the lists by default
@@ -31,9 +31,10 @@ point meet the same push draws in trial ``i`` (common random numbers, see
 :mod:`robust_centroidal.sim.disturbance`).
 
 A controller arm's options are those of :func:`robust_centroidal.control.make_controller` (a bad
-one fails when the spec loads). A sweep point changes the planner configs (a nominal planner
-ignores the ``uncertainty`` section), the scenarios and the controller options it names
-(:mod:`.sweep`); a plan is made once per distinct planner config.
+one fails when the spec loads); its optional ``planners`` pair it with those planners only (by
+default every planner runs under every controller). A sweep point changes the planner configs
+(a nominal planner ignores the ``uncertainty`` section), the scenarios and the controller options
+it names (:mod:`.sweep`); a plan is made once per distinct planner config.
 """
 
 from __future__ import annotations
@@ -100,7 +101,7 @@ SPEC_KEYS = (
     "workers",
 )
 PLANNER_KEYS = ("name", "mode", "overrides")
-CONTROLLER_KEYS = ("name", "controller", "options")
+CONTROLLER_KEYS = ("name", "controller", "options", "planners")
 #: The controller of specs without a controller axis (the paper's joint PD, eq. 19).
 DEFAULT_CONTROLLER = "pd"
 #: Spec keys a ``--set KEY=VALUE`` may change directly (the others take dotted paths).
@@ -141,12 +142,16 @@ class PlannerSpec:
 @dataclass(frozen=True)
 class ControllerArm:
     """One controller of a campaign: its label (the store's ``controller`` column), which
-    controller (``pd``, ``wbc``, ``mpc``) and its options (:func:`~robust_centroidal.control.
-    make_controller`)."""
+    controller (``pd``, ``wbc``, ``mpc``), its options (:func:`~robust_centroidal.control.
+    make_controller`) and the planners it runs with (None: every planner)."""
 
     name: str
     controller: str = DEFAULT_CONTROLLER
     options: Mapping[str, Any] = dataclasses.field(default_factory=dict)
+    planners: tuple[str, ...] | None = None
+
+    def pairs_with(self, planner: str) -> bool:
+        return self.planners is None or planner in self.planners
 
     def with_options(self, options: Mapping[str, Any]) -> ControllerArm:
         """Copy with some options changed (a sweep point's)."""
@@ -166,7 +171,10 @@ class ControllerArm:
         return make_controller(self.controller, dict(self.options), kp=scenario.kp, kd=scenario.kd)
 
     def to_dict(self) -> dict[str, Any]:
-        return {"name": self.name, "controller": self.controller, "options": plain(self.options)}
+        out = {"name": self.name, "controller": self.controller, "options": plain(self.options)}
+        if self.planners is not None:
+            out["planners"] = list(self.planners)
+        return out
 
 
 @dataclass(frozen=True)
@@ -276,6 +284,10 @@ class CampaignSpec(Section):
         _check_unique("campaign.gaits", [g.name for g in self.gaits])
         _check_unique("campaign.planners", [p.name for p in self.planners])
         _check_unique("campaign.controllers", [c.name for c in self.controllers])
+        names = tuple(p.name for p in self.planners)
+        for i, arm in enumerate(self.controllers):
+            for planner in arm.planners or ():
+                Choice(names)(f"campaign.controllers[{i}].planners", planner)
         for gait in self.gaits:
             check_overrides(
                 gait.gait_type, self.simulation, "campaign.simulation", gait.config.robot
@@ -345,6 +357,7 @@ class CampaignSpec(Section):
             for pt in self.points(g)
             for p in self.planners
             for c in self.controllers
+            if c.pairs_with(p.name)
             for s in self.scenarios
         ]
 
@@ -518,7 +531,12 @@ def _parse_controller(i: int, item: Any) -> ControllerArm:
     )
     name = _check_name(f"{where}.name", item.get("name", kind))
     options = check_mapping(f"{where}.options", item.get("options") or {})
-    return ControllerArm(name=name, controller=kind, options=plain(dict(options)))
+    planners = item.get("planners")
+    if planners is not None:
+        planners = tuple(_check_list(f"{where}.planners", planners))
+    return ControllerArm(
+        name=name, controller=kind, options=plain(dict(options)), planners=planners
+    )
 
 
 def _parse_controllers(value: Any) -> tuple[ControllerArm, ...]:

@@ -12,10 +12,17 @@ _STATUS_KEYS = ("ok", "fell", "error")
 _LABELS = ("gait", "planner", "controller", "scenario", "point")
 
 
-def spec_controllers(spec: dict[str, Any]) -> list[str]:
-    """Controller names of a stored spec (``[pd]`` for specs without a controller axis)."""
+def spec_controllers(spec: dict[str, Any], planner: str | None = None) -> list[str]:
+    """Controller names of a stored spec (``[pd]`` for specs without a controller axis); with
+    ``planner``: those that run with that planner."""
     items = spec.get("controllers") or [DEFAULT_CONTROLLER]
-    return [c["name"] if isinstance(c, dict) else str(c) for c in items]
+    out = []
+    for c in items:
+        if not isinstance(c, dict):
+            out.append(str(c))
+        elif planner is None or c.get("planners") is None or planner in c["planners"]:
+            out.append(c["name"])
+    return out
 
 
 def swept_fields(spec: dict[str, Any]) -> list[str]:
@@ -52,7 +59,7 @@ def _cells(store: CampaignStore, campaign: dict[str, Any]) -> list[dict[str, Any
     for gait in spec["gait_names"]:
         for point in stored_points(spec, gait):
             for planner in planners:
-                for controller in spec_controllers(spec):
+                for controller in spec_controllers(spec, planner):
                     for scenario in spec["scenarios"]:
                         key = (gait, planner, controller, scenario, point)
                         labels = dict(zip(_LABELS, key, strict=True))
