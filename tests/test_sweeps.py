@@ -483,3 +483,123 @@ def test_sensitivity_rows_are_the_comparison_rows_of_each_point(swept, tmp_path)
     for f in figures.values():
         assert all((tmp_path / name).is_file() for name in f.files)
     assert not any(k.startswith("cell/") for k in figures), "curves would mix the points"
+
+
+# ------------------------------------------------------------------------------------------
+# --set FIELD=VALUE
+# ------------------------------------------------------------------------------------------
+
+
+def _cli(*argv):
+    from robust_centroidal.cli import main
+
+    return main([str(a) for a in argv])
+
+
+def test_set_on_plan(tmp_path, capsys):
+    """A valid --set reaches the plan's config; a bad one is a one-line error, exit 2, no file."""
+    from robust_centroidal.io import load_plan
+
+    out = tmp_path / "plan.npz"
+    sets = ["gait.step_length=0.1", "gait.n_steps=1", "gait.step_knots=5", "gait.support_knots=15"]
+    argv = ["plan", "--config", "solo12_trot", "--out", out]
+    assert _cli(*argv, *(x for s in sets for x in ("--set", s))) == 0
+    gait = load_plan(out).meta["config"]["gait"]
+    assert (gait["step_length"], gait["n_steps"], gait["step_knots"]) == (0.1, 1, 5)
+    capsys.readouterr()
+    bad = tmp_path / "bad.npz"
+    cases = [
+        ("gait.step_lenght=0.1", "--set gait.step_lenght: unknown field gait.step_lenght"),
+        ("gait.step_length=2", "--set gait.step_length: gait.step_length must be in [0, 1] m"),
+        ("simulation.push_sigma=3", "simulation.push_sigma: not a planner config field"),
+        ("gait.step_length", "--set takes FIELD=VALUE"),
+        ("gait.step_length=[0.1", "is not valid YAML"),
+        ("uncertainty.sigma_w_scale=-1", "uncertainty.sigma_w_scale must be in [0, 1000]"),
+    ]
+    for setting, message in cases:
+        assert _cli("plan", "--out", bad, "--set", setting) == 2
+        err = capsys.readouterr().err
+        assert message in err and err.count("\n") == 1, err
+    assert not bad.exists()
+
+
+def test_set_on_simulate(tmp_path, capsys):
+    """--set simulation.* changes the trial's scenario: no push at sigma 0; a lateral push has
+    no x force."""
+    import json
+
+    from robust_centroidal.campaign import synthetic_planner
+    from robust_centroidal.config import load_config
+    from robust_centroidal.io import save_plan
+
+    plan = tmp_path / "stand.npz"
+    save_plan(synthetic_planner(load_config("solo12_trot"), "nominal", n_intervals=40), plan)
+    for sets, check in [
+        (["simulation.push_sigma=0"], lambda f: f == [0.0, 0.0, 0.0]),
+        (
+            ["simulation.push_axes=[y]", "simulation.push_start_min=0.05"],
+            lambda f: f[0] == 0.0 != f[1],
+        ),
+    ]:
+        out = tmp_path / "trial.npz"
+        args = [x for s in sets for x in ("--set", s)]
+        assert _cli("simulate", plan, "--seed", 3, "--out", out, *args) == 0
+        with np.load(out) as data:
+            meta = json.loads(str(data["meta"]))
+        assert check(meta["disturbance"]["push"]["force"]), meta["disturbance"]
+        for s in sets:
+            field, value = s.split("=")
+            want = [value.strip("[]")] if value.startswith("[") else float(value)
+            assert meta["scenario"][field.split(".")[1]] == want
+    capsys.readouterr()
+    cases = [
+        ("simulation.push_sigma=-1", "--set: scenario.push_sigma must be in [0, 10000], got -1"),
+        ("simulation.push_axes=[z]", "scenario.push_axes entries must be one of ['x', 'y']"),
+        ("gait.step_length=0.1", "--set gait.step_length: not a scenario field"),
+        ("simulation.fricton=0.3", "--set simulation.fricton: unknown scenario field fricton"),
+    ]
+    bad = tmp_path / "bad.npz"
+    for setting, message in cases:
+        assert _cli("simulate", plan, "--out", bad, "--set", setting) == 2
+        err = capsys.readouterr().err
+        assert message in err and err.count("\n") == 1, err
+    assert not bad.exists()
+
+
+def test_set_on_campaign(tmp_path, capsys):
+    """--set edits the spec before it is validated and stored (and before any work)."""
+    import yaml
+
+    from robust_centroidal.campaign import CampaignStore
+
+    spec = sweep_spec("cli", trials=3)
+    spec.update(planners=spec["planners"][:1], controllers=["pd"], scenarios=["flat"])
+    del spec["sweep"]
+    path = tmp_path / "spec.yaml"
+    path.write_text(yaml.safe_dump(spec))
+    db = tmp_path / "cli.sqlite"
+    sets = ["trials=1", "simulation.push_sigma=0", "gait.step_height=0.08", "name=renamed"]
+    argv = ["campaign", path, "--out", db, "--no-progress", "--executor", "serial"]
+    assert _cli(*argv, *(x for s in sets for x in ("--set", s))) == 0
+    with CampaignStore(db, read_only=True) as store:
+        (row,) = store.trials()
+        stored = store.campaign("renamed")["spec"]
+    assert stored["trials"] == 1 and stored["simulation"]["push_sigma"] == 0
+    assert stored["planners"][0]["overrides"]["gait"]["step_height"] == 0.08
+    assert row["campaign"] == "renamed" and row["status"] in ("ok", "fell")
+    capsys.readouterr()
+    swept = tmp_path / "swept.yaml"
+    swept.write_text(yaml.safe_dump(sweep_spec("cli2")))
+    cases = [
+        (path, "simulation.push_sigma=-3", "--set simulation.push_sigma: campaign.simulation"),
+        (path, "controllers.wbc.force_weight=1", "no controller arm 'wbc'; the arms are pd"),
+        (path, "trials=0", "--set trials: campaign.trials must be"),
+        (path, "seeds=1", "--set seeds: a field path must be dotted"),
+        (swept, "simulation.push_sigma=3", "the spec sweeps this field"),
+    ]
+    bad = tmp_path / "bad.sqlite"
+    for spec_path, setting, message in cases:
+        assert _cli("campaign", spec_path, "--out", bad, "--set", setting) == 2
+        err = capsys.readouterr().err
+        assert message in err and err.count("\n") == 1, err
+    assert not bad.exists()

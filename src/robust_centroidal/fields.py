@@ -150,7 +150,7 @@ def parse_path(
     from .sim.scenario import OVERRIDE_KEYS, SCENARIO_NAMES
 
     if not isinstance(text, str) or "." not in text or not all(text.split(".")):
-        raise ConfigError(f"a field path must be dotted (like gait.step_length), got {text!r}")
+        raise ConfigError(f"{text}: a field path must be dotted (like gait.step_length)")
     parts = tuple(text.split("."))
     head = parts[0]
     sections = _planner_sections()

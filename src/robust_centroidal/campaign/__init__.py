@@ -1,9 +1,11 @@
-"""Monte Carlo campaigns (paper §4.1): gaits x planners x scenarios x trials, resumable.
+"""Monte Carlo campaigns (paper §4.1): gaits x planners x controllers x scenarios (x sweep points)
+x trials, resumable.
 
 * :mod:`.spec`: the validated campaign spec (YAML) and the trial seeds;
+* :mod:`.sweep`: sweep grids (dotted fields x values), their points and point keys;
 * :mod:`.store`: the SQLite store and its schema (documented there), crash-safe writes;
 * :mod:`.executor`: serial, local process pool or Ray execution of trial batches;
-* :mod:`.runner`: :func:`run_campaign`, planning each (gait, planner) once;
+* :mod:`.runner`: :func:`run_campaign`, planning each distinct planner config once;
 * :mod:`.status`: :func:`campaign_status` and :func:`format_status`.
 
 Example::
@@ -25,8 +27,10 @@ from .runner import (
     whole_body_available,
 )
 from .spec import (
+    CampaignCell,
     CampaignError,
     CampaignSpec,
+    ControllerArm,
     GaitSpec,
     PlannerSpec,
     load_campaign_spec,
@@ -42,11 +46,13 @@ __all__ = [
     "METRIC_NAMES",
     "NULLABLE_METRICS",
     "THREAD_ENV",
+    "CampaignCell",
     "CampaignError",
     "CampaignProgress",
     "CampaignSpec",
     "CampaignStore",
     "CampaignSummary",
+    "ControllerArm",
     "GaitSpec",
     "PlanInfo",
     "PlannerSpec",

@@ -401,7 +401,8 @@ class CampaignSpec(Section):
             try:
                 path = parse_path(text, (PLANNER, SIMULATION, CONTROLLER), arms)
             except ConfigError as exc:
-                raise ConfigError(f"{option} {exc}") from None
+                keys = f" or one of {', '.join(SETTABLE_KEYS)}" if "." not in str(text) else ""
+                raise ConfigError(f"{option} {exc}{keys}") from None
             if path.text in swept:
                 raise ConfigError(
                     f"{option} {path.text}: the spec sweeps this field; change its values in "
