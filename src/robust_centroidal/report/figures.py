@@ -401,7 +401,11 @@ def sensitivity_heatmap(
                         if notes is not None
                         else (f"{values[ia, ib]:.2f}" if np.isfinite(values[ia, ib]) else "")
                     )
-                    ax.text(ib, ia, label, ha="center", va="center", fontsize=6)
+                    dark = np.isfinite(values[ia, ib]) and abs(values[ia, ib]) > 0.6 * max(
+                        abs(lo), abs(hi)
+                    )
+                    color = "white" if dark else "black"
+                    ax.text(ib, ia, label, ha="center", va="center", fontsize=6, color=color)
             fig.colorbar(im, ax=ax, shrink=0.8)
     fig.tight_layout()
     return _save(fig, out, _stem(group, [a, b]))
