@@ -263,8 +263,10 @@ def _add_report(sub: argparse._SubParsersAction) -> None:
             "For one campaign of a database, write the paper's figures (force ratios of the "
             "plans, normalized cumulative slippage and tracking cost of the trials), every "
             "arm's (planner, controller) outcomes and mean metrics, a summary table comparing "
-            "two arms trial by trial with paired statistics (summary.md, summary.csv) and an "
-            "index.md that ties them together."
+            "two arms trial by trial with paired statistics (summary.md, summary.csv) and the "
+            "index page(s) that tie them together: index.md, and index.html, one self-contained "
+            "page (figures inlined as SVG, a 3-D viewer of one trial pair: both arms' trial "
+            "with the same seed) that works offline and can be sent as one file."
         ),
     )
     p.add_argument("db", type=Path, help="campaign database (results.sqlite)")
@@ -280,6 +282,30 @@ def _add_report(sub: argparse._SubParsersAction) -> None:
         metavar="ARM",
         help="arm compared with the baseline (default: the other one, when there are two)",
     )
+    p.add_argument(
+        "--format",
+        choices=("md", "html", "both"),
+        default="both",
+        help="index page(s) to write: index.md, index.html or both (default: %(default)s); "
+        "tables and figures are always written",
+    )
+    p.add_argument(
+        "--viewer-cell",
+        metavar="GAIT/SCENARIO",
+        help="cell of the trial pair shown in 3-D in index.html (default: the first cell)",
+    )
+    p.add_argument(
+        "--viewer-trial",
+        metavar="INDEX",
+        type=int,
+        help="trial index of that pair (default: the pair with the cell's median slippage "
+        "difference)",
+    )
+    p.add_argument(
+        "--no-viewer",
+        action="store_true",
+        help="index.html without the 3-D viewer (a page of about 100 kB instead of ~8 MB)",
+    )
     p.set_defaults(func=_cmd_report)
 
 
@@ -288,12 +314,26 @@ def _cmd_report(args: argparse.Namespace) -> int:
     from .report import build_report
 
     check_output(args.out, "--out", folder=True)
-    index = build_report(
-        args.db, args.out, campaign=args.campaign, baseline=args.baseline, compare=args.compare
+    build_report(
+        args.db,
+        args.out,
+        campaign=args.campaign,
+        baseline=args.baseline,
+        compare=args.compare,
+        format=args.format,
+        viewer=not args.no_viewer,
+        viewer_cell=args.viewer_cell,
+        viewer_trial=args.viewer_trial,
     )
     print((args.out / "summary.md").read_text(), end="")
-    print(f"wrote {index}")
+    for page in _index_pages(args.out, args.format):
+        print(f"wrote {page}")
     return EXIT_OK
+
+
+def _index_pages(out: Path, format: str) -> list[Path]:
+    """The index pages a report of ``format`` writes into ``out``."""
+    return [out / f"index.{ext}" for ext in ("md", "html") if format in (ext, "both")]
 
 
 def _add_reproduce(sub: argparse._SubParsersAction) -> None:
@@ -303,8 +343,8 @@ def _add_reproduce(sub: argparse._SubParsersAction) -> None:
         description=(
             "Reproduce the study of Gazar et al. 2022 (§4): trot and bound, nominal and "
             "stochastic SCP, flat ground with pushes and debris with pushes. Writes "
-            "OUT/results.sqlite and the report in OUT/report/. Running it again on the same "
-            "folder finishes what is missing."
+            "OUT/results.sqlite and the report in OUT/report/ (index.md, and index.html: one "
+            "self-contained page). Running it again on the same folder finishes what is missing."
         ),
     )
     p.add_argument("--out", type=Path, required=True, help="study folder")
@@ -349,9 +389,10 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
         f"{summary.wall_s:.1f} s{summary.retry_note()}"
     )
     print(format_status(campaign_status(db)))
-    index = build_report(db, args.out / "report", campaign=spec.name)
+    build_report(db, args.out / "report", campaign=spec.name, format="both")
     print((args.out / "report" / "summary.md").read_text(), end="")
-    print(f"report: {index}")
+    for page in _index_pages(args.out / "report", "both"):
+        print(f"report: {page}")
     return EXIT_OK
 
 

@@ -8,21 +8,25 @@ The layers, each with one job:
 * :mod:`.content`: :func:`report_content` ties them together into a :class:`ReportContent`,
   the data every renderer uses;
 * :mod:`.markdown`: ``summary.md`` and ``index.md`` from a :class:`ReportContent`;
+* :mod:`.trial_pair`: the trial pair shown in 3-D (both arms' trial with the same seed);
+* :mod:`.html`: the self-contained ``index.html``: ``index.md`` of the same
+  :class:`ReportContent` as HTML, figures inlined as SVG, the trial pair in a 3-D viewer;
 * :mod:`.build`: :func:`build_report` writes the folder (``summary.csv``, ``summary.md``,
-  ``report.json``, ``index.md`` and the figures).
+  ``report.json``, the figures, ``index.md`` and/or ``index.html``).
 
 Example::
 
     from robust_centroidal.report import build_report, report_content
-    build_report("results.sqlite", "report/", campaign="paper")
+    build_report("results.sqlite", "report/", campaign="paper")  # index.md and index.html
     content = report_content("results.sqlite", "report/", baseline="nominal", compare="stochastic")
     for row in content.comparison:
         print(row.gait, row.scenario, row.metric, row.improvement_pct, row.p_value)
 """
 
-from .build import build_report, write_summary_csv
+from .build import REPORT_FORMATS, build_report, write_html, write_summary_csv
 from .content import Figure, ReportContent, report_content
 from .data import CampaignData, campaign_names, read_campaign, read_trials
+from .html import render_html
 from .markdown import arms_markdown, render_markdown, summary_markdown
 from .tables import (
     METRICS,
@@ -38,9 +42,11 @@ from .tables import (
     paired_values,
     select_arms,
 )
+from .trial_pair import TrialPair, choose_trial_pair, trial_pair_scene
 
 __all__ = [
     "METRICS",
+    "REPORT_FORMATS",
     "SUMMARY_COLUMNS",
     "Arm",
     "ArmRow",
@@ -49,19 +55,24 @@ __all__ = [
     "Figure",
     "Pairs",
     "ReportContent",
+    "TrialPair",
     "arm_table",
     "arms_markdown",
     "arms_of",
     "build_report",
     "campaign_names",
     "cells_of",
+    "choose_trial_pair",
     "comparison_table",
     "paired_values",
     "read_campaign",
     "read_trials",
+    "render_html",
     "render_markdown",
     "report_content",
     "select_arms",
     "summary_markdown",
+    "trial_pair_scene",
+    "write_html",
     "write_summary_csv",
 ]
