@@ -11,7 +11,16 @@ prediction is ``phi(z^j) - cost(z^j + d)``. Accepted steps update the iterate; t
 grows after good steps and shrinks (with a heavier trust penalty) after rejected ones; a
 rejected step also adds a proximal term (the cost's diagonal Hessian times ``1 + prox``,
 Levenberg-Marquardt style) that shortens the steps in CoM and forces, where exact back-offs are
-nonlinear too. The result
+nonlinear too. Before a step is rejected, its second-order correction is tried (one more QP at
+the same iterate, see :func:`second_order_correction`) and taken if it passes the same ratio
+test: a full step that the merit rejects only for the dynamics defect it leaves (the penalty
+weight is large, a step's defect is second order) and for the change of the frozen back-offs is
+often the right step (Maratos effect). Without it, on the A1 trot behind its whole-body warm
+start, the first three exact steps were rejected, the damping grew to 6.4, the radius shrank to
+1/8, and the damped steps then moved 1/7 of the way (violation -14 % per iteration) with a
+ratio near 0.5: a damped step's predicted decrease is mostly the removal of the previous damped
+step's defect, of which it removes only a part, so the ratio never reached ``ratio_good`` and the
+damping never relaxed (30 iterations, not converged; corrected: 7). The result
 is ``converged`` only when the returned trajectory's nonlinear defect is below ``defect_tol`` and
 the predicted decrease is below ``cost_tol`` relative to the cost.
 
@@ -25,6 +34,7 @@ gradient.
 
 from __future__ import annotations
 
+import dataclasses
 import enum
 import time
 from collections.abc import Callable
@@ -36,7 +46,7 @@ import numpy as np
 from . import dynamics
 from .config import ScpSettings
 from .problem import N_FRICTION_FACES, CentroidalOCP, Trajectory, friction_rows, simple_guess
-from .qp import QpBackend, QpStatus, make_backend, solve_qp
+from .qp import QpBackend, QpResult, QpStatus, make_backend, solve_qp
 from .transcription import Linearization, QpLayout
 
 
@@ -69,6 +79,9 @@ class IterationRecord:
     #: max-abs change of the adjoint back-off correction of the QP's gradient between the last
     #: two QPs, relative to the gradient; computed when the other convergence tests pass
     correction_gap: float = float("nan")
+    #: the step taken is the second-order correction of a rejected QP step (see
+    #: :func:`second_order_correction`; ``qp_*`` and the timings then cover both QPs)
+    second_order: bool = False
 
 
 @dataclass
@@ -221,8 +234,30 @@ def solve_scp(
         ratio = actual / predicted if predicted > 0 else (1.0 if actual >= 0 else -np.inf)
         small = abs(predicted) <= settings.cost_tol * max(1.0, abs(c_now))
         accepted = ratio >= settings.ratio_accept or small
+        corrected = False
+        if not accepted:  # second-order correction of the rejected step
+            t0 = time.perf_counter()
+            qp_soc = layout.assemble(
+                traj, second_order_correction(lin, lin_c, lifted), radius, weight, prox, duals_used
+            )
+            t_asm += time.perf_counter() - t0
+            res_soc = solve_qp(qp_soc, settings.qp, backend)
+            res = _joined(res, res_soc)
+            if res_soc.status is QpStatus.SOLVED:
+                cand_soc, _ = layout.unpack(traj, res_soc.x)
+                t0 = time.perf_counter()
+                lin_soc, extra_soc = linearizer(ocp, cand_soc)
+                t_lin_c += time.perf_counter() - t0
+                phi_s, c_s, dmax_s, viol_s = merit(cand_soc, lin_soc)
+                ratio_s = (phi - phi_s) / predicted if predicted > 0 else -np.inf
+                if ratio_s >= settings.ratio_accept:
+                    corrected, accepted = True, True
+                    cand, lin_c, extra_c, duals = cand_soc, lin_soc, extra_soc, res_soc.z
+                    phi_c, c_c, dmax_c, viol_c = phi_s, c_s, dmax_s, viol_s
+                    actual, ratio = phi - phi_s, ratio_s
         step = (predicted, actual, float(ratio), accepted)
         history.append(record(it, (c_c, dmax_c, viol_c, phi_c), step, t_lin, t_asm, res))
+        history[-1].second_order = corrected
         if callback is not None:
             callback(history[-1])
         t_lin = t_lin_c
@@ -265,6 +300,36 @@ def solve_scp(
         linearization=lin,
         stochastic=extra,
         duals=duals,
+    )
+
+
+def second_order_correction(
+    lin: Linearization, lin_c: Linearization, lifted: bool = False
+) -> Linearization:
+    """The linearization of a second-order correction step (Fletcher; Nocedal-Wright 18.3):
+    the QP at the same iterate whose constraints also remove what the rejected step ``d`` left
+    at its candidate ``z + d`` (linearization ``lin_c``).
+
+    Dynamics: ``J d' = -defect(z) - defect(z + d)`` (the QP's step satisfied
+    ``J d = -defect(z)``, so ``defect(z + d)`` is its second-order remainder). Back-offs: the
+    frozen rows take the candidate's ``eta(z + d)``, i.e. the first-order change of the
+    back-offs along ``d`` that the frozen and adjoint QPs leave out of their rows (their row
+    functions are linear in ``c`` and ``f``). Jacobians, cost and adjoint gradient stay those
+    of ``lin``.
+    """
+    if lifted:
+        return dataclasses.replace(lin, defects=lin.defects + lin_c.defects)
+    return dataclasses.replace(
+        lin, defects=lin.defects + lin_c.defects, eta_f=lin_c.eta_f, eta_r=lin_c.eta_r
+    )
+
+
+def _joined(first: QpResult, second: QpResult) -> QpResult:
+    """``first`` with the iterations and solve time of both QPs (one iteration's record)."""
+    return dataclasses.replace(
+        first,
+        iterations=first.iterations + second.iterations,
+        solve_time_s=first.solve_time_s + second.solve_time_s,
     )
 
 
