@@ -1,4 +1,5 @@
-"""One PyBullet trial: track a whole-body plan with the PD law (19) under a push and debris (§4.1).
+"""One PyBullet trial: track a whole-body plan with a controller (default: the PD law (19)) under a
+push and debris (§4.1).
 
 ``run_trial`` builds a fresh world, rolls the robot out at 1 kHz, stops early when it falls, and
 computes the metrics after the rollout (vectorized, Pinocchio only at the plan's 10 ms knots).
@@ -13,7 +14,7 @@ Sampling conventions of :attr:`TrialResult.series` (``S`` control steps, ``dt = 
   ``feet_linear_velocities`` (of the foot links' centres of mass) and ``feet_angular_velocities``
   [S+1, n_f, 3] (world);
 * step series [S, ...], row s is the step from t_s to t_{s+1}: ``joint_torques`` [S, nj] (the
-  applied eq. (19) torques, saturated at the model's effort limits), ``push_force`` [S, 3],
+  applied controller torques, saturated at the model's effort limits), ``push_force`` [S, 3],
   ``contact_forces`` [S, n_f, 3] (total force of the ground on each foot, world),
   ``contact_normals`` [S, n_f, 3] (force-weighted unit normal),
   ``contact_points`` [S, n_f, 3] (normal-force-weighted mean of the contact points on the foot
@@ -25,7 +26,9 @@ Sampling conventions of :attr:`TrialResult.series` (``S`` control steps, ``dt = 
   contact), ``slip_increments`` and ``slip_displacements`` [S, n_f] (see
   :mod:`robust_centroidal.metrics`), ``feet_displacements`` [S, n_f] (foot frame distance from
   its touchdown position, rolling included: a diagnostic), ``slip_ncs`` [S] (normalized
-  cumulative sum of the slip displacements summed over the feet);
+  cumulative sum of the slip displacements summed over the feet); the controller's step log
+  (``wbc``: ``demanded_forces``, ``commanded_forces`` [S, n_f, 3], ``stance``, ``contact``
+  [S, n_f], ``qp_status``, ``qp_iterations`` [S]; see :mod:`robust_centroidal.control.wbc`);
 * slip during step s: the foot's material point at the contact point p (found by Bullet's collision
   detection at the start of the step, configuration s) moves with the velocities the step's solver
   produced (row s+1): ``v_com[s+1] + omega[s+1] x (p[s] - com[s])``, tangential part. This is the
@@ -46,11 +49,12 @@ from typing import Any
 import numpy as np
 
 from .. import metrics as M
+from ..control import ControllerSpec, FeedbackReference, Pd, steps_per_knot
+from ..control.base import Controller
 from ..errors import PlanFileError, SimulationError
 from ..io import check_whole_body, plan_from_arrays
 from ..kinematics import centroidal_states
 from ..plan import MotionPlan
-from .controller import JointReference, pd_torques, resample_plan
 from .disturbance import DebrisPiece, Push, clear_of, draw_debris, draw_push, trial_streams
 from .scenario import ScenarioConfig
 from .video import VideoConfig, VideoRecorder
@@ -61,6 +65,7 @@ from .world import (
     connect,
     ground_offset,
     load_robot_body,
+    pinocchio_base_state,
     quat_conjugate,
     quat_multiply,
     quat_to_matrix,
@@ -92,7 +97,9 @@ class TrialResult:
             ``slip_deviation_integral`` and ``slip_ncs_final`` the integral and the final
             normalized cumulative sum of the summed ``slip_displacements``. After a fall the
             series, the slippage and the tracking cost cover the time before the fall only:
-            compare them between trials together with ``fell``.
+            compare them between trials together with ``fell``. The controller adds its own
+            (``wbc``: ``demand_violation_rate``, ``qp_failures``, ``qp_relaxed``).
+        controller: the controller's ``to_dict()`` (``name`` and settings) and ``meta()``.
     """
 
     seed: int
@@ -103,13 +110,14 @@ class TrialResult:
     plan_dt: float
     series: dict[str, np.ndarray] = field(repr=False)
     metrics: dict[str, Any] = field(default_factory=dict)
+    controller: dict[str, Any] = field(default_factory=lambda: {"name": "pd"})
 
     @property
     def fell(self) -> bool:
         return bool(self.metrics["fell"])
 
     def meta(self) -> dict[str, Any]:
-        """JSON-serializable description: seed, scenario, draws, metrics, package version."""
+        """JSON-serializable description: seed, scenario, draws, controller, metrics, version."""
         from .. import __version__
 
         return {
@@ -121,6 +129,7 @@ class TrialResult:
             },
             "ground_height": self.ground_height,
             "plan_dt": self.plan_dt,
+            "controller": self.controller,
             "metrics": self.metrics,
             "version": __version__,
         }
@@ -268,7 +277,8 @@ def _read_contacts(
 def _rollout(
     client: Any,
     robot: RobotHandles,
-    ref: JointReference,
+    controller: Controller,
+    n_steps: int,
     scenario: ScenarioConfig,
     push: Push,
     ground_z: float,
@@ -278,13 +288,15 @@ def _rollout(
 ) -> tuple[_Log, int | None]:
     """Step the simulation; returns the log and the step at which the robot fell (or None).
 
-    The torques of eq. (19) saturate at the joints' ``torque_limits`` [nj] (the model's effort
+    At every step the controller gets the measured state in Pinocchio's conventions
+    (:func:`~robust_centroidal.sim.world.pinocchio_base_state` and the joint states). Its torques
+    saturate at the joints' ``torque_limits`` [nj] (the model's effort
     limits: the motors cannot give more). A fall (:func:`robust_centroidal.metrics.is_fallen`)
     is a base too low or tilted, the body (``robot.base_links``) touching the ``floor`` or the
     debris, or a leg link other than a foot pressing on the floor for
     ``scenario.fall_contact_time``; the fall's step is then the first of that contact.
     """
-    n_steps, nj, nf = ref.n_steps, len(robot.joints), len(robot.feet)
+    nj, nf = len(robot.joints), len(robot.feet)
     log = _Log.empty(n_steps, nj, nf)
     dt = scenario.sim_dt
     body, joints, feet = robot.body, list(robot.joints), list(robot.feet)
@@ -293,7 +305,6 @@ def _rollout(
     push_on = (t >= push.start) & (t < push.start + push.duration)
     log.push[push_on] = push.force
     push_force = list(push.force)
-    kp, kd = scenario.kp, scenario.kd
     max_tilt = np.radians(scenario.fall_tilt_deg)
     fn_min = scenario.contact_force_min
     base_links = frozenset(robot.base_links)
@@ -320,12 +331,16 @@ def _rollout(
     )
 
     def read_state(s: int) -> tuple[np.ndarray, np.ndarray, tuple[float, ...], tuple[float, ...]]:
+        """Pinocchio q [nq], v [nv] of step ``s``, and PyBullet's base inertial pose."""
         states = get_joints(body, joints)
-        q = np.array([st[0] for st in states])
-        v = np.array([st[1] for st in states])
+        jq = [st[0] for st in states]
+        jv = [st[1] for st in states]
         pos, orn = get_base(body)
         lin, ang = get_vel(body)
-        log.jq[s], log.jv[s] = q, v
+        qb, vb = pinocchio_base_state(robot, pos, orn, lin, ang)
+        q = np.concatenate([qb, jq])
+        v = np.concatenate([vb, jv])
+        log.jq[s], log.jv[s] = q[7:], v[6:]
         log.com_pos[s], log.com_orn[s], log.com_lin[s], log.ang[s] = pos, orn, lin, ang
         links = get_links(body, feet, computeLinkVelocity=1, computeForwardKinematics=1)
         log.feet[s] = [ls[4] for ls in links]
@@ -345,7 +360,7 @@ def _rollout(
             return log, fall_step
         if recorder is not None and s % recorder.every == 0:
             recorder.capture(np.asarray(pos))
-        tau = pd_torques(ref.tau[s], ref.q[s], ref.v[s], q, v, kp, kd)  # eq. (19)
+        tau = controller.torques(s, q, v)
         tau = np.clip(tau, -torque_limits, torque_limits)
         log.tau[s] = tau
         set_torques(body, joints, torque_mode, forces=tau.tolist())
@@ -427,7 +442,7 @@ def _series(
     robot: RobotHandles,
     model: Any,
     plan: MotionPlan,
-    ref: JointReference,
+    ratio: int,
     scenario: ScenarioConfig,
 ) -> dict[str, np.ndarray]:
     """Time series in the documented conventions, with the slip and tracking metrics."""
@@ -467,8 +482,8 @@ def _series(
     series["slip_displacements"] = M.slip_displacements(slip_vel, contact, dt)
     series["feet_displacements"] = M.frame_displacements(series["feet_positions"][1:], contact)
     series["slip_ncs"] = M.normalized_cumulative_sum(series["slip_displacements"].sum(axis=1), dt)
-    n_knots = min(steps // ref.ratio + 1, plan.n_intervals + 1)
-    q_k, v_k = _knot_states(series, log, ref.ratio, n_knots)
+    n_knots = min(steps // ratio + 1, plan.n_intervals + 1)
+    q_k, v_k = _knot_states(series, log, ratio, n_knots)
     series["knot_times"] = np.arange(n_knots) * plan.dt
     series["q_knots"], series["v_knots"] = q_k, v_k
     series["centroidal"] = centroidal_states(model, q_k, v_k)
@@ -487,11 +502,14 @@ def run_trial(
     video_path: str | Path | None = None,
     gui: bool = False,
     video: VideoConfig | None = None,
+    controller: ControllerSpec | None = None,
 ) -> TrialResult:
     """Simulate one trial of ``plan`` in ``scenario`` with the push and debris drawn from ``seed``.
 
     A fresh PyBullet client is created (DIRECT unless ``gui``) and disconnected at the end. The
-    robot starts at ``q[0]``, ``v[0]``; the joints follow eq. (19) at ``scenario.sim_dt``; a fall
+    robot starts at ``q[0]``, ``v[0]``; ``controller`` (default: ``pd``, eq. (19) with the
+    scenario's gains) is set up from the plan and gives the joint torques at every
+    ``scenario.sim_dt``; its step log joins the series and its metrics the trial's; a fall
     (the body touches the floor or the debris, a leg link other than a foot rests on the floor,
     the base is too low or tilts too far: see :func:`_rollout`) stops the trial and is reported
     as ``metrics['fell']`` with ``fall_time``, never raised; ``non_foot_contact`` says whether a
@@ -517,7 +535,10 @@ def run_trial(
     debris = draw_debris(debris_rng, scenario, x_range, y_range)
     debris = clear_of(debris, _initial_feet(model_robot, plan), scenario.debris_clearance)
     extra = int(round(scenario.extra_time / scenario.sim_dt))
-    ref = resample_plan(plan, scenario.sim_dt, extra)
+    ratio = steps_per_knot(plan.dt, scenario.sim_dt)
+    n_steps = plan.n_intervals * ratio + extra
+    spec = controller if controller is not None else Pd(kp=scenario.kp, kd=scenario.kd)
+    ctrl = spec.setup(FeedbackReference.from_plan(plan), model_robot, scenario.sim_dt, n_steps)
 
     client = connect(model_robot.gravity, gui)
     try:
@@ -546,7 +567,8 @@ def run_trial(
         log, fell_step = _rollout(
             client,
             robot,
-            ref,
+            ctrl,
+            n_steps,
             scenario,
             push,
             ground_z,
@@ -558,7 +580,10 @@ def run_trial(
         client.disconnect()
     if recorder is not None:
         recorder.close()
-    series = _series(log, robot, model, plan, ref, scenario)
+    series = _series(log, robot, model, plan, ratio, scenario)
+    series.update(ctrl.step_log())
+    metrics = _metrics(series, scenario, fell_step, plan)
+    metrics.update(ctrl.trial_metrics())
     return TrialResult(
         seed=int(seed),
         scenario=scenario,
@@ -567,7 +592,8 @@ def run_trial(
         ground_height=ground_z,
         plan_dt=plan.dt,
         series=series,
-        metrics=_metrics(series, scenario, fell_step, plan),
+        metrics=metrics,
+        controller={**spec.to_dict(), **ctrl.meta()},
     )
 
 

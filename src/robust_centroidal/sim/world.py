@@ -230,6 +230,49 @@ def reset_robot(client: Any, robot: RobotHandles, q: np.ndarray, v: np.ndarray) 
         client.resetJointState(robot.body, j, q[7 + k], v[6 + k])
 
 
+def pinocchio_base_state(
+    robot: RobotHandles,
+    pos: tuple[float, ...],
+    orn: tuple[float, ...],
+    lin: tuple[float, ...],
+    ang: tuple[float, ...],
+) -> tuple[np.ndarray, np.ndarray]:
+    """The inverse of :func:`reset_robot` for the base: Pinocchio's base ``q[:7]`` (URDF base
+    frame position, quaternion (x, y, z, w)) and ``v[:6]`` (LOCAL linear and angular velocity)
+    from PyBullet's base inertial-frame pose and world velocities (one step, plain floats)."""
+    ix, iy, iz, iw = robot.inertial_quat.tolist()
+    ax, ay, az, aw = orn
+    # orn * conj(inertial_quat)
+    x = -aw * ix + ax * iw - ay * iz + az * iy
+    y = -aw * iy + ax * iz + ay * iw - az * ix
+    z = -aw * iz - ax * iy + ay * ix + az * iw
+    w = aw * iw + ax * ix + ay * iy + az * iz
+    # rotation matrix of (x, y, z, w), rows r0, r1, r2
+    r00, r01, r02 = 1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)
+    r10, r11, r12 = 2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)
+    r20, r21, r22 = 2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)
+    px, py, pz = robot.inertial_pos.tolist()
+    ox = r00 * px + r01 * py + r02 * pz  # offset of the inertial frame, world
+    oy = r10 * px + r11 * py + r12 * pz
+    oz = r20 * px + r21 * py + r22 * pz
+    wx, wy, wz = ang
+    vx = lin[0] - (wy * oz - wz * oy)  # velocity of the base origin, world
+    vy = lin[1] - (wz * ox - wx * oz)
+    vz = lin[2] - (wx * oy - wy * ox)
+    q = np.array([pos[0] - ox, pos[1] - oy, pos[2] - oz, x, y, z, w])
+    v = np.array(
+        [
+            r00 * vx + r10 * vy + r20 * vz,
+            r01 * vx + r11 * vy + r21 * vz,
+            r02 * vx + r12 * vy + r22 * vz,
+            r00 * wx + r10 * wy + r20 * wz,
+            r01 * wx + r11 * wy + r21 * wz,
+            r02 * wx + r12 * wy + r22 * wz,
+        ]
+    )
+    return q, v
+
+
 def ground_offset(client: Any, robot: RobotHandles) -> float:
     """Height of the lowest foot collision point below z = 0 at the current configuration [m].
 

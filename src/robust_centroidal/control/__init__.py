@@ -1,0 +1,65 @@
+"""Controllers of the simulated trials behind one protocol (see :mod:`.base`).
+
+* ``pd``: joint PD tracking of the whole-body plan, eq. (19) (:mod:`.pd`), the paper's set-up;
+* ``wbc``: a whole-body inverse-dynamics QP that executes the plan's feedback policy
+  ``u = v + K (x - s)`` (§3.2) with Pinocchio and ProxQP (:mod:`.wbc`).
+
+Pinocchio and the QP solvers are imported when a controller is set up.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from typing import Any
+
+from ..errors import ConfigError
+from .base import Controller, ControllerSpec
+from .gains import feedback_gains_for, lqr_policy_gains
+from .pd import JointReference, Pd, joint_reference, pd_torques
+from .reference import FeedbackReference, steps_per_knot
+from .wbc import Wbc, WbcSettings, demand_violation_rate, qp_failures
+
+#: Controller names a trial or a campaign arm may use.
+CONTROLLER_NAMES = ("pd", "wbc")
+
+
+def make_controller(
+    name: str, options: Mapping[str, Any] | None = None, *, kp: float, kd: float
+) -> ControllerSpec:
+    """The controller ``name`` with ``options`` (its settings; ``wbc``: :class:`WbcSettings`).
+
+    ``kp``, ``kd`` are the scenario's joint gains of the PD law (19), used by ``pd``.
+
+    Raises:
+        ConfigError: unknown name, unknown option or an option out of range (named).
+    """
+    if name == "pd":
+        if options:
+            raise ConfigError(
+                f"controller pd takes no options (its gains are the scenario's kp, kd), got "
+                f"{sorted(options)}"
+            )
+        return Pd(kp=kp, kd=kd)
+    if name == "wbc":
+        return Wbc(WbcSettings.from_dict(dict(options or {})))
+    raise ConfigError(f"controller must be one of {', '.join(CONTROLLER_NAMES)}, got {name!r}")
+
+
+__all__ = [
+    "CONTROLLER_NAMES",
+    "Controller",
+    "ControllerSpec",
+    "FeedbackReference",
+    "JointReference",
+    "Pd",
+    "Wbc",
+    "WbcSettings",
+    "demand_violation_rate",
+    "feedback_gains_for",
+    "joint_reference",
+    "lqr_policy_gains",
+    "make_controller",
+    "pd_torques",
+    "qp_failures",
+    "steps_per_knot",
+]

@@ -1,0 +1,681 @@
+"""Controller ``wbc``: a whole-body inverse-dynamics QP that executes the plan's feedback policy.
+
+At every control step, with the measured state ``(q, v)`` and the stance feet ``C``, the dense QP
+in ``x = (a, f)`` (accelerations [nv], free-flyer included, and the world-frame forces [3 |C|] of
+the stance feet; the torques are eliminated through the actuated rows)
+
+    min  sum of weighted squared task errors (below) + reg ||x||^2
+    s.t. M_u a + h_u = J_u' f                    (the 6 unactuated rows of M a + h = S'tau + J'f)
+         J_i a + dJ_i v = -k_c J_i v              (stance feet do not accelerate; Baumgarte k_c)
+         G f_i <= (0, 0, 0, 0, -f_min)            (the plan's friction pyramid, f_z >= f_min)
+         -tau_max <= M_a a + h_a - J_a' f <= tau_max    (torque limits, actuated rows)
+
+gives the joint torques ``tau = M_a a + h_a - J_a' f`` (``_u``/``_a``: the unactuated/actuated
+rows). Model terms from Pinocchio (``computeAllTerms``: M, h, the centroidal momentum; frame
+Jacobians and ``dJ v`` of the feet in LOCAL_WORLD_ALIGNED). The QP is solved by ProxQP's dense
+solver (or PIQP's): one solver per contact pattern, kept between steps and warm-started.
+
+Tasks (weights and gains in :class:`WbcSettings`):
+
+* forces: ``f -> f_des = v_k + K_k (x_hat - s_k)`` (paper §3.2), ``x_hat = (c, l, kappa)`` the
+  measured centroidal state, ``s_k`` interpolated between knots, ``v_k`` and ``K_k`` held;
+* momentum rate: the net wrench of ``f`` about the CoM toward that of ``f_des`` (by the
+  unactuated rows, the centroidal momentum rate), horizontal, vertical and angular weights;
+* swing feet: ``J a + dJ v -> a_ref + kp (p_ref - p) + kd (v_ref - J v)`` on the plan's swing
+  trajectories (forward kinematics of the plan's ``q``, monotone cubic between knots), shifted
+  by the measured capture-point error as the swing proceeds (step adaptation);
+* base orientation: ``omega_dot -> alpha_ref + kp log3(R_ref R') + kd (omega_ref - omega)``;
+* posture: joint accelerations toward a PD on the plan's joint trajectory (low weight).
+
+A foot the plan puts in stance joins the stance set when it is within ``contact_height`` of its
+planned contact point (a late touch-down keeps its swing task until then). The QP's torques get
+a low-gain joint impedance on the plan's joint trajectory added (``joint_kp``, ``joint_kd``).
+
+Per step the controller records ``demanded_forces`` (``f_des`` of every foot, 0 out of the
+plan's stance), ``commanded_forces`` (the QP's forces, 0 out of the stance set), ``stance`` (the
+plan's), ``contact`` (the QP's stance set), ``qp_status`` (:data:`QP_SOLVED`; :data:`QP_RELAXED`:
+the QP was infeasible (a stance leg at a singularity) and ProxQP's solution of the closest
+feasible problem was used; :data:`QP_FAILED`: no solution, the previous torques are applied) and
+``qp_iterations``. Trial metrics: :func:`demand_violation_rate`, :func:`qp_failures` and the
+number of relaxed steps ``qp_relaxed``.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import asdict, dataclass, field
+from typing import Any
+
+import numpy as np
+
+from ..errors import ConfigError
+from ..robot import RobotModel
+from ..validation import Choice, Integer, Number, OrNone, Section, setting
+from .reference import FeedbackReference, hold_intervals, interval_index, lerp_knots, steps_per_knot
+
+#: QP back-ends of :class:`WbcSettings`.
+SOLVERS = ("proxqp", "piqp")
+#: ``qp_status`` values of the step log: solved, failed (previous torques), closest feasible.
+QP_SOLVED, QP_FAILED, QP_RELAXED = 0, 1, 2
+
+
+_NONNEG = Number(0.0)
+
+
+@dataclass(frozen=True)
+class WbcSettings(Section):
+    """Weights and gains of the whole-body QP (config section ``controller`` of ``wbc``).
+
+    Attributes:
+        force_weight: weight of ``||f - f_des||^2`` [1/N^2].
+        momentum_linear_weight: weight of the horizontal net force error (linear momentum rate)
+            [1/N^2].
+        momentum_vertical_weight: weight of the vertical net force error [1/N^2]: high, so that
+            the QP does not buy horizontal force (a wider pyramid) with vertical force when the
+            policy's demand is outside the pyramid.
+        momentum_angular_weight: weight of the net torque error about the CoM [1/(N m)^2].
+        swing_weight: weight of the swing-foot acceleration error [s^4/m^2].
+        swing_kp, swing_kd: task-space PD of the swing feet [1/s^2], [1/s].
+        base_weight: weight of the base angular acceleration error [s^4/rad^2].
+        base_kp, base_kd: base orientation PD [1/s^2], [1/s].
+        posture_weight: weight of the joint acceleration error (low) [s^4/rad^2].
+        posture_kp, posture_kd: joint posture PD [1/s^2], [1/s].
+        step_adaptation: gain of the swing-foot shift by the measured capture-point error
+            ``(c - c_ref) + sqrt(z_ref / g) (cdot - cdot_ref)`` (horizontal; 0: land on the
+            planned footholds).
+        joint_kp, joint_kd: joint impedance added to the QP's torques, a low-gain PD on the
+            plan's joint trajectory (eq. 19 without its feed-forward) [Nm/rad], [Nm s/rad]:
+            it keeps the legs near the plan's posture relative to the body when a push exceeds
+            what the friction pyramid lets the QP reject (the stance feet then slide instead
+            of the legs stretching to singularity); 0 disables it.
+        regularization: weight of ``||x||^2`` (strict convexity).
+        contact_damping: Baumgarte velocity gain of the stance feet, ``k_c`` [1/s].
+        contact_height: a foot the plan puts in stance joins the QP's stance set once its
+            frame is this close above its planned contact point [m] (and stays until its
+            next swing); until then it keeps its swing task (late touch-down).
+        min_normal_force: smallest normal force of a stance foot [N].
+        friction_scale: the QP's pyramid has ``friction_scale * mu`` (1: the plan's pyramid).
+        torque_limit: joint torque bound [Nm]; None: the robot model's ``torque_limits``
+            (its URDF ``effort``; Solo12's says 1000 Nm, i.e. no effective bound).
+        solver: ``proxqp`` (ProxQP dense, warm-started) or ``piqp`` (PIQP dense).
+        eps_abs: absolute tolerance of the QP (the unactuated rows hold to about this).
+        max_iter: iteration limit of the QP solver.
+    """
+
+    section = "controller"
+
+    force_weight: float = setting(1.0, _NONNEG)
+    momentum_linear_weight: float = setting(10.0, _NONNEG)
+    momentum_vertical_weight: float = setting(1000.0, _NONNEG)
+    momentum_angular_weight: float = setting(10.0, _NONNEG)
+    swing_weight: float = setting(10.0, _NONNEG)
+    swing_kp: float = setting(900.0, _NONNEG)
+    swing_kd: float = setting(60.0, _NONNEG)
+    base_weight: float = setting(10.0, _NONNEG)
+    base_kp: float = setting(400.0, _NONNEG)
+    base_kd: float = setting(40.0, _NONNEG)
+    posture_weight: float = setting(1e-2, _NONNEG)
+    posture_kp: float = setting(100.0, _NONNEG)
+    posture_kd: float = setting(20.0, _NONNEG)
+    step_adaptation: float = setting(1.0, Number(0.0, 5.0))
+    joint_kp: float = setting(1.0, _NONNEG)
+    joint_kd: float = setting(0.05, _NONNEG)
+    regularization: float = setting(1e-6, Number(0.0, lo_open=True))
+    contact_damping: float = setting(10.0, _NONNEG)
+    contact_height: float = setting(0.005, _NONNEG)
+    min_normal_force: float = setting(0.5, _NONNEG)
+    friction_scale: float = setting(1.0, Number(0.0, 1.0, lo_open=True))
+    torque_limit: float | None = setting(None, OrNone(Number(0.0, lo_open=True)))
+    solver: str = setting("proxqp", Choice(SOLVERS))
+    eps_abs: float = setting(1e-9, Number(0.0, 1.0, lo_open=True))
+    max_iter: int = setting(1000, Integer(1))
+
+    def to_dict(self) -> dict[str, Any]:
+        return asdict(self)
+
+
+@dataclass(frozen=True)
+class Wbc:
+    """Controller ``wbc`` (see the module docstring)."""
+
+    settings: WbcSettings = field(default_factory=WbcSettings)
+    name: str = "wbc"
+
+    def setup(
+        self, reference: FeedbackReference, robot: RobotModel, sim_dt: float, n_steps: int
+    ) -> WbcController:
+        return WbcController(reference, robot, sim_dt, n_steps, self.settings)
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"name": self.name, **self.settings.to_dict()}
+
+
+# --------------------------------------------------------------------------------------------
+# trial metrics (pure functions of the step log)
+# --------------------------------------------------------------------------------------------
+
+
+def demand_violation_rate(
+    demanded: np.ndarray, stance: np.ndarray, mu: float, tol: float = 0.0
+) -> float:
+    """Fraction of stance foot-steps whose demanded force leaves the friction pyramid.
+
+    The empirical violation rate of the plan's chance constraint in the closed loop, to compare
+    with its ``friction_risk``. A foot-step violates when any face ``g . f > tol`` of the plan's
+    pyramid (world frame, flat ground; ``f_z >= 0`` is a face) is exceeded.
+
+    Args:
+        demanded: [S, n_f, 3] policy forces ``v + K (x_hat - s)``; stance: [S, n_f] bool.
+        mu: the plan's friction coefficient. Returns NaN when there is no stance foot-step.
+    """
+    from ..problem import friction_faces
+
+    stance = np.asarray(stance, dtype=bool)
+    n = int(stance.sum())
+    if n == 0:
+        return float("nan")
+    lhs = np.asarray(demanded, dtype=float)[stance] @ friction_faces(mu).T  # [n, 5]
+    return float(np.count_nonzero(np.any(lhs > tol, axis=-1)) / n)
+
+
+def qp_failures(qp_status: np.ndarray) -> int:
+    """Number of control steps whose QP gave no solution (status :data:`QP_FAILED`)."""
+    return int(np.count_nonzero(np.asarray(qp_status) == QP_FAILED))
+
+
+# --------------------------------------------------------------------------------------------
+# references at the controller rate
+# --------------------------------------------------------------------------------------------
+
+
+def _foot_tracks(P: np.ndarray, ratio: int, dt: float, extra: int) -> tuple[np.ndarray, ...]:
+    """Position, velocity, acceleration [S, n_f, 3] through the knot positions P [N+1, n_f, 3].
+
+    A monotone piecewise-cubic (PCHIP) interpolant: C1, no overshoot (a landing foot does not
+    dip below the ground); after the plan's end the last position at rest.
+    """
+    from scipy.interpolate import PchipInterpolator
+
+    n = P.shape[0] - 1
+    spline = PchipInterpolator(np.arange(n + 1) * dt, P, axis=0)
+    t = np.arange(n * ratio) * (dt / ratio)
+    tail = (extra,) + P.shape[1:]
+    pos = np.concatenate([spline(t), np.broadcast_to(P[-1], tail)])
+    vel = np.concatenate([spline(t, 1), np.zeros(tail)])
+    acc = np.concatenate([spline(t, 2), np.zeros(tail)])
+    return pos, vel, acc
+
+
+def _quat_to_matrix(quat: np.ndarray) -> np.ndarray:
+    import pinocchio as pin
+
+    return np.array([pin.Quaternion(np.asarray(x)).normalized().matrix() for x in quat])
+
+
+@dataclass(frozen=True, eq=False)
+class _Tracks:
+    """Task references at every control step (rows [S, ...])."""
+
+    interval: np.ndarray  # [S] int
+    state: np.ndarray  # [S, 9] s(t)
+    forces: np.ndarray  # [S, 3 n_f] v(t)
+    stance: np.ndarray  # [S, n_f] bool
+    foot_pos: np.ndarray  # [S, n_f, 3]
+    foot_vel: np.ndarray
+    foot_acc: np.ndarray
+    base_rot: np.ndarray  # [S, 3, 3]
+    base_omega: np.ndarray  # [S, 3] world
+    base_alpha: np.ndarray  # [S, 3] world
+    joint_q: np.ndarray  # [S, nj]
+    joint_v: np.ndarray
+    joint_a: np.ndarray
+    swing_phase: np.ndarray  # [S, n_f] in (0, 1] during a swing, 0 in stance
+    ground: np.ndarray  # [S, n_f] height of the planned contact point (of the current interval)
+
+
+def _tracks(ref: FeedbackReference, robot: RobotModel, sim_dt: float, n_steps: int) -> _Tracks:
+    import pinocchio as pin
+
+    ratio = steps_per_knot(ref.dt, sim_dt)
+    N, n_f = ref.n_intervals, ref.n_feet
+    extra = n_steps - N * ratio
+    if extra < 0:
+        raise ConfigError(f"n_steps must be >= {N * ratio} (the plan's length), got {n_steps}")
+    model = robot.model
+    data = model.createData()
+    fids = [model.getFrameId(f) for f in ref.feet]
+    P = np.empty((N + 1, n_f, 3))
+    omega = np.empty((N + 1, 3))
+    for k in range(N + 1):
+        pin.forwardKinematics(model, data, ref.q[k])
+        for i, fid in enumerate(fids):
+            P[k, i] = pin.updateFramePlacement(model, data, fid).translation
+        omega[k] = data.oMi[1].rotation @ ref.v[k, 3:6]
+    foot_pos, foot_vel, foot_acc = _foot_tracks(P, ratio, ref.dt, extra)
+    quat = ref.q[:, 3:7].copy()
+    flip = np.einsum("ki,ki->k", quat[1:], quat[:-1]) < 0  # shortest path between knots
+    for k in np.flatnonzero(flip):
+        quat[k + 1 :] *= -1.0
+    dv = np.diff(ref.v[:, 6:], axis=0) / ref.dt
+    return _Tracks(
+        interval=interval_index(N, ratio, n_steps),
+        state=lerp_knots(ref.X, ratio, extra),
+        forces=hold_intervals(ref.forces.reshape(N, 3 * n_f), ratio, extra),
+        stance=hold_intervals(ref.contact_active, ratio, extra).astype(bool),
+        foot_pos=foot_pos,
+        foot_vel=foot_vel,
+        foot_acc=foot_acc,
+        base_rot=_quat_to_matrix(lerp_knots(quat, ratio, extra)),
+        base_omega=lerp_knots(omega, ratio, extra),
+        base_alpha=hold_intervals(np.diff(omega, axis=0) / ref.dt, ratio, extra),
+        joint_q=lerp_knots(ref.q[:, 7:], ratio, extra),
+        joint_v=lerp_knots(ref.v[:, 6:], ratio, extra),
+        joint_a=np.vstack([hold_intervals(dv, ratio, 0), np.zeros((extra, dv.shape[1]))]),
+        swing_phase=_swing_phase(hold_intervals(ref.contact_active, ratio, extra).astype(bool)),
+        ground=hold_intervals(ref.contact_positions[..., 2], ratio, extra),
+    )
+
+
+def _swing_phase(stance: np.ndarray) -> np.ndarray:
+    """Progress (s - start + 1) / length [S, n_f] of every step through its swing; 0 in stance."""
+    out = np.zeros(stance.shape)
+    for i in range(stance.shape[1]):
+        swing = np.concatenate([[False], ~stance[:, i], [False]])
+        edges = np.flatnonzero(np.diff(swing.astype(np.int8)))
+        for a, b in zip(edges[::2], edges[1::2], strict=True):
+            out[a:b, i] = np.arange(1, b - a + 1) / (b - a)
+    return out
+
+
+# --------------------------------------------------------------------------------------------
+# QP back-ends (dense; kept per contact pattern)
+# --------------------------------------------------------------------------------------------
+
+
+class _ProxQp:
+    """ProxQP dense, warm-started from its previous solution."""
+
+    def __init__(self, n: int, n_eq: int, n_in: int, settings: WbcSettings) -> None:
+        from proxsuite import proxqp
+
+        self.qp = proxqp.dense.QP(n, n_eq, n_in)
+        s = self.qp.settings
+        s.eps_abs, s.eps_rel, s.verbose, s.max_iter = (
+            settings.eps_abs,
+            0.0,
+            False,
+            settings.max_iter,
+        )
+        s.initial_guess = proxqp.InitialGuess.WARM_START_WITH_PREVIOUS_RESULT
+        s.primal_infeasibility_solving = True
+        out = proxqp.QPSolverOutput
+        self.codes = {
+            out.PROXQP_SOLVED: QP_SOLVED,
+            out.PROXQP_SOLVED_CLOSEST_PRIMAL_FEASIBLE: QP_RELAXED,
+        }
+        self.ready = False
+
+    def solve(self, H, g, A, b, C, l, u) -> int:  # noqa: ANN001, E741 - arrays, see caller
+        """Solve (init at the first call, update and warm start after); a ``qp_status``."""
+        if self.ready:
+            self.qp.update(H, g, A, b, C, l, u, update_preconditioner=True)
+        else:
+            self.qp.init(H, g, A, b, C, l, u)
+            self.ready = True
+        self.qp.solve()
+        r = self.qp.results
+        self.x, self.y, self.z = r.x, r.y, r.z
+        return self.codes.get(r.info.status, QP_FAILED)
+
+    @property
+    def iterations(self) -> int:
+        return int(self.qp.results.info.iter)
+
+
+class _Piqp:
+    """PIQP dense (interior point: no warm start); duals in ProxQP's sign convention."""
+
+    def __init__(self, n: int, n_eq: int, n_in: int, settings: WbcSettings) -> None:
+        import piqp
+
+        self.solver = piqp.DenseSolver()
+        s = self.solver.settings
+        s.eps_abs, s.eps_rel, s.verbose, s.max_iter = (
+            settings.eps_abs,
+            0.0,
+            False,
+            settings.max_iter,
+        )
+        self.solved = piqp.PIQP_SOLVED
+        self.ready = False
+
+    def solve(self, H, g, A, b, C, l, u) -> int:  # noqa: ANN001, E741
+        """Solve (set up at the first call, update after); a ``qp_status``."""
+        H, A, C = (np.asfortranarray(M) for M in (H, A, C))
+        if self.ready:
+            self.solver.update(P=H, c=g, A=A, b=b, G=C, h_l=l, h_u=u)
+        else:
+            self.solver.setup(H, g, A, b, C, l, u)
+            self.ready = True
+        status = self.solver.solve()
+        r = self.solver.result
+        self.x, self.y, self.z = r.x, r.y, r.z_u - r.z_l
+        return QP_SOLVED if status == self.solved else QP_FAILED
+
+    @property
+    def iterations(self) -> int:
+        return int(self.solver.result.info.iter)
+
+
+_BACKENDS = {"proxqp": _ProxQp, "piqp": _Piqp}
+
+
+@dataclass(eq=False)
+class QpSnapshot:
+    """The QP of one step and its solution: ``min 1/2 x'Hx + g'x`` s.t. ``A x = b``,
+    ``l <= C x <= u``; duals ``y`` [n_eq], ``z`` [n_in] with ``H x + g + A'y + C'z = 0``
+    (``z > 0`` at an active upper bound). ``stance`` are the feet of ``f`` in order; ``tau_qp``
+    the QP's torques (before the joint impedance); ``status`` a ``qp_status``."""
+
+    H: np.ndarray
+    g: np.ndarray
+    A: np.ndarray
+    b: np.ndarray
+    C: np.ndarray
+    l: np.ndarray
+    u: np.ndarray
+    x: np.ndarray
+    y: np.ndarray
+    z: np.ndarray
+    status: int
+    stance: tuple[int, ...]
+    tau_qp: np.ndarray
+
+
+class _Pattern:
+    """QP workspace of one contact pattern (stance feet ``stance``)."""
+
+    def __init__(
+        self,
+        stance: tuple[int, ...],
+        n_f: int,
+        nv: int,
+        mu: float,
+        tau_max: np.ndarray | None,
+        s: WbcSettings,
+    ) -> None:
+        from ..problem import friction_faces
+
+        self.stance = stance
+        self.swing = tuple(i for i in range(n_f) if i not in stance)
+        self.rows = [3 * i + a for i in stance for a in range(3)]
+        nc = len(stance)
+        self.n = nv + 3 * nc
+        self.n_eq = 6 + 3 * nc
+        self.n_tau = 0 if tau_max is None else nv - 6
+        self.n_in = 5 * nc + self.n_tau
+        self.H = np.zeros((self.n, self.n))
+        self.g = np.zeros(self.n)
+        self.A = np.zeros((self.n_eq, self.n))
+        self.b = np.zeros(self.n_eq)
+        self.C = np.zeros((self.n_in, self.n))
+        self.l = np.full(self.n_in, -1e20)
+        self.u = np.zeros(self.n_in)
+        faces = friction_faces(mu)
+        for i in range(nc):
+            self.C[5 * i : 5 * i + 5, nv + 3 * i : nv + 3 * i + 3] = faces
+            self.u[5 * i + 4] = -s.min_normal_force
+        self.tau_max = tau_max
+        self.solver = _BACKENDS[s.solver](self.n, self.n_eq, self.n_in, s)
+
+
+class WbcController:
+    """One trial of the whole-body QP (see the module docstring); ``profile = True`` makes it
+    accumulate wall times of the model terms, the QP and the whole step in ``timing``."""
+
+    def __init__(
+        self,
+        reference: FeedbackReference,
+        robot: RobotModel,
+        sim_dt: float,
+        n_steps: int,
+        settings: WbcSettings,
+    ) -> None:
+        import pinocchio as pin
+
+        self._pin = pin
+        reference.require_contacts()
+        ref = reference.with_gains(robot.mass)
+        self.reference, self.settings = ref, settings
+        self.model, self.data = robot.model, robot.model.createData()
+        self.nv, self.n_f, self.n_steps = robot.model.nv, ref.n_feet, n_steps
+        self.fids = [robot.model.getFrameId(f) for f in ref.feet]
+        self.tracks = _tracks(ref, robot, sim_dt, n_steps)
+        self.K = np.ascontiguousarray(ref.K)
+        self.mass, self.g = float(robot.mass), float(-robot.gravity[2])
+        limit = (
+            np.asarray(robot.torque_limits, dtype=float)
+            if settings.torque_limit is None
+            else np.full(self.nv - 6, float(settings.torque_limit))
+        )
+        self.tau_max = limit if np.all(np.isfinite(limit)) and np.all(limit > 0) else None
+        self.patterns: dict[tuple[int, ...], _Pattern] = {}
+        self.demanded = np.zeros((n_steps, self.n_f, 3))
+        self.commanded = np.zeros((n_steps, self.n_f, 3))
+        self.contacts = np.zeros((n_steps, self.n_f), dtype=bool)
+        self.status = np.zeros(n_steps, dtype=np.int8)
+        self.iterations = np.zeros(n_steps, dtype=np.int32)
+        self.steps = 0
+        self.tau = np.asarray(ref.tau[0], dtype=float).copy()
+        self.last: _Pattern | None = None
+        self._tau_qp = np.zeros(self.nv - 6)
+        self._contact = np.zeros(self.n_f, dtype=bool)  # latched stance set
+        self._J = np.zeros((self.n_f, 3, self.nv))
+        self._drift = np.zeros((self.n_f, 3))
+        self._pos = np.zeros((self.n_f, 3))
+        self._x = np.zeros(9)
+        self.profile = False
+        self.timing = {"model": 0.0, "qp": 0.0, "total": 0.0}
+
+    # ---------------------------------------------------------------- protocol
+
+    def torques(self, step: int, q: np.ndarray, v: np.ndarray) -> np.ndarray:
+        t0 = time.perf_counter() if self.profile else 0.0
+        s = min(step, self.n_steps - 1)
+        self.steps = max(self.steps, s + 1)
+        try:
+            tau = self._step(s, q, v, t0)
+        except Exception:  # never crash a trial: a failed step is recorded (qp_status)
+            tau = None
+        if tau is None or not np.all(np.isfinite(tau)):
+            self.status[s] = QP_FAILED
+            tau = self.tau
+        self.tau = tau
+        if self.profile:
+            self.timing["total"] += time.perf_counter() - t0
+        return tau
+
+    def step_log(self) -> dict[str, np.ndarray]:
+        n = self.steps
+        return {
+            "demanded_forces": self.demanded[:n].copy(),
+            "commanded_forces": self.commanded[:n].copy(),
+            "stance": self.tracks.stance[:n].copy(),
+            "contact": self.contacts[:n].copy(),
+            "qp_status": self.status[:n].copy(),
+            "qp_iterations": self.iterations[:n].copy(),
+        }
+
+    def trial_metrics(self) -> dict[str, Any]:
+        n = self.steps
+        return {
+            "demand_violation_rate": demand_violation_rate(
+                self.demanded[:n], self.tracks.stance[:n], self.reference.mu
+            ),
+            "qp_failures": qp_failures(self.status[:n]),
+            "qp_relaxed": int(np.count_nonzero(self.status[:n] == QP_RELAXED)),
+        }
+
+    def meta(self) -> dict[str, Any]:
+        return {
+            "feedback_gains": self.reference.gains_source,
+            "torque_limited": self.tau_max is not None,
+        }
+
+    def last_qp(self) -> QpSnapshot | None:
+        """Copies of the last step's QP and its solution (for checks and diagnostics)."""
+        p = self.last
+        if p is None:
+            return None
+        sv = p.solver
+        return QpSnapshot(
+            H=p.H.copy(),
+            g=p.g.copy(),
+            A=p.A.copy(),
+            b=p.b.copy(),
+            C=p.C.copy(),
+            l=p.l.copy(),
+            u=p.u.copy(),
+            x=np.array(sv.x),
+            y=np.array(sv.y),
+            z=np.array(sv.z),
+            status=int(self.status[self.steps - 1]),
+            stance=p.stance,
+            tau_qp=self._tau_qp.copy(),
+        )
+
+    # ---------------------------------------------------------------- one step
+
+    def _pattern(self, stance: np.ndarray) -> _Pattern:
+        key = tuple(int(i) for i in np.flatnonzero(stance))
+        p = self.patterns.get(key)
+        if p is None:
+            mu = self.settings.friction_scale * self.reference.mu
+            p = _Pattern(key, self.n_f, self.nv, mu, self.tau_max, self.settings)
+            self.patterns[key] = p
+        return p
+
+    def _model_terms(self, q: np.ndarray, v: np.ndarray) -> None:
+        """M, h, com, momentum, foot Jacobians, drifts ``dJ v`` and positions at (q, v)."""
+        pin, model, data = self._pin, self.model, self.data
+        lwa = pin.LOCAL_WORLD_ALIGNED
+        pin.computeAllTerms(model, data, q, v)  # M, nle, joint Jacobians, com, hg, a(a=0)
+        for i, fid in enumerate(self.fids):
+            self._J[i] = pin.getFrameJacobian(model, data, fid, lwa)[:3]
+            self._drift[i] = pin.getFrameClassicalAcceleration(model, data, fid, lwa).linear
+            self._pos[i] = data.oMf[fid].translation
+        x = self._x
+        x[:3] = data.com[0]
+        x[3:6] = data.hg.linear
+        x[6:] = data.hg.angular
+
+    def _stance(self, s: int) -> _Pattern:
+        """Latch planned-stance feet that are down; the QP workspace of the stance set."""
+        planned = self.tracks.stance[s]
+        down = self._pos[:, 2] - self.tracks.ground[s] <= self.settings.contact_height
+        self._contact &= planned
+        self._contact |= planned & down
+        self.contacts[s] = self._contact
+        return self._pattern(self._contact)
+
+    def _constraints(self, p: _Pattern, v: np.ndarray) -> np.ndarray:
+        """Fill the equalities and the torque rows of ``p``; returns the stance Jacobian."""
+        M, h, nv, st = self.data.M, self.data.nle, self.nv, list(p.stance)
+        Jc = self._J[st].reshape(3 * len(st), nv)
+        A = p.A
+        A[:6, :nv] = M[:6]
+        A[:6, nv:] = -Jc[:, :6].T
+        A[6:, :nv] = Jc
+        p.b[:6] = -h[:6]
+        p.b[6:] = -(self._drift[st].ravel() + self.settings.contact_damping * (Jc @ v))
+        if p.n_tau:
+            r = 5 * len(st)
+            p.C[r:, :nv] = M[6:]
+            p.C[r:, nv:] = -Jc[:, 6:].T
+            p.l[r:] = -p.tau_max - h[6:]
+            p.u[r:] = p.tau_max - h[6:]
+        return Jc
+
+    def _cost(self, p: _Pattern, s: int, q: np.ndarray, v: np.ndarray, f_des: np.ndarray) -> None:
+        """Fill ``p.H``, ``p.g`` with the weighted tasks of step ``s``."""
+        S, tr, nv, n = self.settings, self.tracks, self.nv, p.n
+        J, drift, pos, x = self._J, self._drift, self._pos, self._x
+        H, g = p.H, p.g
+        H.fill(0.0)
+        g.fill(0.0)
+        H.flat[:: n + 1] = S.regularization
+        # base orientation: omega_dot (world) -> PD; the free-flyer's a[3:6] is R' omega_dot
+        rot = self.data.oMi[1].rotation
+        alpha = tr.base_alpha[s] + S.base_kd * (tr.base_omega[s] - rot @ v[3:6])
+        alpha += S.base_kp * self._pin.log3(tr.base_rot[s] @ rot.T)
+        H.flat[3 * (n + 1) : 6 * (n + 1) : n + 1] += S.base_weight
+        g[3:6] -= S.base_weight * (rot.T @ alpha)
+        # posture
+        a_post = tr.joint_a[s] + S.posture_kp * (tr.joint_q[s] - q[7:])
+        a_post += S.posture_kd * (tr.joint_v[s] - v[6:])
+        H.flat[6 * (n + 1) : nv * (n + 1) : n + 1] += S.posture_weight
+        g[6:nv] -= S.posture_weight * a_post
+        # swing feet, shifted by the capture-point error as the swing proceeds
+        shift = None
+        if p.swing and S.step_adaptation:
+            ref = tr.state[s]
+            err = x[:2] - ref[:2]
+            err += np.sqrt(max(ref[2], 0.0) / self.g) * (x[3:5] - ref[3:5]) / self.mass
+            shift = S.step_adaptation * err
+        planned = tr.stance[s]
+        for i in p.swing:
+            Ji = J[i]
+            target = tr.foot_pos[s, i].copy()
+            if shift is not None:
+                phi = 1.0 if planned[i] else tr.swing_phase[s, i]  # late touch-down: all of it
+                target[:2] += (phi * phi * (3.0 - 2.0 * phi)) * shift
+            a_sw = tr.foot_acc[s, i] + S.swing_kp * (target - pos[i])
+            a_sw += S.swing_kd * (tr.foot_vel[s, i] - Ji @ v) - drift[i]
+            H[:nv, :nv] += S.swing_weight * (Ji.T @ Ji)
+            g[:nv] -= S.swing_weight * (Ji.T @ a_sw)
+        # forces and the momentum rate (net wrench about the CoM)
+        nc = len(p.stance)
+        if nc:
+            W = np.zeros((6, 3 * nc))
+            for j, i in enumerate(p.stance):
+                W[:3, 3 * j : 3 * j + 3] = _EYE3
+                rx, ry, rz = pos[i] - x[:3]
+                W[3:, 3 * j : 3 * j + 3] = ((0.0, -rz, ry), (rz, 0.0, -rx), (-ry, rx, 0.0))
+            Hf = S.momentum_linear_weight * (W[:2].T @ W[:2])
+            Hf += S.momentum_vertical_weight * np.outer(W[2], W[2])
+            Hf += S.momentum_angular_weight * (W[3:].T @ W[3:])
+            Hf.flat[:: 3 * nc + 1] += S.force_weight
+            H[nv:, nv:] += Hf
+            g[nv:] -= Hf @ f_des[p.rows]
+
+    def _step(self, s: int, q: np.ndarray, v: np.ndarray, t0: float) -> np.ndarray | None:
+        tr, S, nv = self.tracks, self.settings, self.nv
+        self._model_terms(q, v)
+        f_des = tr.forces[s] + self.K[tr.interval[s]] @ (self._x - tr.state[s])
+        self.demanded[s] = f_des.reshape(self.n_f, 3) * tr.stance[s][:, None]
+        p = self._stance(s)
+        if self.profile:
+            t1 = time.perf_counter()
+            self.timing["model"] += t1 - t0
+        Jc = self._constraints(p, v)
+        self._cost(p, s, q, v, f_des)
+        status = p.solver.solve(p.H, p.g, p.A, p.b, p.C, p.l, p.u)
+        self.last = p
+        self.status[s] = status
+        self.iterations[s] = p.solver.iterations
+        if self.profile:
+            self.timing["qp"] += time.perf_counter() - t1
+        if status == QP_FAILED:
+            return None
+        a, f = p.solver.x[:nv], p.solver.x[nv:]
+        self.commanded[s] = 0.0
+        self.commanded[s, list(p.stance)] = f.reshape(-1, 3)
+        M, h = self.data.M, self.data.nle
+        tau = M[6:] @ a + h[6:] - Jc[:, 6:].T @ f
+        self._tau_qp[:] = tau
+        tau += S.joint_kp * (tr.joint_q[s] - q[7:])
+        tau += S.joint_kd * (tr.joint_v[s] - v[6:])
+        return tau
+
+
+_EYE3 = np.eye(3)
