@@ -285,12 +285,6 @@ def test_controller_campaign_runs_resumes_and_records_each_controller(tmp_path):
     """pd and a wbc arm with an option on synthetic standing plans: one plan per planner, the
     rows name the arm and store the controller's settings; wbc rows carry its metrics, pd rows
     NULL; trial i meets the same push under both controllers."""
-    import inspect
-
-    from robust_centroidal.sim import run_trial
-
-    if "controller" not in inspect.signature(run_trial).parameters:
-        pytest.skip("sim.run_trial takes no controller yet")
     db = tmp_path / "axes.sqlite"
     calls = []
 

@@ -170,9 +170,7 @@ def _run_trial(task: BatchTask, plan: Any, index: int, seed: int) -> TrialOutcom
     try:
         controller = task.make_controller()
         spec = controller.to_dict()
-        # pd is the scenario's own joint PD, run_trial's default
-        extra = {"controller": controller} if task.controller_type != "pd" else {}
-        result = run_trial(plan, task.scenario, seed, **extra)
+        result = run_trial(plan, task.scenario, seed, controller=controller)
         written = task.series_dir is not None
         if written:
             path = Path(task.series_dir) / trial_filename(index)
