@@ -323,3 +323,32 @@ def test_controller_campaign_runs_resumes_and_records_each_controller(tmp_path):
     assert pushes[0] != pushes[1]
     table = format_status(campaign_status(db))
     assert "wbc_soft" in table and "controller" in table and "8/8 trials" in table
+
+
+def test_a_controller_option_sweep_changes_only_that_arm():
+    """``controllers.<arm>.<option>``: the arm's cells carry the point's option (built into the
+    task's controller), the other arms and the plans do not change."""
+    from robust_centroidal.campaign.executor import BatchTask
+
+    spec = load_campaign_spec(axes_spec(sweep={"controllers.wbc_soft.force_weight": [0.5, 2.0]}))
+    cells = spec.cells()
+    assert len(cells) == 2 * 2 * 2
+    for cell in cells:
+        options = dict(cell.controller.options)
+        if cell.controller.name == "wbc_soft":
+            assert options == {
+                "force_weight": cell.point.values["controllers.wbc_soft.force_weight"]
+            }
+        else:
+            assert options == {}
+    assert len(plan_work(spec, set(), synthetic_planner)) == 2  # one plan per planner
+    cell = next(c for c in cells if c.controller.name == "wbc_soft" and c.point.values[
+        "controllers.wbc_soft.force_weight"] == 2.0)  # fmt: skip
+    task = BatchTask(
+        campaign="c", gait="g", planner="p", scenario=spec.scenario(cell.gait, "flat"),
+        config_hash="h", plan_path="x", trials=((0, 1),), controller=cell.controller.name,
+        controller_type=cell.controller.controller, controller_options=cell.controller.options,
+    )  # fmt: skip
+    assert task.make_controller().to_dict()["force_weight"] == 2.0
+    with pytest.raises(ConfigError, match=r"campaign.sweep.controllers.wbc_soft.force_weight\[0\]"):
+        load_campaign_spec(axes_spec(sweep={"controllers.wbc_soft.force_weight": [-1.0]}))
