@@ -414,3 +414,19 @@ def test_report_page_in_chromium(browser, tmp_path):  # noqa: F811
         assert all(u.startswith(("file:", "data:", "blob:", "about:")) for u in requests)
     finally:
         context.close()
+
+
+def test_figures_read_only_the_series_they_draw(study):
+    """read_npz(keys=...) returns those arrays (as a full read does) and skips missing keys."""
+    from robust_centroidal.files import read_npz
+
+    db, _, _ = study
+    con = sqlite3.connect(db)
+    rel = con.execute("SELECT series_path FROM trials WHERE series_path IS NOT NULL").fetchone()
+    con.close()
+    path = db.parent / rel[0]
+    full = read_npz(path, "trial file")
+    some = read_npz(path, "trial file", keys=("slip_ncs", "t", "no_such_series"))
+    assert list(some) == ["slip_ncs", "t"] and len(full) > 10
+    for k, v in some.items():
+        np.testing.assert_array_equal(v, full[k])

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import zipfile
 import zlib
-from collections.abc import Iterator
+from collections.abc import Iterable, Iterator
 from contextlib import contextmanager
 from pathlib import Path
 
@@ -59,11 +59,15 @@ def npz_errors(path: str | Path, what: str) -> Iterator[None]:
         raise PlanFileError(f"{what} {path} cannot be read ({one_line(exc)})") from None
 
 
-def read_npz(path: str | Path, what: str) -> dict[str, np.ndarray]:
-    """Every array of an ``.npz`` file (no pickled objects)."""
+def read_npz(
+    path: str | Path, what: str, keys: Iterable[str] | None = None
+) -> dict[str, np.ndarray]:
+    """Every array of an ``.npz`` file (no pickled objects), or only those of ``keys`` that it
+    holds (the others are not decompressed: a 1.5 MB trial file reads 40x faster for two)."""
     path = check_npz(path, what)
     with npz_errors(path, what), np.load(path, allow_pickle=False) as data:
-        return {k: data[k] for k in data.files}
+        names = data.files if keys is None else [k for k in keys if k in data.files]
+        return {k: data[k] for k in names}
 
 
 @contextmanager

@@ -83,7 +83,7 @@ def _series(db_path: Path, row: Mapping[str, Any], key: str, tkey: str) -> tuple
     path = resolve(db_path, row.get("series_path"))
     if path is None or not path.is_file():
         return np.zeros(0), np.zeros(0)
-    data = read_npz(path, "trial file")
+    data = read_npz(path, "trial file", keys=(key, tkey))
     if key not in data or tkey not in data:
         raise PlanFileError(f"trial file {path} lacks the series {key} or {tkey}")
     y = np.asarray(data[key], dtype=float)
