@@ -27,7 +27,7 @@ from .build import REPORT_FORMATS, build_report, write_html, write_summary_csv
 from .content import Figure, ReportContent, report_content
 from .data import CampaignData, campaign_names, read_campaign, read_trials
 from .html import render_html
-from .markdown import arms_markdown, render_markdown, summary_markdown
+from .markdown import arms_markdown, render_markdown, sensitivity_markdown, summary_markdown
 from .tables import (
     METRICS,
     SUMMARY_COLUMNS,
@@ -35,12 +35,16 @@ from .tables import (
     ArmRow,
     ComparisonRow,
     Pairs,
+    SensitivityRow,
+    SweepAxes,
     arm_table,
     arms_of,
     cells_of,
     comparison_table,
     paired_values,
+    points_of,
     select_arms,
+    sensitivity_table,
 )
 from .trial_pair import TrialPair, choose_trial_pair, trial_pair_scene
 
@@ -55,6 +59,8 @@ __all__ = [
     "Figure",
     "Pairs",
     "ReportContent",
+    "SensitivityRow",
+    "SweepAxes",
     "TrialPair",
     "arm_table",
     "arms_markdown",
@@ -65,12 +71,15 @@ __all__ = [
     "choose_trial_pair",
     "comparison_table",
     "paired_values",
+    "points_of",
     "read_campaign",
     "read_trials",
     "render_html",
     "render_markdown",
     "report_content",
     "select_arms",
+    "sensitivity_markdown",
+    "sensitivity_table",
     "summary_markdown",
     "trial_pair_scene",
     "write_html",
