@@ -14,6 +14,7 @@ def test_reproduce_is_resumable(tmp_path, capsys):
     con.close()
     assert len(first) == 8  # 2 gaits x 2 planners x 2 scenarios x 1 trial
     assert (out / "report" / "index.md").is_file()
+    assert "One trial pair in 3-D" in (out / "report" / "index.html").read_text()
     capsys.readouterr()
 
     # running again on the same folder with more trials finishes only what is missing

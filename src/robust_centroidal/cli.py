@@ -304,7 +304,7 @@ def _add_report(sub: argparse._SubParsersAction) -> None:
     p.add_argument(
         "--no-viewer",
         action="store_true",
-        help="index.html without the 3-D viewer (a page of about 100 kB instead of ~8 MB)",
+        help="index.html without the 3-D viewer (for the paper's study 1 MB instead of 10 MB)",
     )
     p.set_defaults(func=_cmd_report)
 
