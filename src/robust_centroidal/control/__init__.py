@@ -2,7 +2,7 @@
 
 * ``pd``: joint PD tracking of the whole-body plan, eq. (19) (:mod:`.pd`), the paper's set-up;
 * ``wbc``: a whole-body inverse-dynamics QP that executes the plan's feedback policy
-  ``u = v + K (x - s)`` (§3.2) with Pinocchio and ProxQP (:mod:`.wbc`).
+  ``u = v + K (x - s)`` (§3.2) with Pinocchio and PIQP (:mod:`.wbc`).
 
 Pinocchio and the QP solvers are imported when a controller is set up.
 """

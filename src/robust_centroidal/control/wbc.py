@@ -12,8 +12,10 @@ the stance feet; the torques are eliminated through the actuated rows)
 
 gives the joint torques ``tau = M_a a + h_a - J_a' f`` (``_u``/``_a``: the unactuated/actuated
 rows). Model terms from Pinocchio (``computeAllTerms``: M, h, the centroidal momentum; frame
-Jacobians and ``dJ v`` of the feet in LOCAL_WORLD_ALIGNED). The QP is solved by ProxQP's dense
-solver (or PIQP's): one solver per contact pattern, kept between steps and warm-started.
+Jacobians and ``dJ v`` of the feet in LOCAL_WORLD_ALIGNED). The QP is solved by PIQP's dense
+solver: one per contact pattern, set up once and updated at every step. (ProxQP's dense solver,
+warm-started, was as fast but not bitwise reproducible from run to run, which breaks "same
+seed, same trial".)
 
 Tasks (weights and gains in :class:`WbcSettings`):
 
@@ -33,30 +35,26 @@ a low-gain joint impedance on the plan's joint trajectory added (``joint_kp``, `
 
 Per step the controller records ``demanded_forces`` (``f_des`` of every foot, 0 out of the
 plan's stance), ``commanded_forces`` (the QP's forces, 0 out of the stance set), ``stance`` (the
-plan's), ``contact`` (the QP's stance set), ``qp_status`` (:data:`QP_SOLVED`; :data:`QP_RELAXED`:
-the QP was infeasible (a stance leg at a singularity) and ProxQP's solution of the closest
-feasible problem was used; :data:`QP_FAILED`: no solution, the previous torques are applied) and
-``qp_iterations``. Trial metrics: :func:`demand_violation_rate`, :func:`qp_failures` and the
-number of relaxed steps ``qp_relaxed``.
+plan's), ``contact`` (the QP's stance set), ``qp_status`` (:data:`QP_SOLVED`, or
+:data:`QP_FAILED`: no solution, the previous torques are applied) and ``qp_iterations``. Trial
+metrics: :func:`demand_violation_rate` and :func:`qp_failures`.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from dataclasses import asdict, dataclass, field
 from typing import Any
 
 import numpy as np
 
-from ..errors import ConfigError
 from ..robot import RobotModel
-from ..validation import Choice, Integer, Number, OrNone, Section, setting
+from ..validation import Integer, Number, OrNone, Section, setting
 from .reference import FeedbackReference, hold_intervals, interval_index, lerp_knots, steps_per_knot
 
-#: QP back-ends of :class:`WbcSettings`.
-SOLVERS = ("proxqp", "piqp")
-#: ``qp_status`` values of the step log: solved, failed (previous torques), closest feasible.
-QP_SOLVED, QP_FAILED, QP_RELAXED = 0, 1, 2
+#: ``qp_status`` values of the step log: solved, failed (the previous torques were applied).
+QP_SOLVED, QP_FAILED = 0, 1
 
 
 _NONNEG = Number(0.0)
@@ -97,7 +95,6 @@ class WbcSettings(Section):
         friction_scale: the QP's pyramid has ``friction_scale * mu`` (1: the plan's pyramid).
         torque_limit: joint torque bound [Nm]; None: the robot model's ``torque_limits``
             (its URDF ``effort``; Solo12's says 1000 Nm, i.e. no effective bound).
-        solver: ``proxqp`` (ProxQP dense, warm-started) or ``piqp`` (PIQP dense).
         eps_abs: absolute tolerance of the QP (the unactuated rows hold to about this).
         max_iter: iteration limit of the QP solver.
     """
@@ -126,7 +123,6 @@ class WbcSettings(Section):
     min_normal_force: float = setting(0.5, _NONNEG)
     friction_scale: float = setting(1.0, Number(0.0, 1.0, lo_open=True))
     torque_limit: float | None = setting(None, OrNone(Number(0.0, lo_open=True)))
-    solver: str = setting("proxqp", Choice(SOLVERS))
     eps_abs: float = setting(1e-9, Number(0.0, 1.0, lo_open=True))
     max_iter: int = setting(1000, Integer(1))
 
@@ -238,9 +234,7 @@ def _tracks(ref: FeedbackReference, robot: RobotModel, sim_dt: float, n_steps: i
 
     ratio = steps_per_knot(ref.dt, sim_dt)
     N, n_f = ref.n_intervals, ref.n_feet
-    extra = n_steps - N * ratio
-    if extra < 0:
-        raise ConfigError(f"n_steps must be >= {N * ratio} (the plan's length), got {n_steps}")
+    extra = max(n_steps - N * ratio, 0)  # a shorter trial uses the first n_steps rows
     model = robot.model
     data = model.createData()
     fids = [model.getFrameId(f) for f in ref.feet]
@@ -257,8 +251,8 @@ def _tracks(ref: FeedbackReference, robot: RobotModel, sim_dt: float, n_steps: i
     for k in np.flatnonzero(flip):
         quat[k + 1 :] *= -1.0
     dv = np.diff(ref.v[:, 6:], axis=0) / ref.dt
-    return _Tracks(
-        interval=interval_index(N, ratio, n_steps),
+    tracks = _Tracks(
+        interval=interval_index(N, ratio, N * ratio + extra),
         state=lerp_knots(ref.X, ratio, extra),
         forces=hold_intervals(ref.forces.reshape(N, 3 * n_f), ratio, extra),
         stance=hold_intervals(ref.contact_active, ratio, extra).astype(bool),
@@ -274,6 +268,8 @@ def _tracks(ref: FeedbackReference, robot: RobotModel, sim_dt: float, n_steps: i
         swing_phase=_swing_phase(hold_intervals(ref.contact_active, ratio, extra).astype(bool)),
         ground=hold_intervals(ref.contact_positions[..., 2], ratio, extra),
     )
+    rows = {f.name: getattr(tracks, f.name)[:n_steps] for f in dataclasses.fields(_Tracks)}
+    return _Tracks(**rows)
 
 
 def _swing_phase(stance: np.ndarray) -> np.ndarray:
@@ -292,48 +288,9 @@ def _swing_phase(stance: np.ndarray) -> np.ndarray:
 # --------------------------------------------------------------------------------------------
 
 
-class _ProxQp:
-    """ProxQP dense, warm-started from its previous solution."""
-
-    def __init__(self, n: int, n_eq: int, n_in: int, settings: WbcSettings) -> None:
-        from proxsuite import proxqp
-
-        self.qp = proxqp.dense.QP(n, n_eq, n_in)
-        s = self.qp.settings
-        s.eps_abs, s.eps_rel, s.verbose, s.max_iter = (
-            settings.eps_abs,
-            0.0,
-            False,
-            settings.max_iter,
-        )
-        s.initial_guess = proxqp.InitialGuess.WARM_START_WITH_PREVIOUS_RESULT
-        s.primal_infeasibility_solving = True
-        out = proxqp.QPSolverOutput
-        self.codes = {
-            out.PROXQP_SOLVED: QP_SOLVED,
-            out.PROXQP_SOLVED_CLOSEST_PRIMAL_FEASIBLE: QP_RELAXED,
-        }
-        self.ready = False
-
-    def solve(self, H, g, A, b, C, l, u) -> int:  # noqa: ANN001, E741 - arrays, see caller
-        """Solve (init at the first call, update and warm start after); a ``qp_status``."""
-        if self.ready:
-            self.qp.update(H, g, A, b, C, l, u, update_preconditioner=True)
-        else:
-            self.qp.init(H, g, A, b, C, l, u)
-            self.ready = True
-        self.qp.solve()
-        r = self.qp.results
-        self.x, self.y, self.z = r.x, r.y, r.z
-        return self.codes.get(r.info.status, QP_FAILED)
-
-    @property
-    def iterations(self) -> int:
-        return int(self.qp.results.info.iter)
-
-
 class _Piqp:
-    """PIQP dense (interior point: no warm start); duals in ProxQP's sign convention."""
+    """PIQP's dense solver, set up once per contact pattern and updated at every step (an
+    interior-point method: no warm start); duals with ``z = z_u - z_l``."""
 
     def __init__(self, n: int, n_eq: int, n_in: int, settings: WbcSettings) -> None:
         import piqp
@@ -365,9 +322,6 @@ class _Piqp:
     @property
     def iterations(self) -> int:
         return int(self.solver.result.info.iter)
-
-
-_BACKENDS = {"proxqp": _ProxQp, "piqp": _Piqp}
 
 
 @dataclass(eq=False)
@@ -419,14 +373,14 @@ class _Pattern:
         self.A = np.zeros((self.n_eq, self.n))
         self.b = np.zeros(self.n_eq)
         self.C = np.zeros((self.n_in, self.n))
-        self.l = np.full(self.n_in, -1e20)
+        self.l = np.full(self.n_in, -np.inf)
         self.u = np.zeros(self.n_in)
         faces = friction_faces(mu)
         for i in range(nc):
             self.C[5 * i : 5 * i + 5, nv + 3 * i : nv + 3 * i + 3] = faces
             self.u[5 * i + 4] = -s.min_normal_force
         self.tau_max = tau_max
-        self.solver = _BACKENDS[s.solver](self.n, self.n_eq, self.n_in, s)
+        self.solver = _Piqp(self.n, self.n_eq, self.n_in, s)
 
 
 class WbcController:
@@ -513,7 +467,6 @@ class WbcController:
                 self.demanded[:n], self.tracks.stance[:n], self.reference.mu
             ),
             "qp_failures": qp_failures(self.status[:n]),
-            "qp_relaxed": int(np.count_nonzero(self.status[:n] == QP_RELAXED)),
         }
 
     def meta(self) -> dict[str, Any]:

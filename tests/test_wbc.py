@@ -1,0 +1,202 @@
+"""The whole-body QP controller ``wbc``: certificates of its QP, and closed-loop PyBullet trials."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from robust_centroidal.control import FeedbackReference, Wbc, WbcSettings, make_controller
+from robust_centroidal.control.wbc import QP_FAILED, QP_SOLVED
+from robust_centroidal.problem import friction_faces
+from robust_centroidal.robot import load_robot
+from robust_centroidal.sim import run_trial, scenario_for
+from robust_centroidal.sim.synthetic import standing_plan
+
+pytestmark = pytest.mark.integration
+
+#: The unactuated rows and the stance-foot accelerations hold to this (the QP's eps_abs 1e-9).
+RESIDUAL_TOL = 1e-8
+#: A paper-scenario push (flat trot, sigma = 15 N) that makes pd fall and that wbc survives,
+#: found by running seeds 0-99 through both (pd fell in 18, wbc in 4, all of them pd falls too).
+PD_FALL_SEED = 24
+
+
+@pytest.fixture(scope="module")
+def robot():
+    return load_robot("solo12")
+
+
+@pytest.fixture(scope="module")
+def trot_plan():
+    """The nominal whole-body trot (no feedback gains: the controller designs TV-LQR ones)."""
+    from robust_centroidal.config import load_config
+    from robust_centroidal.pipeline import plan_motion
+
+    outcome = plan_motion(load_config("solo12_trot"), "nominal", whole_body=True)
+    assert outcome.converged
+    return outcome.plan
+
+
+def _independent_terms(robot, q, v, feet):
+    """M, h, foot Jacobians [n_f, 3, nv] and dJ v [n_f, 3] by other Pinocchio routes."""
+    import pinocchio as pin
+
+    model, data = robot.model, robot.model.createData()
+    M = pin.crba(model, data, q)
+    M = np.triu(M) + np.triu(M, 1).T
+    h = pin.nonLinearEffects(model, data, q, v)
+    ids = [model.getFrameId(f) for f in feet]
+    J = np.array(
+        [pin.computeFrameJacobian(model, data, q, i, pin.LOCAL_WORLD_ALIGNED)[:3] for i in ids]
+    )
+    pin.forwardKinematics(model, data, q, v, np.zeros(model.nv))
+    drift = np.array(
+        [
+            pin.getFrameClassicalAcceleration(model, data, i, pin.LOCAL_WORLD_ALIGNED).linear
+            for i in ids
+        ]
+    )
+    return M, h, J, drift
+
+
+def _perturbed_states(plan, steps, rng):
+    """Plan states at the control steps, perturbed (joints, base twist, joint velocities)."""
+    import pinocchio as pin
+
+    model = load_robot("solo12").model
+    for s in steps:
+        k = s // 10
+        dq = np.concatenate([rng.normal(0, 0.01, 6), rng.normal(0, 0.05, model.nv - 6)])
+        q = pin.integrate(model, plan.q[k], dq)
+        v = plan.v[k] + rng.normal(0, 0.1, model.nv)
+        yield s, q, v
+
+
+def test_qp_solution_is_a_certified_optimum(robot, trot_plan):
+    """At perturbed states of all contact patterns: the unactuated rows of the dynamics and the
+    stance-foot accelerations hold to 1e-8 (model terms recomputed independently), the forces lie
+    in the plan's pyramid, the torques satisfy the actuated rows, and (x, y, z) is a KKT point."""
+    N = trot_plan.n_knots
+    ref = FeedbackReference.from_plan(trot_plan)
+    # perturbed feet are off the ground: let every planned stance foot be in the stance set
+    ctrl = Wbc(WbcSettings(contact_height=1.0)).setup(ref, robot, 1e-3, N * 10)
+    rng = np.random.default_rng(0)
+    patterns = set()
+    faces = friction_faces(trot_plan.mu)
+    for s, q, v in _perturbed_states(trot_plan, range(0, N * 10, 97), rng):
+        ctrl.torques(s, q, v)
+        qp = ctrl.last_qp()
+        assert qp.status == QP_SOLVED
+        st = list(qp.stance)
+        patterns.add(tuple(st))
+        nv = robot.model.nv
+        a, f = qp.x[:nv], qp.x[nv:].reshape(-1, 3)
+        M, h, J, drift = _independent_terms(robot, q, v, trot_plan.feet)
+        Jc = J[st].reshape(-1, nv)
+        gen = M @ a + h - Jc.T @ f.ravel()  # = S' tau
+        assert np.abs(gen[:6]).max() < RESIDUAL_TOL
+        np.testing.assert_allclose(gen[6:], qp.tau_qp, atol=RESIDUAL_TOL)
+        acc = J[st] @ a + drift[st]  # [n_c, 3]
+        damping = ctrl.settings.contact_damping * (J[st] @ v)
+        assert np.abs(acc + damping).max() < RESIDUAL_TOL
+        lhs = f @ faces.T  # [n_c, 5]
+        assert lhs[:, :4].max() <= 1e-9 and f[:, 2].min() >= ctrl.settings.min_normal_force - 1e-9
+        # KKT: stationarity, primal feasibility, dual signs and complementarity
+        stat = qp.H @ qp.x + qp.g + qp.A.T @ qp.y + qp.C.T @ qp.z
+        assert np.abs(stat).max() < 1e-6 * max(1.0, np.abs(qp.g).max())
+        assert np.abs(qp.A @ qp.x - qp.b).max() < RESIDUAL_TOL
+        cx = qp.C @ qp.x
+        assert np.all(cx <= qp.u + 1e-9) and np.all(cx >= qp.l - 1e-9)
+        upper, lower = np.maximum(qp.z, 0.0), np.maximum(-qp.z, 0.0)
+        assert np.abs(upper * (qp.u - cx)).max() < 1e-6
+        finite = np.isfinite(qp.l) & (qp.l > -1e19)
+        assert np.all(lower[~finite] < 1e-9)
+        assert np.abs(lower[finite] * (cx - qp.l)[finite]).max(initial=0.0) < 1e-6
+    assert len(patterns) >= 3  # four feet and both diagonals
+
+
+def test_torque_limits_hold_in_the_qp(robot, trot_plan):
+    N = trot_plan.n_knots
+    ref = FeedbackReference.from_plan(trot_plan)
+    limit = 1.0
+    common = {"joint_kp": 0.0, "joint_kd": 0.0, "contact_height": 1.0}
+    ctrl = Wbc(WbcSettings(torque_limit=limit, **common)).setup(ref, robot, 1e-3, N * 10)
+    free = Wbc(WbcSettings(**common)).setup(ref, robot, 1e-3, N * 10)
+    rng = np.random.default_rng(1)
+    saturated = 0
+    for s, q, v in _perturbed_states(trot_plan, range(0, N * 10, 211), rng):
+        tau = ctrl.torques(s, q, v)
+        assert ctrl.last_qp().status == QP_SOLVED
+        assert np.abs(tau).max() <= limit + 1e-8
+        saturated += np.abs(free.torques(s, q, v)).max() > limit
+    assert saturated > 0  # the bound was active somewhere
+
+
+def test_a_failed_step_keeps_the_previous_torques(robot, trot_plan):
+    ref = FeedbackReference.from_plan(trot_plan)
+    ctrl = Wbc().setup(ref, robot, 1e-3, 20)
+    q, v = trot_plan.q[0], trot_plan.v[0]
+    tau0 = ctrl.torques(0, q, v).copy()
+    tau1 = ctrl.torques(1, np.full_like(q, np.nan), v)
+    np.testing.assert_array_equal(tau1, tau0)
+    log = ctrl.step_log()
+    assert log["qp_status"].tolist() == [QP_SOLVED, QP_FAILED]
+    assert ctrl.trial_metrics()["qp_failures"] == 1
+
+
+def test_standing_still_keeps_feet_and_base_within_a_millimetre(robot):
+    """2 s standing under wbc, no push: base within 1 mm of its start, feet still."""
+    plan = standing_plan(robot, n_intervals=200)
+    sc = scenario_for("trot", "flat").with_(push_sigma=0.0)
+    res = run_trial(plan, sc, seed=0, controller=make_controller("wbc", kp=sc.kp, kd=sc.kd))
+    assert not res.fell and res.metrics["n_steps"] == 2000
+    base = res.series["base_position"]
+    assert np.abs(base - base[0]).max() < 1e-3
+    feet = res.series["feet_positions"]
+    assert np.abs(feet - feet[0]).max() < 1e-3
+    assert res.metrics["slippage"] < 1e-3
+    assert res.metrics["qp_failures"] == 0 and res.metrics["demand_violation_rate"] == 0.0
+    assert res.meta()["controller"]["name"] == "wbc"
+    assert res.meta()["controller"]["feedback_gains"] == "lqr"
+
+
+def _com_rms(res) -> float:
+    err = res.series["centroidal"][:, :3] - res.series["plan_centroidal"][:, :3]
+    return float(np.sqrt((err**2).sum(axis=1).mean()))
+
+
+def test_trot_tracks_the_planned_com_better_than_pd(trot_plan):
+    sc = scenario_for("trot", "flat").with_(push_sigma=0.0)
+    pd = run_trial(trot_plan, sc, seed=0)
+    wbc = run_trial(trot_plan, sc, seed=0, controller=make_controller("wbc", kp=sc.kp, kd=sc.kd))
+    assert not pd.fell and not wbc.fell
+    assert _com_rms(wbc) < _com_rms(pd)
+    log = wbc.series
+    assert log["demanded_forces"].shape == log["commanded_forces"].shape == (1650, 4, 3)
+    assert np.all(log["commanded_forces"][~log["contact"]] == 0.0)
+    # the QP's forces stay in the plan's pyramid, the policy's demands may not
+    lhs = log["commanded_forces"][log["contact"]] @ friction_faces(trot_plan.mu).T
+    assert lhs.max() <= 1e-8
+    assert wbc.metrics["qp_failures"] == 0
+
+
+def test_a_push_that_fells_pd_is_survived_by_wbc(trot_plan):
+    sc = scenario_for("trot", "flat")
+    pd = run_trial(trot_plan, sc, seed=PD_FALL_SEED)
+    wbc = run_trial(
+        trot_plan, sc, seed=PD_FALL_SEED, controller=make_controller("wbc", kp=sc.kp, kd=sc.kd)
+    )
+    assert pd.push == wbc.push and np.hypot(*pd.push.force[:2]) > 15.0
+    assert pd.fell
+    assert not wbc.fell
+    assert 0.0 < wbc.metrics["demand_violation_rate"] < 1.0
+
+
+def test_same_seed_same_trial(trot_plan):
+    sc = scenario_for("trot", "debris")
+    spec = make_controller("wbc", kp=sc.kp, kd=sc.kd)
+    a = run_trial(trot_plan, sc, seed=5, controller=spec)
+    b = run_trial(trot_plan, sc, seed=5, controller=spec)
+    assert a.metrics == b.metrics
+    for key in a.series:
+        assert np.array_equal(a.series[key], b.series[key]), key
