@@ -362,8 +362,15 @@ class _Pattern:
 
         self.stance = stance
         self.swing = tuple(i for i in range(n_f) if i not in stance)
-        self.rows = [3 * i + a for i in stance for a in range(3)]
+        self.stance_index, self.swing_index = np.array(stance, int), np.array(self.swing, int)
+        self.rows = np.array([3 * i + a for i in stance for a in range(3)], dtype=int)
         nc = len(stance)
+        # the constant part of the force block of the cost: per-force and linear-momentum terms
+        lin = np.tile(np.eye(3), (1, nc))  # [3, 3 n_c] net force map
+        self.H_forces = s.momentum_linear_weight * (lin[:2].T @ lin[:2])
+        self.H_forces += s.momentum_vertical_weight * np.outer(lin[2], lin[2])
+        self.H_forces += s.force_weight * np.eye(3 * nc)
+        self.W_angular = np.zeros((3, nc, 3))
         self.n = nv + 3 * nc
         self.n_eq = 6 + 3 * nc
         self.n_tau = 0 if tau_max is None else nv - 6
@@ -384,8 +391,9 @@ class _Pattern:
 
 
 class WbcController:
-    """One trial of the whole-body QP (see the module docstring); ``profile = True`` makes it
-    accumulate wall times of the model terms, the QP and the whole step in ``timing``."""
+    """One trial of the whole-body QP (see the module docstring). With ``profile = True`` it
+    records the wall times [s] of every step in ``times`` [S, 3]: the model terms (Pinocchio,
+    the policy force, the stance set), the QP (assembly and solve) and the whole step."""
 
     def __init__(
         self,
@@ -413,7 +421,7 @@ class WbcController:
             else np.full(self.nv - 6, float(settings.torque_limit))
         )
         self.tau_max = limit if np.all(np.isfinite(limit)) and np.all(limit > 0) else None
-        self.patterns: dict[tuple[int, ...], _Pattern] = {}
+        self.patterns: dict[bytes, _Pattern] = {}
         self.demanded = np.zeros((n_steps, self.n_f, 3))
         self.commanded = np.zeros((n_steps, self.n_f, 3))
         self.contacts = np.zeros((n_steps, self.n_f), dtype=bool)
@@ -429,7 +437,7 @@ class WbcController:
         self._pos = np.zeros((self.n_f, 3))
         self._x = np.zeros(9)
         self.profile = False
-        self.timing = {"model": 0.0, "qp": 0.0, "total": 0.0}
+        self.times = np.zeros((n_steps, 3))
 
     # ---------------------------------------------------------------- protocol
 
@@ -446,7 +454,7 @@ class WbcController:
             tau = self.tau
         self.tau = tau
         if self.profile:
-            self.timing["total"] += time.perf_counter() - t0
+            self.times[s, 2] = time.perf_counter() - t0
         return tau
 
     def step_log(self) -> dict[str, np.ndarray]:
@@ -500,11 +508,12 @@ class WbcController:
     # ---------------------------------------------------------------- one step
 
     def _pattern(self, stance: np.ndarray) -> _Pattern:
-        key = tuple(int(i) for i in np.flatnonzero(stance))
+        key = stance.tobytes()
         p = self.patterns.get(key)
         if p is None:
+            feet = tuple(int(i) for i in np.flatnonzero(stance))
             mu = self.settings.friction_scale * self.reference.mu
-            p = _Pattern(key, self.n_f, self.nv, mu, self.tau_max, self.settings)
+            p = _Pattern(feet, self.n_f, self.nv, mu, self.tau_max, self.settings)
             self.patterns[key] = p
         return p
 
@@ -533,7 +542,7 @@ class WbcController:
 
     def _constraints(self, p: _Pattern, v: np.ndarray) -> np.ndarray:
         """Fill the equalities and the torque rows of ``p``; returns the stance Jacobian."""
-        M, h, nv, st = self.data.M, self.data.nle, self.nv, list(p.stance)
+        M, h, nv, st = self.data.M, self.data.nle, self.nv, p.stance_index
         Jc = self._J[st].reshape(3 * len(st), nv)
         A = p.A
         A[:6, :nv] = M[:6]
@@ -575,29 +584,30 @@ class WbcController:
             err = x[:2] - ref[:2]
             err += np.sqrt(max(ref[2], 0.0) / self.g) * (x[3:5] - ref[3:5]) / self.mass
             shift = S.step_adaptation * err
-        planned = tr.stance[s]
-        for i in p.swing:
-            Ji = J[i]
-            target = tr.foot_pos[s, i].copy()
+        if p.swing:
+            sw = p.swing_index
+            Js = J[sw]  # [m, 3, nv]
+            target = tr.foot_pos[s, sw]
             if shift is not None:
-                phi = 1.0 if planned[i] else tr.swing_phase[s, i]  # late touch-down: all of it
-                target[:2] += (phi * phi * (3.0 - 2.0 * phi)) * shift
-            a_sw = tr.foot_acc[s, i] + S.swing_kp * (target - pos[i])
-            a_sw += S.swing_kd * (tr.foot_vel[s, i] - Ji @ v) - drift[i]
-            H[:nv, :nv] += S.swing_weight * (Ji.T @ Ji)
-            g[:nv] -= S.swing_weight * (Ji.T @ a_sw)
-        # forces and the momentum rate (net wrench about the CoM)
-        nc = len(p.stance)
-        if nc:
-            W = np.zeros((6, 3 * nc))
-            for j, i in enumerate(p.stance):
-                W[:3, 3 * j : 3 * j + 3] = _EYE3
-                rx, ry, rz = pos[i] - x[:3]
-                W[3:, 3 * j : 3 * j + 3] = ((0.0, -rz, ry), (rz, 0.0, -rx), (-ry, rx, 0.0))
-            Hf = S.momentum_linear_weight * (W[:2].T @ W[:2])
-            Hf += S.momentum_vertical_weight * np.outer(W[2], W[2])
-            Hf += S.momentum_angular_weight * (W[3:].T @ W[3:])
-            Hf.flat[:: 3 * nc + 1] += S.force_weight
+                # the shift grows with the swing's progress; a late touch-down gets all of it
+                phi = np.where(tr.stance[s, sw], 1.0, tr.swing_phase[s, sw])[:, None]
+                target = target.copy()
+                target[:, :2] += (phi * phi * (3.0 - 2.0 * phi)) * shift
+            a_sw = tr.foot_acc[s, sw] + S.swing_kp * (target - pos[sw])
+            a_sw += S.swing_kd * (tr.foot_vel[s, sw] - Js @ v) - drift[sw]
+            Js = Js.reshape(-1, nv)
+            H[:nv, :nv] += S.swing_weight * (Js.T @ Js)
+            g[:nv] -= S.swing_weight * (Js.T @ a_sw.ravel())
+        # forces and the momentum rate (net wrench about the CoM): the linear part of the
+        # wrench map is constant (p.H_forces), its angular part [skew(p_i - c)] is not
+        if p.stance:
+            r = pos[p.stance_index] - x[:3]  # [n_c, 3]
+            Wa = p.W_angular
+            Wa[0, :, 1], Wa[0, :, 2] = -r[:, 2], r[:, 1]
+            Wa[1, :, 0], Wa[1, :, 2] = r[:, 2], -r[:, 0]
+            Wa[2, :, 0], Wa[2, :, 1] = -r[:, 1], r[:, 0]
+            W = Wa.reshape(3, -1)
+            Hf = p.H_forces + S.momentum_angular_weight * (W.T @ W)
             H[nv:, nv:] += Hf
             g[nv:] -= Hf @ f_des[p.rows]
 
@@ -609,7 +619,7 @@ class WbcController:
         p = self._stance(s)
         if self.profile:
             t1 = time.perf_counter()
-            self.timing["model"] += t1 - t0
+            self.times[s, 0] = t1 - t0
         Jc = self._constraints(p, v)
         self._cost(p, s, q, v, f_des)
         status = p.solver.solve(p.H, p.g, p.A, p.b, p.C, p.l, p.u)
@@ -617,18 +627,15 @@ class WbcController:
         self.status[s] = status
         self.iterations[s] = p.solver.iterations
         if self.profile:
-            self.timing["qp"] += time.perf_counter() - t1
+            self.times[s, 1] = time.perf_counter() - t1
         if status == QP_FAILED:
             return None
         a, f = p.solver.x[:nv], p.solver.x[nv:]
         self.commanded[s] = 0.0
-        self.commanded[s, list(p.stance)] = f.reshape(-1, 3)
+        self.commanded[s, p.stance_index] = f.reshape(-1, 3)
         M, h = self.data.M, self.data.nle
         tau = M[6:] @ a + h[6:] - Jc[:, 6:].T @ f
         self._tau_qp[:] = tau
         tau += S.joint_kp * (tr.joint_q[s] - q[7:])
         tau += S.joint_kd * (tr.joint_v[s] - v[6:])
         return tau
-
-
-_EYE3 = np.eye(3)

@@ -1,0 +1,129 @@
+"""Time the controllers pd and wbc side by side: per control step and per 1.65 s trial.
+
+Usage::
+
+    .venv/bin/python benchmarks/control.py [plan.npz] [--scenario flat|debris] [--seed 3]
+        [--repeat 3]
+
+Without a plan file the nominal whole-body Solo12 trot (``solo12_trot``, 165 knots) is planned
+first. Per step: the controller's own wall time inside a PyBullet trial, split for ``wbc`` into
+the model terms (Pinocchio ``computeAllTerms``, the foot Jacobians and drifts, the policy force,
+the stance set) and the QP (assembly and PIQP's solve); median, 90th percentile and maximum.
+Per trial: the wall and CPU time of a complete ``run_trial`` (fresh PyBullet client, rollout,
+metrics), best and median of the repeats. Figures measured on a loaded machine include the
+other processes' load; the CPU time is less sensitive to it.
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import time
+from typing import Any
+
+import numpy as np
+
+from robust_centroidal.control import make_controller
+from robust_centroidal.sim import run_trial, scenario_for
+
+
+class _Timed:
+    """A controller spec whose controllers record the wall time of every ``torques`` call
+    (and, for ``wbc``, its own split into model terms and QP)."""
+
+    def __init__(self, spec: Any) -> None:
+        self.spec, self.name = spec, spec.name
+        self.controller: Any = None
+        self.step_times: list[float] = []
+
+    def setup(self, reference: Any, robot: Any, sim_dt: float, n_steps: int) -> Any:
+        self.controller = self.spec.setup(reference, robot, sim_dt, n_steps)
+        if hasattr(self.controller, "profile"):
+            self.controller.profile = True
+        self.step_times = []
+        outer = self
+
+        class Wrapped:
+            def torques(self, step: int, q: np.ndarray, v: np.ndarray) -> np.ndarray:
+                t0 = time.perf_counter()
+                tau = outer.controller.torques(step, q, v)
+                outer.step_times.append(time.perf_counter() - t0)
+                return tau
+
+            def step_log(self) -> dict[str, np.ndarray]:
+                return outer.controller.step_log()
+
+            def trial_metrics(self) -> dict[str, Any]:
+                return outer.controller.trial_metrics()
+
+            def meta(self) -> dict[str, Any]:
+                return outer.controller.meta()
+
+        return Wrapped()
+
+    def to_dict(self) -> dict[str, Any]:
+        return self.spec.to_dict()
+
+
+def _stats(label: str, seconds: np.ndarray) -> str:
+    us = np.asarray(seconds) * 1e6
+    return (
+        f"  {label:<12} median {np.median(us):7.1f} us   p90 {np.percentile(us, 90):7.1f} us"
+        f"   max {us.max():8.1f} us"
+    )
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("plan", nargs="?", help="whole-body plan .npz (default: plan the trot)")
+    parser.add_argument("--scenario", default="flat", choices=("flat", "debris"))
+    parser.add_argument("--seed", type=int, default=3)
+    parser.add_argument("--repeat", type=int, default=3)
+    args = parser.parse_args()
+
+    if args.plan:
+        from robust_centroidal.io import load_plan
+
+        plan, label = load_plan(args.plan, whole_body=True), args.plan
+    else:
+        from robust_centroidal.config import load_config
+        from robust_centroidal.pipeline import plan_motion
+
+        plan, label = plan_motion(load_config("solo12_trot"), "nominal", True).plan, "solo12_trot"
+    scenario = scenario_for(plan.gait_type or "trot", args.scenario, plan.robot)
+    print(f"plan: {label} (nominal whole-body); scenario {scenario.name}, seed {args.seed}")
+    print(f"control rate {1.0 / scenario.sim_dt:.0f} Hz, {plan.n_knots} knots of {plan.dt} s")
+
+    for name in ("pd", "wbc"):
+        spec = make_controller(name, kp=scenario.kp, kd=scenario.kd)
+        run_trial(plan, scenario, args.seed, controller=spec)  # warm-up: imports, caches
+        timed = _Timed(spec)
+        result = run_trial(plan, scenario, args.seed, controller=timed)
+        walls, cpus = [], []
+        for _ in range(args.repeat):
+            start, start_cpu = time.perf_counter(), time.process_time()
+            run_trial(plan, scenario, args.seed, controller=spec)
+            walls.append(time.perf_counter() - start)
+            cpus.append(time.process_time() - start_cpu)
+        m = result.metrics
+        print(f"\n{name}: {m['n_steps']} steps, fell={m['fell']}")
+        print(_stats("step total", np.array(timed.step_times)))
+        ctrl = timed.controller
+        if hasattr(ctrl, "times"):
+            n = len(timed.step_times)
+            print(_stats("model terms", ctrl.times[:n, 0]))
+            print(_stats("QP", ctrl.times[:n, 1]))
+            iters = ctrl.iterations[:n]
+            print(f"  QP iterations median {np.median(iters):.0f}, max {iters.max()}")
+            print(
+                f"  demand_violation_rate {m['demand_violation_rate']:.3f}, "
+                f"qp_failures {m['qp_failures']}"
+            )
+        print(
+            f"  trial wall time: best {min(walls):.3f} s, median {statistics.median(walls):.3f} s;"
+            f" CPU best {min(cpus):.3f} s ({args.repeat} runs)"
+        )
+
+
+if __name__ == "__main__":
+    main()
