@@ -119,7 +119,7 @@ def test_torque_limits_hold_in_the_qp(robot, trot_plan):
     N = trot_plan.n_knots
     ref = FeedbackReference.from_plan(trot_plan)
     limit = 1.0
-    common = {"joint_kp": 0.0, "joint_kd": 0.0, "contact_height": 1.0}
+    common = {"joint_impedance": 0.0, "contact_height": 1.0}
     ctrl = Wbc(WbcSettings(torque_limit=limit, **common)).setup(ref, robot, 1e-3, N * 10)
     free = Wbc(WbcSettings(**common)).setup(ref, robot, 1e-3, N * 10)
     rng = np.random.default_rng(1)

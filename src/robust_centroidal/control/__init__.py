@@ -28,7 +28,8 @@ def make_controller(
 ) -> ControllerSpec:
     """The controller ``name`` with ``options`` (its settings; ``wbc``: :class:`WbcSettings`).
 
-    ``kp``, ``kd`` are the scenario's joint gains of the PD law (19), used by ``pd``.
+    ``kp``, ``kd`` are the scenario's joint gains of the PD law (19): ``pd``'s gains, and those
+    of which ``wbc``'s joint impedance takes a fraction.
 
     Raises:
         ConfigError: unknown name, unknown option or an option out of range (named).
@@ -41,7 +42,7 @@ def make_controller(
             )
         return Pd(kp=kp, kd=kd)
     if name == "wbc":
-        return Wbc(WbcSettings.from_dict(dict(options or {})))
+        return Wbc(WbcSettings.from_dict(dict(options or {})), kp=kp, kd=kd)
     raise ConfigError(f"controller must be one of {', '.join(CONTROLLER_NAMES)}, got {name!r}")
 
 

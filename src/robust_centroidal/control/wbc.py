@@ -31,7 +31,7 @@ Tasks (weights and gains in :class:`WbcSettings`):
 
 A foot the plan puts in stance joins the stance set when it is within ``contact_height`` of its
 planned contact point (a late touch-down keeps its swing task until then). The QP's torques get
-a low-gain joint impedance on the plan's joint trajectory added (``joint_kp``, ``joint_kd``).
+a low-gain joint impedance on the plan's joint trajectory added (``joint_impedance``).
 
 Per step the controller records ``demanded_forces`` (``f_des`` of every foot, 0 out of the
 plan's stance), ``commanded_forces`` (the QP's forces, 0 out of the stance set), ``stance`` (the
@@ -81,11 +81,12 @@ class WbcSettings(Section):
         step_adaptation: gain of the swing-foot shift by the measured capture-point error
             ``(c - c_ref) + sqrt(z_ref / g) (cdot - cdot_ref)`` (horizontal; 0: land on the
             planned footholds).
-        joint_kp, joint_kd: joint impedance added to the QP's torques, a low-gain PD on the
-            plan's joint trajectory (eq. 19 without its feed-forward) [Nm/rad], [Nm s/rad]:
-            it keeps the legs near the plan's posture relative to the body when a push exceeds
-            what the friction pyramid lets the QP reject (the stance feet then slide instead
-            of the legs stretching to singularity); 0 disables it.
+        joint_impedance: a joint impedance is added to the QP's torques, the PD of eq. (19)
+            on the plan's joint trajectory (without its feed-forward) with this fraction of the
+            scenario's gains ``kp``, ``kd`` (:class:`Wbc`): it keeps the legs near the plan's
+            posture relative to the body when a push exceeds what the friction pyramid lets
+            the QP reject (the stance feet then slide instead of the legs stretching to
+            singularity); 0 disables it.
         regularization: weight of ``||x||^2`` (strict convexity).
         contact_damping: Baumgarte velocity gain of the stance feet, ``k_c`` [1/s].
         contact_height: a foot the plan puts in stance joins the QP's stance set once its
@@ -115,8 +116,7 @@ class WbcSettings(Section):
     posture_kp: float = setting(100.0, _NONNEG)
     posture_kd: float = setting(20.0, _NONNEG)
     step_adaptation: float = setting(1.0, Number(0.0, 5.0))
-    joint_kp: float = setting(1.0, _NONNEG)
-    joint_kd: float = setting(0.05, _NONNEG)
+    joint_impedance: float = setting(0.25, Number(0.0, 1.0))
     regularization: float = setting(1e-6, Number(0.0, lo_open=True))
     contact_damping: float = setting(10.0, _NONNEG)
     contact_height: float = setting(0.005, _NONNEG)
@@ -132,18 +132,30 @@ class WbcSettings(Section):
 
 @dataclass(frozen=True)
 class Wbc:
-    """Controller ``wbc`` (see the module docstring)."""
+    """Controller ``wbc`` (see the module docstring): its settings and the scenario's joint
+    gains ``kp`` [Nm/rad], ``kd`` [Nm s/rad] of eq. (19), of which the joint impedance takes
+    the fraction ``settings.joint_impedance`` (0 gains: no impedance)."""
 
     settings: WbcSettings = field(default_factory=WbcSettings)
+    kp: float = 0.0
+    kd: float = 0.0
     name: str = "wbc"
+
+    def __post_init__(self) -> None:
+        Number(0.0)("controller.kp", self.kp)
+        Number(0.0)("controller.kd", self.kd)
 
     def setup(
         self, reference: FeedbackReference, robot: RobotModel, sim_dt: float, n_steps: int
     ) -> WbcController:
-        return WbcController(reference, robot, sim_dt, n_steps, self.settings)
+        impedance = (
+            self.settings.joint_impedance * self.kp,
+            self.settings.joint_impedance * self.kd,
+        )
+        return WbcController(reference, robot, sim_dt, n_steps, self.settings, impedance)
 
     def to_dict(self) -> dict[str, Any]:
-        return {"name": self.name, **self.settings.to_dict()}
+        return {"name": self.name, "kp": self.kp, "kd": self.kd, **self.settings.to_dict()}
 
 
 # --------------------------------------------------------------------------------------------
@@ -306,7 +318,7 @@ class _Piqp:
         self.solved = piqp.PIQP_SOLVED
         self.ready = False
 
-    def solve(self, H, g, A, b, C, l, u) -> int:  # noqa: ANN001, E741
+    def solve(self, H, g, A, b, C, l, u) -> int:  # noqa: E741 - the QP's usual names
         """Solve (set up at the first call, update after); a ``qp_status``."""
         H, A, C = (np.asfortranarray(M) for M in (H, A, C))
         if self.ready:
@@ -402,10 +414,12 @@ class WbcController:
         sim_dt: float,
         n_steps: int,
         settings: WbcSettings,
+        impedance: tuple[float, float] = (0.0, 0.0),
     ) -> None:
         import pinocchio as pin
 
         self._pin = pin
+        self.joint_kp, self.joint_kd = impedance
         reference.require_contacts()
         ref = reference.with_gains(robot.mass)
         self.reference, self.settings = ref, settings
@@ -612,7 +626,7 @@ class WbcController:
             g[nv:] -= Hf @ f_des[p.rows]
 
     def _step(self, s: int, q: np.ndarray, v: np.ndarray, t0: float) -> np.ndarray | None:
-        tr, S, nv = self.tracks, self.settings, self.nv
+        tr, nv = self.tracks, self.nv
         self._model_terms(q, v)
         f_des = tr.forces[s] + self.K[tr.interval[s]] @ (self._x - tr.state[s])
         self.demanded[s] = f_des.reshape(self.n_f, 3) * tr.stance[s][:, None]
@@ -636,6 +650,6 @@ class WbcController:
         M, h = self.data.M, self.data.nle
         tau = M[6:] @ a + h[6:] - Jc[:, 6:].T @ f
         self._tau_qp[:] = tau
-        tau += S.joint_kp * (tr.joint_q[s] - q[7:])
-        tau += S.joint_kd * (tr.joint_v[s] - v[6:])
+        tau += self.joint_kp * (tr.joint_q[s] - q[7:])
+        tau += self.joint_kd * (tr.joint_v[s] - v[6:])
         return tau
