@@ -1,4 +1,6 @@
-"""PyBullet trials of whole-body plans (paper §4.1): world, PD law (19), disturbances, rollout.
+"""PyBullet trials of whole-body plans (paper §4.1): world, disturbances, rollout. The
+controllers (the PD law (19) ``pd``, ``wbc``) live in :mod:`robust_centroidal.control`; the
+names of :mod:`.controller` are kept for older imports.
 
 PyBullet is imported only when a trial runs.
 """
