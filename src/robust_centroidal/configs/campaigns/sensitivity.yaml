@@ -6,10 +6,12 @@
 # A product of all three axes for both gaits would be 72 points (576 cells); this is 15 points,
 # 108 cells (12 x 2 gaits x 2 planners x 2 scenarios + 3 x 2 x 2) and 8 plans (the push and
 # friction points share each gait's two plans; the 0.12 m trot plans are those of sweep 0).
-# Trials: 50 per cell = 5400 trials. Measured with pd on a 2-core machine under load, a 1.65 s
-# trial takes 0.40-0.49 s plus about 0.05 s to save (0.28 s on a quiet one): 5400 x 0.5 s /
-# 2 workers = 22.5 min, and each of the 8 plans 2-4 s in the main process, overlapped with the
-# trials -- within 30 min even under load.
+# Trials: 50 per cell = 5400 trials. A pd trial of the 1.65 s plans takes about 0.3 s on a
+# quiet core (plus ~0.05 s to save it): 5400 x 0.33 s / 2 workers = 15 min, the 8 plans (2-10 s
+# each) made in the main process while the workers simulate -- half the 30 min budget, left as
+# margin for slower machines. Measured here under load (load average ~4 on 2 cores):
+# `--set trials=3` ran 324 trials in 166 s wall with 2 workers (0.51 s per trial; 1.0 s of
+# worker time each), which would make 46 min at 50 trials on a machine that busy.
 name: sensitivity
 gaits: [solo12_trot, solo12_bound]
 planners: [nominal, stochastic]
