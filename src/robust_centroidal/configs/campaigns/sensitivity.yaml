@@ -2,8 +2,8 @@
 #   sweep 0 (both gaits): push sigma 0 / 3.87 / 7.5 / 15 N x simulation friction 0.3 / 0.4 / 0.6
 #     (3.87 N is what the authors' published code draws, N(0, 15 I) N; 15 N the paper's text);
 #   sweep 1 (trot only): step length 0.12 (the shipped trot) / 0.2 / 0.28 m at the paper's
-#     push (15 N) and friction (0.4): longer steps load the trot's friction cones more.
-# A product of all three axes for both gaits would be 72 points (576 cells); this is 15 points,
+#     push (15 N) and friction (0.4) (the 0.12 m trot loads its cones to at most 0.33 of mu).
+# A product of all three axes would be 36 points per gait (288 cells); this is 15 points,
 # 108 cells (12 x 2 gaits x 2 planners x 2 scenarios + 3 x 2 x 2) and 8 plans (the push and
 # friction points share each gait's two plans; the 0.12 m trot plans are those of sweep 0).
 # Trials: 50 per cell = 5400 trials. A pd trial of the 1.65 s plans takes about 0.3 s on a
