@@ -262,7 +262,7 @@ def _strongly_active(result, layout_rows, rel=1e-3):
     [
         ("solo12_trot", 4, {}),
         ("solo12_bound", 2, {}),
-        # the pace's stationary terminal weight makes the first QP infeasible (reported so)
+        # the stage terminal weight here; the shipped (stationary) pace: test_solver_followups
         ("solo12_pace", 2, {"lqr_terminal": "stage"}),
     ],
 )

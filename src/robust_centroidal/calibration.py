@@ -42,7 +42,7 @@ from .stochastic.chance import (
     face_risk,
     friction_backoffs,
 )
-from .stochastic.covariance import lqr_gains, propagate_covariance, stationary_terminal_weight
+from .stochastic.covariance import final_stance_weight, lqr_gains, propagate_covariance
 from .stochastic.params import UncertaintyParams
 
 #: A face counts as violated when ``g . f_local`` exceeds this many newtons: above the QP
@@ -118,17 +118,21 @@ def plan_uncertainty(plan: MotionPlan) -> UncertaintyParams:
 
 
 def feedback_gains(
-    A: np.ndarray, B: np.ndarray, active: np.ndarray, params: UncertaintyParams
+    A: np.ndarray, B: np.ndarray, active: np.ndarray, params: UncertaintyParams, plan: MotionPlan
 ) -> np.ndarray:
     """TV-LQR gains [N, 3 n_f, 9] of the stochastic planner's policy at Jacobians ``A``, ``B``:
     :func:`~robust_centroidal.stochastic.covariance.lqr_gains` with ``params.lqr_weights`` and
-    the terminal weight chosen by ``params.lqr_terminal``."""
+    the terminal weight chosen by ``params.lqr_terminal`` (stationary: of ``plan``'s final
+    stance at rest)."""
     n_f = active.shape[1]
     Q, R = params.lqr_weights(n_f)
     Qf = None
     if params.lqr_terminal == "stationary":
         try:
-            Qf = stationary_terminal_weight(A, B, active, Q, R)
+            Qf = final_stance_weight(
+                plan.X[-1, :3], plan.contact_positions[-1], active[-1], plan.mass, plan.gravity,
+                plan.dt, Q, R,
+            )  # fmt: skip
         except np.linalg.LinAlgError as exc:
             raise ConfigError(
                 f"uncertainty.lqr_terminal: stationary cannot be used here ({exc}); "
@@ -163,7 +167,7 @@ def closed_loop_model(
         gains = "plan"
     else:
         A, B, _ = dynamics.jacobians(plan.X[:-1], v, positions, plan.mass, plan.dt)
-        K = feedback_gains(A, B, active, params)
+        K = feedback_gains(A, B, active, params, plan)
         gains = "lqr"
     sigma_theta = np.broadcast_to(params.sigma_theta, (n_f, 3, 3))
     if sigma_theta.shape != (n_f, 3, 3):

@@ -24,6 +24,7 @@ from .chance import (
 )
 from .covariance import (
     covariance_tangent,
+    final_stance_weight,
     lqr_gains,
     propagate_covariance,
     stationary_terminal_weight,
@@ -48,6 +49,7 @@ __all__ = [
     "covariance_tangent",
     "empirical_friction_violation",
     "face_risk",
+    "final_stance_weight",
     "friction_backoffs",
     "lqr_gains",
     "propagate_covariance",

@@ -124,6 +124,41 @@ def stationary_terminal_weight(
     return 0.5 * (P + P.T)
 
 
+def final_stance_weight(
+    c: np.ndarray,
+    positions: np.ndarray,
+    feet: np.ndarray,
+    mass: float,
+    gravity: np.ndarray,
+    dt: float,
+    Q: np.ndarray,
+    R: np.ndarray | float,
+) -> np.ndarray:
+    """The stationary LQR terminal weight ``P`` [9, 9] of ``lqr_terminal: stationary``: the
+    Riccati solution of the final stance held at rest (:func:`stationary_terminal_weight` of the
+    dynamics (5b) linearized there), so that the gains near the end equal those that keep
+    standing after the plan ends.
+
+    Rest: CoM ``c`` [3], zero momenta, the feet in contact ``feet`` [n_f] (bool) at
+    ``positions`` [n_f, 3] carrying the weight; ``A`` depends on the forces only through their
+    sum, ``-m g``, and ``B`` on the levers ``p_i - c``. Not the linearization at a plan's last
+    interval: plans stop their motion there, with forces far from the weight (the Solo12
+    pace's nominal plan: 2.3 m g vertical and 1.2 m g lateral).
+
+    Raises:
+        numpy.linalg.LinAlgError: no foot in contact, or no stabilizing Riccati solution.
+    """
+    from ..dynamics import jacobians
+
+    feet = np.asarray(feet, dtype=bool)
+    forces = np.zeros((1, feet.size, 3))
+    forces[0, feet] = -mass * np.asarray(gravity, dtype=float) / max(int(feet.sum()), 1)
+    A, B, _ = jacobians(
+        np.concatenate([c, np.zeros(6)])[None], forces.reshape(1, -1), positions[None], mass, dt
+    )
+    return stationary_terminal_weight(A, B, feet[None], Q, R)
+
+
 def closed_loop(A: np.ndarray, B: np.ndarray, K: np.ndarray) -> np.ndarray:
     """Closed-loop state matrices ``A_k + B_k K_k`` [N, 9, 9]."""
     return A + B @ K

@@ -137,11 +137,11 @@ class UncertaintyParams(Section):
             (a QP about ten times as costly to solve; the reference).
         lqr_terminal: terminal weight of the LQR. ``"stage"``: ``Q``, so the gains fade out
             towards the end of the horizon (less future to protect) and with them the force
-            back-offs; ``"stationary"``: the stationary Riccati solution of the final knot's
-            dynamics (:func:`stationary_terminal_weight`), the policy that keeps holding the
-            final stance after the plan ends, so the gains stay at full strength to the end
-            (default; the back-offs then also guard the final deceleration, where the plans
-            load their friction cones most).
+            back-offs; ``"stationary"``: the stationary Riccati solution of the final stance
+            held at rest (:func:`~.covariance.final_stance_weight`), the policy that keeps
+            holding the final stance after the plan ends, so the gains stay at full strength to
+            the end (default; the back-offs then also guard the final deceleration, where the
+            plans load their friction cones most).
         gain_updates: the LQR gains are recomputed at the linearization of each of the first
             ``gain_updates`` accepted SCP iterates and then held: the policy ``u = v + K (x - s)``
             the plan reports is the one its covariance and back-offs were computed with, and

@@ -10,7 +10,9 @@ the frozen QP (``exact_method: adjoint``), or the tangent recursion (18) itself,
 carries as extra variables (``lifted``). Both linearize every back-off exactly (16e-16f).
 
 The gains are recomputed at the first ``gain_updates`` accepted iterates and then held, so the
-plan's policy ``u = v + K (x - s)`` is the one its covariances were computed with.
+plan's policy ``u = v + K (x - s)`` is the one its covariances were computed with; the
+stationary terminal weight is that of the final stance at rest
+(:func:`~.covariance.final_stance_weight`), the same at every iterate.
 :func:`solve_stochastic` runs two phases: a short warm-up with frozen back-offs while the gains
 settle, then, on the problem with fixed gains and a fresh trust region, the exact iterations
 (KKT point of Problem 3) or, for ``backoff_gradient: frozen``, frozen ones to their fixed point.
@@ -46,9 +48,9 @@ from .chance import (
 from .covariance import (
     covariance_tangent,
     covariance_vjp,
+    final_stance_weight,
     lqr_gains,
     propagate_covariance,
-    stationary_terminal_weight,
 )
 from .params import UncertaintyParams
 
@@ -94,6 +96,8 @@ class StochasticLinearizer:
         self.sigma_theta = np.broadcast_to(params.sigma_theta, (self.n_f, 3, 3)).copy()
         self.K = gains  # frozen gains, once set
         self.accepted = 0
+        self._ocp = ocp
+        self._terminal: dict[bytes, np.ndarray] = {}  # stationary weights by final contacts
 
     def on_accept(self, extra: dict[str, np.ndarray]) -> None:
         self.accepted += 1
@@ -103,13 +107,25 @@ class StochasticLinearizer:
     def _gains(self, A: np.ndarray, B: np.ndarray, active: np.ndarray) -> np.ndarray:
         Qf = None
         if self.params.lqr_terminal == "stationary":
-            try:
-                Qf = stationary_terminal_weight(A, B, active, self.Q, self.R)
-            except np.linalg.LinAlgError as exc:
-                raise ConfigError(
-                    f"uncertainty.lqr_terminal: stationary cannot be used here ({exc}); "
-                    "use lqr_terminal: stage"
-                ) from None
+            # the final stance at rest, not the iterate's last interval: the Riccati solution
+            # there at the pace's simple guess (a 34 m g lateral impulse) raised the gains of
+            # the last knots from ~90 to 520 and their friction back-offs to 7-11 N; the
+            # pyramids then needed normal forces eta / mu summing to more than the weight (up
+            # to 2.9 m g) on each of the last ten knots, and the first QP was infeasible
+            key = np.asarray(active[-1], dtype=bool).tobytes()
+            if key not in self._terminal:  # the iterate does not enter it: one per solve
+                ocp = self._ocp
+                try:
+                    self._terminal[key] = final_stance_weight(
+                        ocp.x_final[:3], ocp.positions[-1], active[-1], ocp.mass, ocp.gravity,
+                        ocp.dt, self.Q, self.R,
+                    )  # fmt: skip
+                except np.linalg.LinAlgError as exc:
+                    raise ConfigError(
+                        f"uncertainty.lqr_terminal: stationary cannot be used here ({exc}); "
+                        "use lqr_terminal: stage"
+                    ) from None
+            Qf = self._terminal[key]
         return lqr_gains(A, B, active, self.Q, self.R, Qf)
 
     def __call__(
