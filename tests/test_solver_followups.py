@@ -107,13 +107,15 @@ def _a1_behind_warm_start(n_steps: int, **uncertainty):
 
 
 @pytest.mark.integration
-@pytest.mark.parametrize("n_steps", [2, 4])
+@pytest.mark.parametrize("n_steps", [1, 2, 4])
 def test_a1_trot_behind_the_whole_body_warm_start_converges_to_the_lifted_kkt_point(n_steps):
     """The A1 trot behind its whole-body warm start (4 cycles: as shipped): the first exact
     steps are full steps that the merit rejects for their second-order dynamics defect (penalty
     weight ~1e6); without their correction three rejections left the damping at 6.4 and the SCP
-    stopped at max_iterations (violation -14 % per iteration). Corrected, it converges well
-    inside the shipped budget, to the KKT point of the lifted reference."""
+    stopped at max_iterations (violation -14 % per iteration). On one cycle the first exact
+    steps even predict a merit increase, and their corrections (merit -1.3) pass only against
+    their own model (before: max_iterations). Corrected, it converges well inside the shipped
+    budget, to the KKT point of the lifted reference."""
     ocp, adj, config = _a1_behind_warm_start(n_steps)
     assert adj.converged, adj.message
     assert adj.iterations <= config.scp.max_iterations // 2

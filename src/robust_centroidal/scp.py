@@ -12,15 +12,18 @@ grows after good steps and shrinks (with a heavier trust penalty) after rejected
 rejected step also adds a proximal term (the cost's diagonal Hessian times ``1 + prox``,
 Levenberg-Marquardt style) that shortens the steps in CoM and forces, where exact back-offs are
 nonlinear too. Before a step is rejected, its second-order correction is tried (one more QP at
-the same iterate, see :func:`second_order_correction`) and taken if it passes the same ratio
-test: a full step that the merit rejects only for the dynamics defect it leaves (the penalty
-weight is large, a step's defect is second order) and for the change of the frozen back-offs is
-often the right step (Maratos effect). Without it, on the A1 trot behind its whole-body warm
-start, the first three exact steps were rejected, the damping grew to 6.4, the radius shrank to
-1/8, and the damped steps then moved 1/7 of the way (violation -14 % per iteration) with a
-ratio near 0.5: a damped step's predicted decrease is mostly the removal of the previous damped
-step's defect, of which it removes only a part, so the ratio never reached ``ratio_good`` and the
-damping never relaxed (30 iterations, not converged; corrected: 7). The result
+the same iterate, see :func:`second_order_correction`) and taken if it passes the ratio test
+against its own model: a full step that the merit rejects only for the dynamics defect it
+leaves (the penalty weight is large, a step's defect is second order) and for the change of the
+frozen back-offs is often the right step (Maratos effect). Without it, on the A1 trot behind
+its whole-body warm start, the first three exact steps were rejected, the damping grew to 6.4,
+the radius shrank to 1/8, and the damped steps then moved 1/7 of the way (violation -14 % per
+iteration) with a ratio near 0.5: a damped step's predicted decrease is mostly the removal of
+the previous damped step's defect, of which it removes only a part, so the ratio never reached
+``ratio_good`` and the damping never relaxed (30 iterations, not converged; corrected: 7). An
+adjoint step's own model can even predict a merit increase (it pays cost now for lower
+back-offs that its frozen rows cannot use yet; the A1 trot's first cycle), hence the corrected
+step is judged against the model of its corrected rows. The result
 is ``converged`` only when the returned trajectory's nonlinear defect is below ``defect_tol`` and
 the predicted decrease is below ``cost_tol`` relative to the cost.
 
@@ -249,12 +252,15 @@ def solve_scp(
                 lin_soc, extra_soc = linearizer(ocp, cand_soc)
                 t_lin_c += time.perf_counter() - t0
                 phi_s, c_s, dmax_s, viol_s = merit(cand_soc, lin_soc)
-                ratio_s = (phi - phi_s) / predicted if predicted > 0 else -np.inf
+                # judged by its own model: the corrected rows hold at cand_soc (the original
+                # model, without the back-offs' change, can even predict an increase)
+                pred_s = phi - c_s
+                ratio_s = (phi - phi_s) / pred_s if pred_s > 0 else -np.inf
                 if ratio_s >= settings.ratio_accept:
                     corrected, accepted = True, True
                     cand, lin_c, extra_c, duals = cand_soc, lin_soc, extra_soc, res_soc.z
                     phi_c, c_c, dmax_c, viol_c = phi_s, c_s, dmax_s, viol_s
-                    actual, ratio = phi - phi_s, ratio_s
+                    predicted, actual, ratio = pred_s, phi - phi_s, ratio_s
         step = (predicted, actual, float(ratio), accepted)
         history.append(record(it, (c_c, dmax_c, viol_c, phi_c), step, t_lin, t_asm, res))
         history[-1].second_order = corrected
@@ -315,7 +321,8 @@ def second_order_correction(
     frozen rows take the candidate's ``eta(z + d)``, i.e. the first-order change of the
     back-offs along ``d`` that the frozen and adjoint QPs leave out of their rows (their row
     functions are linear in ``c`` and ``f``). Jacobians, cost and adjoint gradient stay those
-    of ``lin``.
+    of ``lin``. :func:`solve_scp` takes the corrected step when its ratio against the model of
+    this linearization (``phi(z) - cost(z + d')``) passes ``ratio_accept``.
     """
     if lifted:
         return dataclasses.replace(lin, defects=lin.defects + lin_c.defects)
