@@ -28,8 +28,8 @@ from pathlib import Path  # noqa: E402
 from robust_centroidal.config import load_config  # noqa: E402
 from robust_centroidal.pipeline import plan_motion  # noqa: E402
 
-#: uncertainty overrides per gait (the pace's stationary LQR terminal weight is infeasible)
-GAIT_UNCERTAINTY = {"pace": {"lqr_terminal": "stage"}}
+#: uncertainty overrides per gait (none: every shipped gait plans as shipped)
+GAIT_UNCERTAINTY: dict[str, dict] = {}
 
 
 def _with_uncertainty(config, **overrides):
