@@ -2,7 +2,9 @@
 
 * ``pd``: joint PD tracking of the whole-body plan, eq. (19) (:mod:`.pd`), the paper's set-up;
 * ``wbc``: a whole-body inverse-dynamics QP that executes the plan's feedback policy
-  ``u = v + K (x - s)`` (§3.2) with Pinocchio and PIQP (:mod:`.wbc`).
+  ``u = v + K (x - s)`` (§3.2) with Pinocchio and PIQP (:mod:`.wbc`);
+* ``mpc``: the receding-horizon centroidal MPC (nominal or stochastic, :mod:`.mpc`) re-solved
+  every period from the measured state, its policy tracked by ``wbc`` (:mod:`.mpc_controller`).
 
 Pinocchio and the QP solvers are imported when a controller is set up.
 """
@@ -15,18 +17,20 @@ from typing import Any
 from ..errors import ConfigError
 from .base import Controller, ControllerSpec
 from .gains import feedback_gains_for, lqr_policy_gains
+from .mpc_controller import Mpc
 from .pd import JointReference, Pd, joint_reference, pd_torques
 from .reference import FeedbackReference, steps_per_knot
 from .wbc import Wbc, WbcSettings, demand_violation_rate, qp_failures
 
 #: Controller names a trial or a campaign arm may use.
-CONTROLLER_NAMES = ("pd", "wbc")
+CONTROLLER_NAMES = ("pd", "wbc", "mpc")
 
 
 def make_controller(
     name: str, options: Mapping[str, Any] | None = None, *, kp: float, kd: float
 ) -> ControllerSpec:
-    """The controller ``name`` with ``options`` (its settings; ``wbc``: :class:`WbcSettings`).
+    """The controller ``name`` with ``options`` (its settings; ``wbc``: :class:`WbcSettings`;
+    ``mpc``: :class:`~.mpc.MPCOptions` fields and ``wbc:`` settings of its tracking QP).
 
     ``kp``, ``kd`` are the scenario's joint gains of the PD law (19): ``pd``'s gains, and those
     of which ``wbc``'s joint impedance takes a fraction.
@@ -43,6 +47,8 @@ def make_controller(
         return Pd(kp=kp, kd=kd)
     if name == "wbc":
         return Wbc(WbcSettings.from_dict(dict(options or {})), kp=kp, kd=kd)
+    if name == "mpc":
+        return Mpc.from_options(options, kp=kp, kd=kd)
     raise ConfigError(f"controller must be one of {', '.join(CONTROLLER_NAMES)}, got {name!r}")
 
 
@@ -52,6 +58,7 @@ __all__ = [
     "ControllerSpec",
     "FeedbackReference",
     "JointReference",
+    "Mpc",
     "Pd",
     "Wbc",
     "WbcSettings",

@@ -127,6 +127,8 @@ class FeedbackReference:
         gains_source: ``"plan"`` (stored by the stochastic planner) or ``"lqr"`` (computed by
             :func:`robust_centroidal.control.gains.feedback_gains_for`) or ``"none"``.
         uncertainty: the plan's config section ``uncertainty`` (LQR weights), or None.
+        config: the plan's whole planner config (``meta["config"]``, a mapping), or None
+            (an MPC re-plans with its cost weights and constraints).
     """
 
     dt: float
@@ -143,6 +145,7 @@ class FeedbackReference:
     K: np.ndarray | None = None
     gains_source: str = "none"
     uncertainty: Mapping[str, Any] | None = None
+    config: Mapping[str, Any] | None = None
 
     @property
     def n_intervals(self) -> int:
@@ -206,6 +209,7 @@ class FeedbackReference:
             K=K,
             gains_source="plan" if K is not None else "none",
             uncertainty=config.get("uncertainty"),
+            config=dict(config) or None,
         )
         ref.check()
         return ref

@@ -44,6 +44,7 @@ from __future__ import annotations
 
 import dataclasses
 import time
+from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
 from typing import Any
 
@@ -55,6 +56,8 @@ from .reference import FeedbackReference, hold_intervals, interval_index, lerp_k
 
 #: ``qp_status`` values of the step log: solved, failed (the previous torques were applied).
 QP_SOLVED, QP_FAILED = 0, 1
+#: What a tracked policy gives at one step (see :meth:`WbcController.track_policy`).
+PolicyAt = tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray | None]
 
 
 _NONNEG = Number(0.0)
@@ -452,6 +455,18 @@ class WbcController:
         self._x = np.zeros(9)
         self.profile = False
         self.times = np.zeros((n_steps, 3))
+        self.policy: Callable[[int], PolicyAt] | None = None
+
+    def track_policy(self, policy: Callable[[int], PolicyAt] | None) -> None:
+        """Track another policy than the plan's (e.g. a receding-horizon MPC's).
+
+        ``policy(s)`` gives at control step ``s`` the tuple ``(s_ref [9], v [3 n_f], K [3 n_f,
+        9], foot_shift)`` of the force demand ``v + K (x_hat - s_ref)``; ``foot_shift`` [n_f, 2]
+        moves the swing feet's targets horizontally (adapted footholds; blended in as the swing
+        proceeds) in place of the capture-point step adaptation, or is None to keep it. The
+        contact schedule stays the plan's. ``None``: the plan's policy again.
+        """
+        self.policy = policy
 
     # ---------------------------------------------------------------- protocol
 
@@ -572,8 +587,17 @@ class WbcController:
             p.u[r:] = p.tau_max - h[6:]
         return Jc
 
-    def _cost(self, p: _Pattern, s: int, q: np.ndarray, v: np.ndarray, f_des: np.ndarray) -> None:
-        """Fill ``p.H``, ``p.g`` with the weighted tasks of step ``s``."""
+    def _cost(
+        self,
+        p: _Pattern,
+        s: int,
+        q: np.ndarray,
+        v: np.ndarray,
+        f_des: np.ndarray,
+        foot_shift: np.ndarray | None = None,
+    ) -> None:
+        """Fill ``p.H``, ``p.g`` with the weighted tasks of step ``s`` (``foot_shift``: see
+        :meth:`WbcController.track_policy`)."""
         S, tr, nv, n = self.settings, self.tracks, self.nv, p.n
         J, drift, pos, x = self._J, self._drift, self._pos, self._x
         H, g = p.H, p.g
@@ -593,7 +617,9 @@ class WbcController:
         g[6:nv] -= S.posture_weight * a_post
         # swing feet, shifted by the capture-point error as the swing proceeds
         shift = None
-        if p.swing and S.step_adaptation:
+        if p.swing and foot_shift is not None:
+            shift = np.asarray(foot_shift)[p.swing_index]
+        elif p.swing and S.step_adaptation:
             ref = tr.state[s]
             err = x[:2] - ref[:2]
             err += np.sqrt(max(ref[2], 0.0) / self.g) * (x[3:5] - ref[3:5]) / self.mass
@@ -628,14 +654,18 @@ class WbcController:
     def _step(self, s: int, q: np.ndarray, v: np.ndarray, t0: float) -> np.ndarray | None:
         tr, nv = self.tracks, self.nv
         self._model_terms(q, v)
-        f_des = tr.forces[s] + self.K[tr.interval[s]] @ (self._x - tr.state[s])
+        if self.policy is None:
+            state, force, K, foot_shift = tr.state[s], tr.forces[s], self.K[tr.interval[s]], None
+        else:
+            state, force, K, foot_shift = self.policy(s)
+        f_des = force + K @ (self._x - state)
         self.demanded[s] = f_des.reshape(self.n_f, 3) * tr.stance[s][:, None]
         p = self._stance(s)
         if self.profile:
             t1 = time.perf_counter()
             self.times[s, 0] = t1 - t0
         Jc = self._constraints(p, v)
-        self._cost(p, s, q, v, f_des)
+        self._cost(p, s, q, v, f_des, foot_shift)
         status = p.solver.solve(p.H, p.g, p.A, p.b, p.C, p.l, p.u)
         self.last = p
         self.status[s] = status
