@@ -12,6 +12,7 @@ import os
 import sys
 from collections.abc import Sequence
 from pathlib import Path
+from typing import Any
 
 from .errors import RobustCentroidalError
 
@@ -156,8 +157,30 @@ def _add_simulate(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--out", required=True, type=Path, help="trial file to write (.npz)")
     p.add_argument("--video", type=Path, help="also render an offscreen video (.mp4)")
     p.add_argument("--gui", action="store_true", help="watch the trial in the PyBullet GUI")
+    p.add_argument(
+        "--controller",
+        default="pd",
+        help="pd (joint PD, eq. 19), wbc (whole-body QP executing the plan's feedback policy) "
+        "or mpc (receding-horizon centroidal MPC tracked by the whole-body QP); "
+        "default: %(default)s",
+    )
+    p.add_argument(
+        "--mpc-mode",
+        help="nominal or stochastic MPC (with --controller mpc; default: nominal)",
+    )
     _add_set(p, "a scenario field (simulation.<field> or simulation.<scenario>.<field>)")
     p.set_defaults(func=_cmd_simulate)
+
+
+def _simulate_controller(args: argparse.Namespace, scenario: Any) -> Any:
+    """The controller of ``simulate --controller [--mpc-mode]`` (ConfigError if invalid)."""
+    from .control import make_controller
+    from .errors import ConfigError
+
+    if args.mpc_mode is not None and args.controller != "mpc":
+        raise ConfigError(f"--mpc-mode applies to --controller mpc, not {args.controller!r}")
+    options = {"mode": args.mpc_mode} if args.mpc_mode is not None else None
+    return make_controller(args.controller, options, kp=scenario.kp, kd=scenario.kd)
 
 
 def _cmd_simulate(args: argparse.Namespace) -> int:
@@ -177,14 +200,25 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     scenario_for(plan.gait_type, args.scenario)  # an unknown name or gait: a one-line error
     overrides = simulation_with_settings({}, _settings(args))
     scenario = with_overrides(plan.gait_type, args.scenario, overrides, "--set", plan.robot)
-    result = run_trial(plan, scenario, args.seed, video_path=args.video, gui=args.gui)
+    controller = _simulate_controller(args, scenario)
+    result = run_trial(
+        plan, scenario, args.seed, video_path=args.video, gui=args.gui, controller=controller
+    )
     path = save_trial(result, args.out)
     m = result.metrics
     print(
-        f"{args.scenario} trial, seed {args.seed}: {'FELL' if m['fell'] else 'completed'}; "
+        f"{args.scenario} trial, seed {args.seed}, controller {controller.name}: "
+        f"{'FELL' if m['fell'] else 'completed'}; "
         f"slippage {m['slippage']:.4f} m, tracking cost {m['tracking_cost']:.4g}, "
         f"max |f_t|/f_z {m['max_tangential_ratio']:.3f}"
     )
+    if "mpc" in m:
+        st = m["mpc"]
+        print(
+            f"{st['mode']} MPC: {st['solves']} solves, median {st['median_ms']:.1f} ms, "
+            f"p95 {st['p95_ms']:.1f} ms, max {st['max_ms']:.1f} ms, {st['missed_period']} "
+            f"slower than the period, {st['not_converged']} not converged"
+        )
     print(f"wrote {path}")
     if args.video:
         print(f"wrote {args.video}")
