@@ -252,3 +252,24 @@ def test_pd_through_the_protocol_is_eq19_bitwise(stand):
         for key in default.series:
             assert np.array_equal(other.series[key], default.series[key]), key
     assert default.meta()["controller"] == {"name": "pd", "kp": sc.kp, "kd": sc.kd}
+
+
+@pytest.mark.parametrize("terminal", ["stationary", "stage"])
+def test_designed_gains_are_the_stochastic_planners_design(stand, terminal):
+    """A nominal plan gets the gains the planner's closed-loop model (calibration) designs for
+    it: same LQR, weights and terminal rule (the final stance at rest for ``stationary``)."""
+    from robust_centroidal import dynamics
+    from robust_centroidal.calibration import feedback_gains
+    from robust_centroidal.stochastic import UncertaintyParams
+
+    active = stand.contact_active.copy()
+    active[5:25, 0] = active[5:25, 3] = False  # a diagonal swing
+    section = {"lqr_r": [0.05], "lqr_terminal": terminal}
+    meta = {**stand.meta, "config": {**stand.meta["config"], "uncertainty": section}}
+    plan = dataclasses.replace(stand, contact_active=active, meta=meta)
+    N = plan.n_knots
+    A, B, _ = dynamics.jacobians(
+        plan.X[:-1], plan.forces.reshape(N, -1), plan.contact_positions, plan.mass, plan.dt
+    )
+    expected = feedback_gains(A, B, active, UncertaintyParams.from_dict(section), plan)
+    np.testing.assert_allclose(feedback_gains_for(plan), expected, rtol=1e-12, atol=1e-12)

@@ -3,8 +3,9 @@
 A stochastic plan stores the gains its covariances were computed with. A nominal plan has none:
 :func:`feedback_gains_for` designs them along its trajectory with the stochastic planner's own
 LQR (:func:`robust_centroidal.stochastic.lqr_gains`, the weights ``lqr_q``, ``lqr_r`` and the
-terminal weight ``lqr_terminal`` of the plan's ``uncertainty`` section, defaults if absent), so
-that both planners run under the same controller design.
+terminal weight ``lqr_terminal`` of the plan's ``uncertainty`` section, defaults if absent;
+``stationary``: :func:`robust_centroidal.stochastic.final_stance_weight` of the plan's final
+stance at rest), so that both planners run under the same controller design.
 """
 
 from __future__ import annotations
@@ -26,6 +27,7 @@ def lqr_policy_gains(
     mass: float,
     dt: float,
     uncertainty: Mapping[str, Any] | Any | None = None,
+    gravity: np.ndarray | None = None,
 ) -> np.ndarray:
     """TV-LQR gains [N, 3 n_f, 9] along a centroidal trajectory, the stochastic planner's design.
 
@@ -34,12 +36,14 @@ def lqr_policy_gains(
         contact_active: [N, n_f] bool; mass [kg]; dt [s].
         uncertainty: the config section ``uncertainty`` (a mapping) or an ``UncertaintyParams``;
             None for the defaults.
+        gravity: [3] (default the robot model's, (0, 0, -9.81)).
 
     Raises:
         ConfigError: invalid ``uncertainty`` section, or a stationary terminal weight that
             cannot be computed (no foot in contact at the end).
     """
-    from ..stochastic import UncertaintyParams, lqr_gains, stationary_terminal_weight
+    from ..robot import GRAVITY
+    from ..stochastic import UncertaintyParams, final_stance_weight, lqr_gains
 
     params = (
         uncertainty
@@ -52,8 +56,11 @@ def lqr_policy_gains(
     Q, R = params.lqr_weights(n_f)
     Qf = None
     if params.lqr_terminal == "stationary":
+        g = GRAVITY if gravity is None else np.asarray(gravity, dtype=float)
         try:
-            Qf = stationary_terminal_weight(A, B, contact_active, Q, R)
+            Qf = final_stance_weight(
+                X[-1, :3], contact_positions[-1], contact_active[-1], mass, g, dt, Q, R
+            )
         except np.linalg.LinAlgError as exc:
             raise ConfigError(
                 f"uncertainty.lqr_terminal: stationary cannot be used here ({exc}); "

@@ -129,6 +129,7 @@ class FeedbackReference:
         uncertainty: the plan's config section ``uncertainty`` (LQR weights), or None.
         config: the plan's whole planner config (``meta["config"]``, a mapping), or None
             (an MPC re-plans with its cost weights and constraints).
+        gravity: [3] the plan's gravity, or None (the robot model's).
     """
 
     dt: float
@@ -146,6 +147,7 @@ class FeedbackReference:
     gains_source: str = "none"
     uncertainty: Mapping[str, Any] | None = None
     config: Mapping[str, Any] | None = None
+    gravity: np.ndarray | None = None
 
     @property
     def n_intervals(self) -> int:
@@ -210,6 +212,7 @@ class FeedbackReference:
             gains_source="plan" if K is not None else "none",
             uncertainty=config.get("uncertainty"),
             config=dict(config) or None,
+            gravity=_array(plan, "gravity"),
         )
         ref.check()
         return ref
@@ -272,5 +275,6 @@ class FeedbackReference:
             m,
             self.dt,
             self.uncertainty,
+            self.gravity,
         )
         return replace(self, K=K, gains_source="lqr")
