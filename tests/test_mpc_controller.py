@@ -21,11 +21,25 @@ SHORT_GAIT = {"n_steps": 1, "step_knots": 5, "support_knots": 15}
 #: Solve-time fields of the statistics: wall times, the only part of a trial that depends on
 #: the machine.
 WALL_TIME_FIELDS = ("median_ms", "p95_ms", "max_ms", "missed_period")
+#: A paper-scenario push (flat 1.65 s trot, sigma = 15 N: 31 N for 0.2 s from t = 1.09 s) that
+#: fells pd (and wbc) and that nominal and stochastic MPC survive; found by running seeds 0-24
+#: through pd: it fell on 18, 23 and 24, MPC (both modes) survived all three, wbc 23 and 24.
+PD_FALL_SEED = 18
 
 
 @pytest.fixture(scope="module")
 def robot():
     return load_robot("solo12")
+
+
+@pytest.fixture(scope="module")
+def trot():
+    """The nominal whole-body 1.65 s trot of the paper."""
+    from robust_centroidal.pipeline import plan_motion
+
+    outcome = plan_motion(load_config("solo12_trot"), "nominal", whole_body=True)
+    assert outcome.converged
+    return outcome.plan
 
 
 @pytest.fixture(scope="module")
@@ -166,3 +180,15 @@ def test_nominal_mpc_tracks_the_planned_com_about_as_well_as_wbc(short_trot):
     assert not wbc.fell and not mpc.fell
     assert _com_rms(mpc) < 5e-3
     assert _com_rms(mpc) < 1.5 * _com_rms(wbc)
+
+
+def test_a_push_that_fells_pd_is_survived_by_mpc(trot):
+    sc = scenario_for("trot", "flat")
+    pd = run_trial(trot, sc, seed=PD_FALL_SEED)
+    assert pd.fell and np.hypot(*pd.push.force[:2]) > 30.0
+    for mode in ("nominal", "stochastic"):
+        mpc = run_trial(trot, sc, seed=PD_FALL_SEED, controller=_mpc(sc, mode=mode))
+        assert mpc.push == pd.push
+        assert not mpc.fell, mode
+        stats = mpc.metrics["mpc"]
+        assert stats["solves"] == math.ceil(1650 / 20) and stats["errors"] == 0, mode
