@@ -8,8 +8,14 @@ process, less disturbed by other load), iterations, statuses, the per-solve spli
 and the loop's wall time. The targets of the 0.5 s horizon are printed with the ratio measured /
 target.
 
+Then the closed loop in PyBullet (``run_trial``, the paper's flat trot scenario with its push):
+wall and CPU time per 1.65 s trial for ``pd``, ``wbc`` and ``mpc`` (nominal MPC on the nominal
+whole-body plan, stochastic MPC on the stochastic one), with the MPC's solve statistics and the
+trial's time outside the solves (simulator and whole-body QP).
+
     python benchmarks/mpc.py [--horizons 0.3 0.5 1.0] [--gaits trot bound] [--push 0.6]
                              [--modes nominal stochastic stochastic-exact] [--budget N]
+                             [--trials 2] [--seed 0]     (--trials 0: no closed-loop trials)
 """
 
 from __future__ import annotations
@@ -85,6 +91,58 @@ def run(gait: str, mode: str, horizon: float, push: float, budget: int | None, p
     }
 
 
+def closed_loop_trials(repeats: int, seed: int) -> None:
+    """Wall and CPU time per PyBullet trial of the whole-body trot for pd, wbc and mpc."""
+    from robust_centroidal.control import make_controller
+    from robust_centroidal.sim import run_trial, scenario_for
+
+    config = load_config("solo12_trot")
+    plans = {m: plan_motion(config, mode=m, whole_body=True).plan for m in MODES_PLANNED}
+    sc = scenario_for("trot", "flat")
+    arms = [
+        ("pd", "nominal", None, None),
+        ("wbc", "nominal", "wbc", None),
+        ("mpc nominal", "nominal", "mpc", {"mode": "nominal"}),
+        ("mpc stochastic", "stochastic", "mpc", {"mode": "stochastic"}),
+    ]
+    print(
+        f"\nclosed loop in PyBullet: {plans['nominal'].duration:.2f} s trot, flat, seed {seed}, "
+        f"{repeats} timed trial(s) per arm after a warm-up (wall / CPU seconds per trial)"
+    )
+    print(
+        f"{'arm':15} {'plan':10} {'wall_s':>6} {'cpu_s':>6} {'solves':>6} {'med_ms':>6} "
+        f"{'p95_ms':>6} {'max_ms':>6} {'miss':>4} {'solve_s':>7} {'rest_s':>6} {'fell':>4}"
+    )
+    for label, planner, name, options in arms:
+        plan = plans[planner]
+        spec = None if name is None else make_controller(name, options, kp=sc.kp, kd=sc.kd)
+        run_trial(plan, sc, seed, controller=spec)  # warm-up: imports, caches
+        walls, cpus = [], []
+        for _ in range(repeats):
+            t0, c0 = time.perf_counter(), time.process_time()
+            res = run_trial(plan, sc, seed, controller=spec)
+            walls.append(time.perf_counter() - t0)
+            cpus.append(time.process_time() - c0)
+        wall, cpu = float(np.median(walls)), float(np.median(cpus))
+        st = res.metrics.get("mpc")
+        line = f"{label:15} {planner:10} {wall:6.2f} {cpu:6.2f} "
+        if st is None:
+            line += f"{'-':>6} {'-':>6} {'-':>6} {'-':>6} {'-':>4} {'-':>7} {'-':>6} "
+        else:
+            # the solves' total wall time is not stored; median x solves approximates it
+            solve_s = st["median_ms"] * st["solves"] / 1e3
+            line += (
+                f"{st['solves']:6d} {st['median_ms']:6.1f} {st['p95_ms']:6.1f} "
+                f"{st['max_ms']:6.1f} {st['missed_period']:4d} {solve_s:7.2f} "
+                f"{wall - solve_s:6.2f} "
+            )
+        print(line + f"{int(res.fell):4d}", flush=True)
+
+
+#: The planners of the closed-loop trials' plans.
+MODES_PLANNED = ("nominal", "stochastic")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--horizons", type=float, nargs="+", default=[0.3, 0.5, 1.0])
@@ -92,6 +150,8 @@ def main() -> None:
     ap.add_argument("--modes", nargs="+", default=["nominal", "stochastic", "stochastic-exact"])
     ap.add_argument("--push", type=float, default=0.6, help="lateral momentum jump, kg m/s")
     ap.add_argument("--budget", type=int, default=None, help="SCP iterations per solve")
+    ap.add_argument("--trials", type=int, default=2, help="timed PyBullet trials per arm")
+    ap.add_argument("--seed", type=int, default=0, help="seed of the PyBullet trials")
     args = ap.parse_args()
     plans: dict = {}
     head = (
@@ -124,6 +184,8 @@ def main() -> None:
             f"(cpu {r['cpu_median_ms'] / med:4.2f})  p95 {r['p95_ms'] / p95:4.2f} "
             f"(cpu {r['cpu_p95_ms'] / p95:4.2f})"
         )
+    if args.trials > 0:
+        closed_loop_trials(args.trials, args.seed)
 
 
 if __name__ == "__main__":
