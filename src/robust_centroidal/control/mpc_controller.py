@@ -97,6 +97,7 @@ class _PlanView:
         self.X, self.forces, self.dt, self.mu = ref.X, ref.forces, ref.dt, ref.mu
         self.contact_active, self.contact_positions = ref.contact_active, ref.contact_positions
         self.mass = ref.mass if np.isfinite(ref.mass) else None
+        self.gravity = getattr(ref, "gravity", None)
         self.feet = ref.feet or None
         self.uncertainty = ref.uncertainty
         self.meta = {"config": dict(ref.config)} if ref.config else {}
