@@ -192,3 +192,30 @@ def test_a_push_that_fells_pd_is_survived_by_mpc(trot):
         assert not mpc.fell, mode
         stats = mpc.metrics["mpc"]
         assert stats["solves"] == math.ceil(1650 / 20) and stats["errors"] == 0, mode
+
+
+def test_simulate_cli_runs_the_mpc_and_writes_its_statistics(short_trot, tmp_path, capsys):
+    import json
+
+    from robust_centroidal.cli import main
+    from robust_centroidal.io import save_plan
+
+    plan = save_plan(short_trot, tmp_path / "wb.npz")
+    out = tmp_path / "t.npz"
+    args = ["simulate", str(plan), "--scenario", "flat", "--seed", "1", "--out", str(out)]
+    assert main([*args, "--controller", "mpc", "--mpc-mode", "stochastic"]) == 0
+    assert "stochastic MPC: 28 solves" in capsys.readouterr().out
+    with np.load(out) as f:
+        meta = json.loads(str(f["meta"]))
+    assert meta["controller"]["name"] == "mpc" and meta["controller"]["mode"] == "stochastic"
+    assert meta["metrics"]["mpc"]["solves"] == 28
+    for bad, field in (
+        (["--controller", "mpc", "--mpc-mode", "robust"], "mpc.mode"),
+        (["--controller", "wbc", "--mpc-mode", "nominal"], "--mpc-mode"),
+        (["--controller", "lqr"], "controller"),
+    ):
+        out.unlink(missing_ok=True)
+        assert main([*args, *bad]) == 2
+        err = capsys.readouterr().err.strip()
+        assert field in err and "\n" not in err
+        assert not out.exists()
