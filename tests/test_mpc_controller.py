@@ -219,3 +219,32 @@ def test_simulate_cli_runs_the_mpc_and_writes_its_statistics(short_trot, tmp_pat
         err = capsys.readouterr().err.strip()
         assert field in err and "\n" not in err
         assert not out.exists()
+
+
+def test_adapted_footholds_reach_the_swing_targets(robot, short_trot):
+    """With ``footholds: adapt`` the wbc's swing feet aim at the MPC's moved touch-downs: the
+    shift it gets is the solution's contact positions minus the plan's, the capture-point
+    offset of the measured velocity error, on the feet in swing."""
+    from robust_centroidal.control.mpc_problem import capture_point_offset
+
+    sc = scenario_for("trot", "flat")
+    ref = FeedbackReference.from_plan(short_trot)
+    ctrl = _mpc(sc, footholds="adapt").setup(ref, robot, sc.sim_dt, 300)
+    k = 16  # two feet in swing
+    swing = ~ref.contact_active[k]
+    assert swing.sum() == 2
+    q, v = short_trot.q[k].copy(), short_trot.v[k].copy()
+    v[1] += 0.4  # lateral base velocity (the base is level: local ~ world)
+    ctrl.torques(10 * k, q, v)
+    sol = ctrl.solutions[-1][1]
+    shift = ctrl._policy(10 * k)[3]
+    np.testing.assert_allclose(
+        shift, sol.positions[0, :, :2] - ref.contact_positions[k, :, :2], atol=1e-12
+    )
+    x_hat = centroidal_states(robot.model, q, v)[0]
+    m, g = ctrl.mpc.reference.mass, float(ctrl.mpc.reference.gravity[2])
+    for i in np.flatnonzero(swing):
+        height = x_hat[2] - ref.contact_positions[k, i, 2]
+        want = capture_point_offset(x_hat[3:6] / m, ref.X[k, 3:6] / m, height, g, 1.0, 0.1)
+        np.testing.assert_allclose(shift[i], want, atol=1e-12)
+        assert abs(shift[i, 1]) > 0.02
