@@ -16,3 +16,19 @@ def solo12():
 @pytest.fixture(scope="session")
 def trot_config():
     return load_config("solo12_trot")
+
+
+@pytest.fixture(scope="module")
+def wb_plan(trot_config):
+    """Stochastic whole-body trot plan (1.65 s, 165 intervals)."""
+    from robust_centroidal.pipeline import plan_motion
+
+    return plan_motion(trot_config, mode="stochastic", whole_body=True).plan
+
+
+@pytest.fixture(scope="module")
+def trial_result(wb_plan):
+    """Trial of ``wb_plan`` in the debris scenario, seed 3."""
+    from robust_centroidal.sim import run_trial, scenario_for
+
+    return run_trial(wb_plan, scenario_for(wb_plan.gait_type, "debris"), seed=3)

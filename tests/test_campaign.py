@@ -20,6 +20,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from helpers import SHORT_GAIT, TRIALS_TABLE_V1, old_database, short_planners
 from robust_centroidal.campaign import (
     METRIC_NAMES,
     NULLABLE_METRICS,
@@ -39,9 +40,6 @@ from robust_centroidal.errors import ConfigError
 
 pytestmark = pytest.mark.integration
 
-#: A 55-knot trot (0.55 s): short trials. (With 5 support knots instead of 15 the stochastic
-#: SCP is infeasible: its back-offs leave no room on so short a horizon.)
-SHORT_GAIT = {"gait": {"n_steps": 1, "step_knots": 5, "support_knots": 15}}
 PLANNER_NAME = "default"
 PLANNER = default_planner
 
@@ -51,10 +49,7 @@ def tiny_spec(name: str = "tiny", trials: int = 2, **extra: object) -> dict:
     spec = {
         "name": name,
         "gaits": ["solo12_trot"],
-        "planners": [
-            {"name": "nominal", "mode": "nominal", "overrides": SHORT_GAIT},
-            {"name": "stochastic", "mode": "stochastic", "overrides": SHORT_GAIT},
-        ],
+        "planners": short_planners(),
         "scenarios": ["flat"],
         "trials": trials,
         "seed": 7,
@@ -361,31 +356,19 @@ def test_errors_are_recorded_and_the_campaign_finishes(tmp_path):
 def test_store_adds_metric_columns_to_an_older_database(tmp_path):
     """A database written before a metric column existed gets it, NULL in its old rows."""
     db = tmp_path / "old.sqlite"
-    con = sqlite3.connect(db)
-    con.executescript(_OLD_TRIALS_TABLE)
-    con.execute(
+    old_database(
+        db,
+        TRIALS_TABLE_V1,
         "INSERT INTO trials (campaign, gait, planner, scenario, trial, seed, status, slippage, "
         "version, config_hash, created) VALUES ('c', 'g', 'p', 'flat', 0, 1, 'ok', 0.5, 'v', "
-        "'h', 'now')"
+        "'h', 'now')",
     )
-    con.commit()
-    con.close()
     with CampaignStore(db) as store:
         rows = store.trials()
         assert len(rows) == 1 and rows[0]["slippage"] == 0.5
         assert rows[0]["slippage_outside_push"] is None
         cols = {r["name"] for r in store.conn.execute("PRAGMA table_info(trials)")}
         assert set(METRIC_NAMES) <= cols
-
-
-_OLD_TRIALS_TABLE = """
-CREATE TABLE trials (
-    id INTEGER PRIMARY KEY, campaign TEXT NOT NULL, gait TEXT NOT NULL, planner TEXT NOT NULL,
-    scenario TEXT NOT NULL, trial INTEGER NOT NULL, seed INTEGER NOT NULL,
-    status TEXT NOT NULL, error TEXT, fell INTEGER, slippage REAL, metrics TEXT,
-    runtime_s REAL, version TEXT NOT NULL, config_hash TEXT NOT NULL, series_path TEXT,
-    created TEXT NOT NULL, UNIQUE (campaign, gait, planner, scenario, trial));
-"""
 
 
 def test_resume_plans_again_when_a_stored_plan_file_is_damaged(tmp_path):
@@ -410,15 +393,13 @@ def test_store_migrates_an_older_database_to_the_controller_axis(tmp_path):
     from robust_centroidal.campaign.store import TrialRow, series_relpath
 
     db = tmp_path / "old.sqlite"
-    con = sqlite3.connect(db)
-    con.executescript(_OLD_TRIALS_TABLE)
-    con.execute(
+    old_database(
+        db,
+        TRIALS_TABLE_V1,
         "INSERT INTO trials (id, campaign, gait, planner, scenario, trial, seed, status, "
         "slippage, version, config_hash, created) VALUES (7, 'c', 'g', 'p', 'flat', 0, 1, 'ok', "
-        "0.5, 'v', 'h', 'now')"
+        "0.5, 'v', 'h', 'now')",
     )
-    con.commit()
-    con.close()
     with CampaignStore(db) as store:
         (row,) = store.trials()
         assert (row["id"], row["controller"], row["slippage"]) == (7, "pd", 0.5)

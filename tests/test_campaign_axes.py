@@ -8,6 +8,7 @@ import sqlite3
 import numpy as np
 import pytest
 
+from helpers import TRIALS_TABLE_V1, old_database, short_planners
 from robust_centroidal.campaign import (
     CampaignStore,
     campaign_status,
@@ -20,17 +21,12 @@ from robust_centroidal.campaign.runner import plan_work
 from robust_centroidal.campaign.store import TrialRow
 from robust_centroidal.errors import ConfigError
 
-SHORT_GAIT = {"gait": {"n_steps": 1, "step_knots": 5, "support_knots": 15}}
-
 
 def axes_spec(name: str = "axes", **extra: object) -> dict:
     spec = {
         "name": name,
         "gaits": ["solo12_trot"],
-        "planners": [
-            {"name": "nominal", "mode": "nominal", "overrides": SHORT_GAIT},
-            {"name": "stochastic", "mode": "stochastic", "overrides": SHORT_GAIT},
-        ],
+        "planners": short_planners(),
         "controllers": [
             "pd",
             {"name": "wbc_soft", "controller": "wbc", "options": {"force_weight": 0.5}},
@@ -159,15 +155,6 @@ def test_shipped_closed_loop_spec():
 # store
 # ------------------------------------------------------------------------------------------
 
-#: The trials table before the controller axis (no controller, no point).
-_TABLE_V1 = """
-CREATE TABLE trials (
-    id INTEGER PRIMARY KEY, campaign TEXT NOT NULL, gait TEXT NOT NULL, planner TEXT NOT NULL,
-    scenario TEXT NOT NULL, trial INTEGER NOT NULL, seed INTEGER NOT NULL,
-    status TEXT NOT NULL, error TEXT, fell INTEGER, slippage REAL, metrics TEXT,
-    runtime_s REAL, version TEXT NOT NULL, config_hash TEXT NOT NULL, series_path TEXT,
-    created TEXT NOT NULL, UNIQUE (campaign, gait, planner, scenario, trial));
-"""
 #: The trials table with the controller axis but before sweeps and the controller metrics.
 _TABLE_V2 = """
 CREATE TABLE trials (
@@ -181,18 +168,14 @@ CREATE TABLE trials (
 
 
 def _old_db(path, table, controller):
-    con = sqlite3.connect(path)
-    con.executescript(table)
     cols = "id, campaign, gait, planner, scenario, trial, seed, status, slippage, version, "
     cols += "config_hash, created" + (", controller" if controller else "")
     values = "9, 'c', 'g', 'p', 'flat', 0, 1, 'ok', 0.5, 'v', 'h', 'now'"
     values += ", 'wbc'" if controller else ""
-    con.execute(f"INSERT INTO trials ({cols}) VALUES ({values})")
-    con.commit()
-    con.close()
+    old_database(path, table, f"INSERT INTO trials ({cols}) VALUES ({values})")
 
 
-@pytest.mark.parametrize(("table", "controller"), [(_TABLE_V1, None), (_TABLE_V2, "wbc")])
+@pytest.mark.parametrize(("table", "controller"), [(TRIALS_TABLE_V1, None), (_TABLE_V2, "wbc")])
 def test_store_migrates_older_databases_to_points_and_controller_metrics(
     tmp_path, table, controller
 ):

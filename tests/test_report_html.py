@@ -22,6 +22,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from helpers import short_planners
 from robust_centroidal.campaign import CampaignStore, run_campaign, synthetic_planner
 from robust_centroidal.campaign.store import TrialRow
 from robust_centroidal.cli import main
@@ -36,14 +37,10 @@ from robust_centroidal.report.html import inline_svg
 from robust_centroidal.report.markdown import fmt
 from test_viewer_browser import browser  # noqa: F401 (the browser fixture)
 
-SHORT_GAIT = {"gait": {"n_steps": 1, "step_knots": 5, "support_knots": 15}}
 SPEC = {
     "name": "html_test",
     "gaits": ["solo12_trot"],
-    "planners": [
-        {"name": "nominal", "mode": "nominal", "overrides": SHORT_GAIT},
-        {"name": "stochastic", "mode": "stochastic", "overrides": SHORT_GAIT},
-    ],
+    "planners": short_planners(),
     "scenarios": ["flat", "debris"],
     "trials": 4,
     "seed": 5,

@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 from scipy import stats
 
+from helpers import short_planners
 from robust_centroidal.errors import ConfigError
 from robust_centroidal.sim.disturbance import draw_push, trial_streams
 from robust_centroidal.sim.scenario import ScenarioConfig
@@ -53,18 +54,13 @@ def test_push_axes_are_validated_and_normalized():
 # dotted paths and spec validation
 # ------------------------------------------------------------------------------------------
 
-SHORT_GAIT = {"gait": {"n_steps": 1, "step_knots": 5, "support_knots": 15}}
-
 
 def sweep_spec(name: str = "sweep", trials: int = 2, **extra: object) -> dict:
     """One short trot, nominal and stochastic, two pd arms, flat and debris, six sweep points."""
     spec = {
         "name": name,
         "gaits": ["solo12_trot"],
-        "planners": [
-            {"name": "nominal", "mode": "nominal", "overrides": SHORT_GAIT},
-            {"name": "stochastic", "mode": "stochastic", "overrides": SHORT_GAIT},
-        ],
+        "planners": short_planners(),
         "controllers": ["pd", {"name": "pd2", "controller": "pd"}],
         "scenarios": ["flat", "debris"],
         "sweep": [

@@ -20,7 +20,7 @@ from robust_centroidal.errors import ConfigError, PlanFileError
 from robust_centroidal.io import save_plan
 from robust_centroidal.pipeline import plan_motion
 from robust_centroidal.problem import friction_faces
-from robust_centroidal.sim import run_trial, save_trial, scenario_for
+from robust_centroidal.sim import save_trial
 from robust_centroidal.viewer import (
     SceneOptions,
     TrialData,
@@ -46,17 +46,6 @@ from robust_centroidal.viewer.scene import PUSH_LIFT
 from robust_centroidal.viewer.sources import trial_from_mapping
 
 pytestmark = pytest.mark.integration
-
-
-@pytest.fixture(scope="module")
-def wb_plan(trot_config):
-    """Stochastic whole-body trot plan (1.65 s, 165 intervals)."""
-    return plan_motion(trot_config, mode="stochastic", whole_body=True).plan
-
-
-@pytest.fixture(scope="module")
-def trial_result(wb_plan):
-    return run_trial(wb_plan, scenario_for(wb_plan.gait_type, "debris"), seed=3)
 
 
 @pytest.fixture(scope="module")

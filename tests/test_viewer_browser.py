@@ -17,8 +17,6 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from robust_centroidal.pipeline import plan_motion
-from robust_centroidal.sim import run_trial, scenario_for
 from robust_centroidal.viewer import (
     build_plan_scene,
     build_trial_scene,
@@ -69,16 +67,6 @@ def figures(tmp_path_factory) -> Path:
     path = Path(folder) if folder else tmp_path_factory.mktemp("figures")
     path.mkdir(parents=True, exist_ok=True)
     return path
-
-
-@pytest.fixture(scope="module")
-def wb_plan(trot_config):
-    return plan_motion(trot_config, mode="stochastic", whole_body=True).plan
-
-
-@pytest.fixture(scope="module")
-def trial_result(wb_plan):
-    return run_trial(wb_plan, scenario_for(wb_plan.gait_type, "debris"), seed=3)
 
 
 class Page:

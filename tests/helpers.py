@@ -1,0 +1,38 @@
+"""Helpers shared by the test modules: short campaign specs and older database layouts."""
+
+from __future__ import annotations
+
+import sqlite3
+from pathlib import Path
+
+#: A 55-knot trot (0.55 s): short trials. (With 5 support knots instead of 15 the stochastic
+#: SCP is infeasible: its back-offs leave no room on so short a horizon.)
+SHORT_GAIT = {"gait": {"n_steps": 1, "step_knots": 5, "support_knots": 15}}
+
+
+def short_planners() -> list[dict]:
+    """The nominal and stochastic planner entries of a campaign spec on the short trot."""
+    return [
+        {"name": "nominal", "mode": "nominal", "overrides": SHORT_GAIT},
+        {"name": "stochastic", "mode": "stochastic", "overrides": SHORT_GAIT},
+    ]
+
+
+#: The trials table before the controller axis (no controller, no point, no other metrics).
+TRIALS_TABLE_V1 = """
+CREATE TABLE trials (
+    id INTEGER PRIMARY KEY, campaign TEXT NOT NULL, gait TEXT NOT NULL, planner TEXT NOT NULL,
+    scenario TEXT NOT NULL, trial INTEGER NOT NULL, seed INTEGER NOT NULL,
+    status TEXT NOT NULL, error TEXT, fell INTEGER, slippage REAL, metrics TEXT,
+    runtime_s REAL, version TEXT NOT NULL, config_hash TEXT NOT NULL, series_path TEXT,
+    created TEXT NOT NULL, UNIQUE (campaign, gait, planner, scenario, trial));
+"""
+
+
+def old_database(path: Path, table: str, insert: str) -> None:
+    """Write an SQLite database at ``path`` from ``table`` (a CREATE script) and one INSERT."""
+    con = sqlite3.connect(path)
+    con.executescript(table)
+    con.execute(insert)
+    con.commit()
+    con.close()
