@@ -256,20 +256,45 @@ def test_pd_through_the_protocol_is_eq19_bitwise(stand):
 
 @pytest.mark.parametrize("terminal", ["stationary", "stage"])
 def test_designed_gains_are_the_stochastic_planners_design(stand, terminal):
-    """A nominal plan gets the gains the planner's closed-loop model (calibration) designs for
-    it: same LQR, weights and terminal rule (the final stance at rest for ``stationary``)."""
+    """A nominal plan gets from the controllers exactly the gains of the calibration's
+    closed-loop model (one design, :func:`policy_gains_for_plan`), and they are the planner's
+    LQR written out here: its weights and terminal rule, for ``stationary`` the final stance at
+    rest, not the plan's last interval (whose forces are off the weight here)."""
+    from robust_centroidal import calibration as cb
     from robust_centroidal import dynamics
-    from robust_centroidal.calibration import feedback_gains
-    from robust_centroidal.stochastic import UncertaintyParams
+    from robust_centroidal.stochastic import (
+        UncertaintyParams,
+        final_stance_weight,
+        lqr_gains,
+        policy_gains_for_plan,
+        stationary_terminal_weight,
+    )
 
     active = stand.contact_active.copy()
     active[5:25, 0] = active[5:25, 3] = False  # a diagonal swing
+    forces = stand.forces.copy()
+    forces[-1] *= 1.6  # the plan stops its motion on the last interval
     section = {"lqr_r": [0.05], "lqr_terminal": terminal}
     meta = {**stand.meta, "config": {**stand.meta["config"], "uncertainty": section}}
-    plan = dataclasses.replace(stand, contact_active=active, meta=meta)
-    N = plan.n_knots
+    plan = dataclasses.replace(stand, contact_active=active, forces=forces, meta=meta)
+    params = UncertaintyParams.from_dict(section)
+    K = feedback_gains_for(plan)
+    model = cb.closed_loop_model(plan)
+    assert model.gains == "lqr"
+    np.testing.assert_array_equal(K, model.K)
+    np.testing.assert_array_equal(K, policy_gains_for_plan(plan, params))
+
+    N, n_f = plan.forces.shape[:2]
     A, B, _ = dynamics.jacobians(
-        plan.X[:-1], plan.forces.reshape(N, -1), plan.contact_positions, plan.mass, plan.dt
+        plan.X[:-1], forces.reshape(N, -1), plan.contact_positions, plan.mass, plan.dt
     )
-    expected = feedback_gains(A, B, active, UncertaintyParams.from_dict(section), plan)
-    np.testing.assert_allclose(feedback_gains_for(plan), expected, rtol=1e-12, atol=1e-12)
+    Q, R = params.lqr_weights(n_f)
+    Qf = None
+    if terminal == "stationary":
+        Qf = final_stance_weight(
+            plan.X[-1, :3], plan.contact_positions[-1], active[-1], plan.mass, plan.gravity,
+            plan.dt, Q, R,
+        )  # fmt: skip
+        last = lqr_gains(A, B, active, Q, R, stationary_terminal_weight(A, B, active, Q, R))
+        assert np.abs(K[-1] - last[-1]).max() > 1e-3 * np.abs(K[-1]).max()
+    np.testing.assert_allclose(K, lqr_gains(A, B, active, Q, R, Qf), rtol=1e-12, atol=1e-12)

@@ -245,6 +245,33 @@ def test_stationary_terminal_without_final_contact_is_a_config_error(trot_config
         lin._gains(A, B, flight)
 
 
+@pytest.mark.parametrize(
+    ("name", "terminal"), [("solo12_trot", "stationary"), ("solo12_bound", "stage")]
+)
+def test_stored_gains_are_the_policy_design_on_the_plans_trajectory(name, terminal):
+    """The gains a stochastic plan stores are :func:`policy_gains_for_plan` on its trajectory,
+    the one design of the planner, the calibration and the controllers. The solver holds its
+    gains after ``gain_updates`` accepted iterates, so a converged plan's gains are those of an
+    earlier iterate (5e-5 relative off on the trot); here the solve stops after the warm-up
+    with the gains never held, so its last linearization designed them on the plan's
+    trajectory."""
+    from robust_centroidal.stochastic import policy_gains_for_plan
+    from robust_centroidal.stochastic.solver import WARMUP_MAX_ITERATIONS
+
+    config = _with_uncertainty(load_config(name), lqr_terminal=terminal, gain_updates=1000)
+    scp = dataclasses.replace(config.scp, max_iterations=WARMUP_MAX_ITERATIONS)
+    out = plan_motion(dataclasses.replace(config, scp=scp), "stochastic")
+    assert "warm-up" in out.scp.message  # no phase with held gains ran
+    assert any(record.accepted for record in out.scp.history)  # not the guess's gains
+    plan = out.plan
+    params = UncertaintyParams.from_dict(plan.meta["config"]["uncertainty"])
+    assert params.lqr_terminal == terminal
+    expected = policy_gains_for_plan(plan, params)
+    K = plan.stochastic["feedback_gains"]
+    assert K.shape == expected.shape
+    assert np.abs(K - expected).max() <= 1e-9 * np.abs(expected).max()
+
+
 def _short(config, n_steps, **uncertainty):
     """The config with fewer gait cycles and changed uncertainty settings."""
     gait = dataclasses.replace(config.gait, n_steps=n_steps)

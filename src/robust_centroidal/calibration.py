@@ -17,9 +17,11 @@ the joint event, which the planner splits by Boole's inequality into ``risk / 5`
 the plan's own mu (not backed off); and the linearized covariance against the sample covariance.
 
 Plans without gains (nominal plans) are checked under the policy the stochastic planner would
-use: TV-LQR gains on the plan's trajectory with the weights and terminal weight of the plan's
-``uncertainty`` config section (its defaults if absent). Contact frames are not stored in plan
-files; the shipped gaits plan on flat ground, so the frames are the identity unless given.
+use: its TV-LQR design on the plan's trajectory
+(:func:`~robust_centroidal.stochastic.policy.policy_gains_for_plan`, with the weights and
+terminal weight of the plan's ``uncertainty`` config section, its defaults if absent). Contact
+frames are not stored in plan files; the shipped gaits plan on flat ground, so the frames are
+the identity unless given.
 """
 
 from __future__ import annotations
@@ -42,8 +44,9 @@ from .stochastic.chance import (
     face_risk,
     friction_backoffs,
 )
-from .stochastic.covariance import final_stance_weight, lqr_gains, propagate_covariance
+from .stochastic.covariance import propagate_covariance
 from .stochastic.params import UncertaintyParams
+from .stochastic.policy import policy_gains_for_plan
 
 #: A face counts as violated when ``g . f_local`` exceeds this many newtons: above the QP
 #: tolerance, so a deterministic force on its boundary (knot 0, where Sigma_0 = 0) is satisfied.
@@ -117,30 +120,6 @@ def plan_uncertainty(plan: MotionPlan) -> UncertaintyParams:
     return UncertaintyParams.from_dict(section)
 
 
-def feedback_gains(
-    A: np.ndarray, B: np.ndarray, active: np.ndarray, params: UncertaintyParams, plan: MotionPlan
-) -> np.ndarray:
-    """TV-LQR gains [N, 3 n_f, 9] of the stochastic planner's policy at Jacobians ``A``, ``B``:
-    :func:`~robust_centroidal.stochastic.covariance.lqr_gains` with ``params.lqr_weights`` and
-    the terminal weight chosen by ``params.lqr_terminal`` (stationary: of ``plan``'s final
-    stance at rest)."""
-    n_f = active.shape[1]
-    Q, R = params.lqr_weights(n_f)
-    Qf = None
-    if params.lqr_terminal == "stationary":
-        try:
-            Qf = final_stance_weight(
-                plan.X[-1, :3], plan.contact_positions[-1], active[-1], plan.mass, plan.gravity,
-                plan.dt, Q, R,
-            )  # fmt: skip
-        except np.linalg.LinAlgError as exc:
-            raise ConfigError(
-                f"uncertainty.lqr_terminal: stationary cannot be used here ({exc}); "
-                "use lqr_terminal: stage"
-            ) from None
-    return lqr_gains(A, B, active, Q, R, Qf)
-
-
 def closed_loop_model(
     plan: MotionPlan,
     params: UncertaintyParams | None = None,
@@ -166,8 +145,7 @@ def closed_loop_model(
             raise PlanFileError(f"feedback_gains must have shape {(N, 3 * n_f, NX)}, got {K.shape}")
         gains = "plan"
     else:
-        A, B, _ = dynamics.jacobians(plan.X[:-1], v, positions, plan.mass, plan.dt)
-        K = feedback_gains(A, B, active, params, plan)
+        K = policy_gains_for_plan(plan, params)
         gains = "lqr"
     sigma_theta = np.broadcast_to(params.sigma_theta, (n_f, 3, 3))
     if sigma_theta.shape != (n_f, 3, 3):
@@ -585,7 +563,6 @@ __all__ = [
     "calibrate",
     "clopper_pearson",
     "closed_loop_model",
-    "feedback_gains",
     "format_calibration",
     "linearized_covariance",
     "linearized_violation_bound",

@@ -16,7 +16,7 @@ from typing import Any
 
 from ..errors import ConfigError
 from .base import Controller, ControllerSpec
-from .gains import feedback_gains_for, lqr_policy_gains
+from .gains import feedback_gains_for
 from .mpc_controller import Mpc
 from .pd import JointReference, Pd, joint_reference, pd_torques
 from .reference import FeedbackReference, steps_per_knot
@@ -65,7 +65,6 @@ __all__ = [
     "demand_violation_rate",
     "feedback_gains_for",
     "joint_reference",
-    "lqr_policy_gains",
     "make_controller",
     "pd_torques",
     "qp_failures",

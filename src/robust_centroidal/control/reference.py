@@ -125,7 +125,7 @@ class FeedbackReference:
         contact_positions: [N, n_f, 3] planned contact points, or None.
         K: [N, 3 n_f, 9] feedback gains of the policy, or None (see :meth:`with_gains`).
         gains_source: ``"plan"`` (stored by the stochastic planner) or ``"lqr"`` (computed by
-            :func:`robust_centroidal.control.gains.feedback_gains_for`) or ``"none"``.
+            :func:`robust_centroidal.stochastic.policy_gains_for_plan`) or ``"none"``.
         uncertainty: the plan's config section ``uncertainty`` (LQR weights), or None.
         config: the plan's whole planner config (``meta["config"]``, a mapping), or None
             (an MPC re-plans with its cost weights and constraints).
@@ -255,26 +255,25 @@ class FeedbackReference:
     def with_gains(self, mass: float | None = None) -> FeedbackReference:
         """This reference with gains: its own, or TV-LQR gains along its trajectory.
 
-        The gains are computed by :func:`robust_centroidal.control.gains.lqr_policy_gains` with
-        the plan's ``uncertainty`` LQR weights, exactly as the stochastic planner designs its
-        policy. ``mass`` replaces a missing (NaN) plan mass.
+        The gains are those the stochastic planner designs
+        (:func:`robust_centroidal.stochastic.policy_gains_for_plan`) with the plan's
+        ``uncertainty`` LQR weights and terminal rule; ``mass`` replaces a missing (NaN) plan
+        mass, a plan without gravity gets the robot model's.
+
+        Raises:
+            PlanFileError: no forces, contacts or mass; ConfigError: an invalid ``uncertainty``
+                section or a stationary terminal weight that cannot be computed.
         """
         if self.K is not None:
             return self
-        from .gains import lqr_policy_gains
+        from ..robot import GRAVITY
+        from ..stochastic import UncertaintyParams, policy_gains_for_plan
 
         self.require_contacts()
         m = self.mass if np.isfinite(self.mass) else mass
         if m is None or not np.isfinite(m):
             raise PlanFileError("the plan has no mass: cannot design its feedback gains")
-        K = lqr_policy_gains(
-            self.X,
-            self.forces,
-            self.contact_positions,
-            self.contact_active,
-            m,
-            self.dt,
-            self.uncertainty,
-            self.gravity,
-        )
+        params = UncertaintyParams.from_dict(dict(self.uncertainty or {}))
+        g = GRAVITY if self.gravity is None else self.gravity
+        K = policy_gains_for_plan(replace(self, mass=float(m), gravity=g), params)
         return replace(self, K=K, gains_source="lqr")

@@ -4,6 +4,7 @@ the chance-constrained SCP.
 * :mod:`.params`: :class:`UncertaintyParams`, the validated config section ``uncertainty``;
 * :mod:`.symmetric`: the symmetric-vector layout of the covariances (``NSYM``, symvec, gradients);
 * :mod:`.covariance`: LQR feedback gains, covariance propagation (11b) and its tangent (18);
+* :mod:`.policy`: the gain design of the policy ``u = v + K (x - s)`` (§3.2), one for all users;
 * :mod:`.chance`: risk allocation and back-offs of the chance constraints (12) with gradients;
 * :mod:`.solver`: the per-iterate workspace and :func:`solve_stochastic`.
 
@@ -30,6 +31,7 @@ from .covariance import (
     stationary_terminal_weight,
 )
 from .params import UncertaintyParams
+from .policy import lqr_terminal_weight, policy_gains, policy_gains_for_plan
 from .symmetric import NSYM, symvec, unsymvec
 
 _SOLVER_NAMES = ("StochasticLinearizer", "solve_stochastic", "stochastic_model_from_config")
@@ -52,6 +54,9 @@ __all__ = [
     "final_stance_weight",
     "friction_backoffs",
     "lqr_gains",
+    "lqr_terminal_weight",
+    "policy_gains",
+    "policy_gains_for_plan",
     "propagate_covariance",
     "solve_stochastic",
     "state_backoffs",

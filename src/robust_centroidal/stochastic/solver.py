@@ -2,12 +2,13 @@
 problem and the solver entry point.
 
 At every iterate the linearization computes, in this order: the dynamics Jacobians ``A, B, C``;
-pre-stabilizing LQR gains ``K`` (rows of swing feet exactly zero); the covariance recursion (11b);
-the friction and reachability back-offs (12) with their gradients wrt the covariance (17); and,
-for exact back-off linearization, either the adjoint product of the covariance recursion (18
-transposed), which adds the back-offs' gradient, weighted by the QP multipliers, to the cost of
-the frozen QP (``exact_method: adjoint``), or the tangent recursion (18) itself, which the QP
-carries as extra variables (``lifted``). Both linearize every back-off exactly (16e-16f).
+pre-stabilizing LQR gains ``K`` (:func:`~.policy.policy_gains`, rows of swing feet exactly
+zero); the covariance recursion (11b); the friction and reachability back-offs (12) with their
+gradients wrt the covariance (17); and, for exact back-off linearization, either the adjoint
+product of the covariance recursion (18 transposed), which adds the back-offs' gradient,
+weighted by the QP multipliers, to the cost of the frozen QP (``exact_method: adjoint``), or the
+tangent recursion (18) itself, which the QP carries as extra variables (``lifted``). Both
+linearize every back-off exactly (16e-16f).
 
 The gains are recomputed at the first ``gain_updates`` accepted iterates and then held, so the
 plan's policy ``u = v + K (x - s)`` is the one its covariances were computed with; the
@@ -34,7 +35,6 @@ import numpy as np
 
 from .. import dynamics
 from ..config import PlannerConfig
-from ..errors import ConfigError
 from ..problem import CentroidalOCP, Trajectory
 from ..scp import ScpResult, ScpStatus, solve_scp
 from ..transcription import Linearization
@@ -45,14 +45,9 @@ from .chance import (
     state_backoff_slopes,
     state_backoffs,
 )
-from .covariance import (
-    covariance_tangent,
-    covariance_vjp,
-    final_stance_weight,
-    lqr_gains,
-    propagate_covariance,
-)
+from .covariance import covariance_tangent, covariance_vjp, propagate_covariance
 from .params import UncertaintyParams
+from .policy import lqr_terminal_weight, policy_gains
 
 #: relative cost / absolute constraint tolerance of the warm-up phase
 WARMUP_TOL = 1e-3
@@ -91,13 +86,12 @@ class StochasticLinearizer:
         self.exact = exact
         self.lifted = exact and (params.exact_method == "lifted" if lifted is None else lifted)
         self.n_f, self.N = ocp.n_feet, ocp.n_knots
-        self.Q, self.R = params.lqr_weights(self.n_f)
         self.St = params.sigma_theta_stacked(self.n_f)
         self.sigma_theta = np.broadcast_to(params.sigma_theta, (self.n_f, 3, 3)).copy()
         self.K = gains  # frozen gains, once set
         self.accepted = 0
         self._ocp = ocp
-        self._terminal: dict[bytes, np.ndarray] = {}  # stationary weights by final contacts
+        self._terminal: dict[bytes, np.ndarray | None] = {}  # terminal weights by final contacts
 
     def on_accept(self, extra: dict[str, np.ndarray]) -> None:
         self.accepted += 1
@@ -105,28 +99,22 @@ class StochasticLinearizer:
             self.K = extra["feedback_gains"]
 
     def _gains(self, A: np.ndarray, B: np.ndarray, active: np.ndarray) -> np.ndarray:
-        Qf = None
-        if self.params.lqr_terminal == "stationary":
-            # the final stance at rest, not the iterate's last interval: the Riccati solution
-            # there at the pace's simple guess (a 34 m g lateral impulse) raised the gains of
-            # the last knots from ~90 to 520 and their friction back-offs to 7-11 N; the
-            # pyramids then needed normal forces eta / mu summing to more than the weight (up
-            # to 2.9 m g) on each of the last ten knots, and the first QP was infeasible
-            key = np.asarray(active[-1], dtype=bool).tobytes()
-            if key not in self._terminal:  # the iterate does not enter it: one per solve
-                ocp = self._ocp
-                try:
-                    self._terminal[key] = final_stance_weight(
-                        ocp.x_final[:3], ocp.positions[-1], active[-1], ocp.mass, ocp.gravity,
-                        ocp.dt, self.Q, self.R,
-                    )  # fmt: skip
-                except np.linalg.LinAlgError as exc:
-                    raise ConfigError(
-                        f"uncertainty.lqr_terminal: stationary cannot be used here ({exc}); "
-                        "use lqr_terminal: stage"
-                    ) from None
-            Qf = self._terminal[key]
-        return lqr_gains(A, B, active, self.Q, self.R, Qf)
+        """The policy gains [N, 3 n_f, 9] at Jacobians ``A``, ``B`` (:func:`~.policy.policy_gains`).
+
+        The stationary terminal weight is that of the final stance at rest, not the iterate's
+        last interval: the Riccati solution there at the pace's simple guess (a 34 m g lateral
+        impulse) raised the gains of the last knots from ~90 to 520 and their friction back-offs
+        to 7-11 N; the pyramids then needed normal forces eta / mu summing to more than the
+        weight (up to 2.9 m g) on each of the last ten knots, and the first QP was infeasible.
+        """
+        key = np.asarray(active[-1], dtype=bool).tobytes()
+        if key not in self._terminal:  # the iterate does not enter it: one per solve
+            ocp = self._ocp
+            self._terminal[key] = lqr_terminal_weight(
+                self.params, ocp.x_final[:3], ocp.positions[-1], active[-1], ocp.mass,
+                ocp.gravity, ocp.dt,
+            )  # fmt: skip
+        return policy_gains(A, B, active, self.params, self._terminal[key])
 
     def __call__(
         self, problem: CentroidalOCP, traj: Trajectory
