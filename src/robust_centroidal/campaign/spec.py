@@ -494,18 +494,27 @@ def _parse_gaits(value: Any, base_dir: Path | None) -> tuple[GaitSpec, ...]:
     return tuple(gaits)
 
 
-def _parse_planner(i: int, item: Any) -> PlannerSpec:
-    where = f"campaign.planners[{i}]"
+def _parse_arm(
+    where: str, item: Any, kind_key: str, kinds: Sequence[str], keys: Sequence[str]
+) -> tuple[Mapping[str, Any], str, str]:
+    """A planner or controller entry: one of ``kinds`` (short for ``{name: k, kind_key: k}``)
+    or a mapping with ``keys``. Returns the mapping, its kind and its name (default: kind)."""
     if isinstance(item, str):
-        item = {"name": item, "mode": item}
+        item = {"name": item, kind_key: item}
     if not isinstance(item, Mapping):
         raise ConfigError(
-            f"{where} must be one of {', '.join(PLANNER_MODES)} or a mapping with keys "
-            f"{', '.join(PLANNER_KEYS)}, got {item!r}"
+            f"{where} must be one of {', '.join(kinds)} or a mapping with keys "
+            f"{', '.join(keys)}, got {item!r}"
         )
-    check_keys(item, PLANNER_KEYS, where)
-    mode = Choice(PLANNER_MODES)(f"{where}.mode", item.get("mode", item.get("name")))
-    name = _check_name(f"{where}.name", item.get("name", mode))
+    check_keys(item, keys, where)
+    kind = Choice(tuple(kinds))(f"{where}.{kind_key}", item.get(kind_key, item.get("name")))
+    name = _check_name(f"{where}.name", item.get("name", kind))
+    return item, kind, name
+
+
+def _parse_planner(i: int, item: Any) -> PlannerSpec:
+    where = f"campaign.planners[{i}]"
+    item, mode, name = _parse_arm(where, item, "mode", PLANNER_MODES, PLANNER_KEYS)
     overrides = check_mapping(f"{where}.overrides", item.get("overrides") or {})
     return PlannerSpec(name=name, mode=mode, overrides=dict(overrides))
 
@@ -519,18 +528,7 @@ def _parse_controller(i: int, item: Any) -> ControllerArm:
     from ..control import CONTROLLER_NAMES
 
     where = f"campaign.controllers[{i}]"
-    if isinstance(item, str):
-        item = {"name": item, "controller": item}
-    if not isinstance(item, Mapping):
-        raise ConfigError(
-            f"{where} must be one of {', '.join(CONTROLLER_NAMES)} or a mapping with keys "
-            f"{', '.join(CONTROLLER_KEYS)}, got {item!r}"
-        )
-    check_keys(item, CONTROLLER_KEYS, where)
-    kind = Choice(tuple(CONTROLLER_NAMES))(
-        f"{where}.controller", item.get("controller", item.get("name"))
-    )
-    name = _check_name(f"{where}.name", item.get("name", kind))
+    item, kind, name = _parse_arm(where, item, "controller", CONTROLLER_NAMES, CONTROLLER_KEYS)
     options = check_mapping(f"{where}.options", item.get("options") or {})
     planners = item.get("planners")
     if planners is not None:
