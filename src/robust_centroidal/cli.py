@@ -10,21 +10,26 @@ import argparse
 import logging
 import os
 import sys
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
-from typing import Any
+from typing import Any, TypeVar
 
 from .errors import RobustCentroidalError
 
 EXIT_OK, EXIT_NOT_CONVERGED, EXIT_USAGE = 0, 1, 2
+_T = TypeVar("_T")
 
 
-def _not_a_folder(path: str | Path, what: str) -> None:
-    """A folder where a file (or a shipped name) is expected is a one-line error."""
+def _read_text_input(path: str, what: str, load: Callable[[str], _T]) -> _T:
+    """``load(path)`` of a YAML input (a file or a shipped name): a folder, or a file that
+    cannot be read as text, is a one-line error naming ``what``."""
     from .errors import ConfigError
+    from .files import text_errors
 
     if Path(path).is_dir():
         raise ConfigError(f"{what} {path} is a folder, not a file")
+    with text_errors(path, what):
+        return load(path)
 
 
 def _add_set(p: argparse.ArgumentParser, what: str) -> None:
@@ -82,13 +87,11 @@ def _add_plan(sub: argparse._SubParsersAction) -> None:
 def _cmd_plan(args: argparse.Namespace) -> int:
     from .config import load_config
     from .fields import config_with_settings
-    from .files import check_output, text_errors
+    from .files import check_output
     from .io import save_plan
     from .pipeline import plan_motion
 
-    _not_a_folder(args.config, "config file")
-    with text_errors(args.config, "config file"):
-        config = load_config(args.config)
+    config = _read_text_input(args.config, "config file", load_config)
     config = config_with_settings(config, _settings(args))
     check_output(args.out, "--out")
     if args.plot:
@@ -257,16 +260,14 @@ def _add_campaign(sub: argparse._SubParsersAction) -> None:
 def _cmd_campaign(args: argparse.Namespace) -> int:
     from .campaign import campaign_status, format_status, load_campaign_spec, run_campaign
     from .errors import ConfigError
-    from .files import check_output, text_errors
+    from .files import check_output
 
     if args.status is not None:
         print(format_status(campaign_status(args.status)))
         return EXIT_OK
     if args.spec is None or args.out is None:
         raise ConfigError("campaign needs a SPEC and --out DB (or --status DB)")
-    _not_a_folder(args.spec, "campaign spec")
-    with text_errors(args.spec, "campaign spec"):
-        spec = load_campaign_spec(args.spec)
+    spec = _read_text_input(args.spec, "campaign spec", load_campaign_spec)
     spec = spec.with_settings(_settings(args))
     check_output(args.out, "--out")
     summary = run_campaign(
@@ -359,15 +360,17 @@ def _cmd_report(args: argparse.Namespace) -> int:
         viewer_cell=args.viewer_cell,
         viewer_trial=args.viewer_trial,
     )
-    print((args.out / "summary.md").read_text(), end="")
-    for page in _index_pages(args.out, args.format):
-        print(f"wrote {page}")
+    _print_report(args.out, args.format, "wrote")
     return EXIT_OK
 
 
-def _index_pages(out: Path, format: str) -> list[Path]:
-    """The index pages a report of ``format`` writes into ``out``."""
-    return [out / f"index.{ext}" for ext in ("md", "html") if format in (ext, "both")]
+def _print_report(out: Path, format: str, label: str) -> None:
+    """Print the summary table of a report written into ``out`` and, after ``label``, each
+    index page that a report of ``format`` writes."""
+    print((out / "summary.md").read_text(), end="")
+    for ext in ("md", "html"):
+        if format in (ext, "both"):
+            print(f"{label} {out / f'index.{ext}'}")
 
 
 def _add_reproduce(sub: argparse._SubParsersAction) -> None:
@@ -424,9 +427,7 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
     )
     print(format_status(campaign_status(db)))
     build_report(db, args.out / "report", campaign=spec.name, format="both")
-    print((args.out / "report" / "summary.md").read_text(), end="")
-    for page in _index_pages(args.out / "report", "both"):
-        print(f"report: {page}")
+    _print_report(args.out / "report", "both", "report:")
     return EXIT_OK
 
 
