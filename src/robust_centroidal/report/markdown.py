@@ -32,7 +32,8 @@ def _pairs(r: ComparisonRow) -> str:
     return f"{r.n_pairs} ({'; '.join(notes)})" if notes else str(r.n_pairs)
 
 
-def _interval(r: ComparisonRow) -> str:
+def _interval(r: ComparisonRow | SensitivityRow) -> str:
+    """The 95 % interval of a comparison or sensitivity row's improvement."""
     if r.deterministic:
         return "deterministic"
     if not (math.isfinite(r.ci_low) and math.isfinite(r.ci_high)):
@@ -101,14 +102,6 @@ def _falls(row: SensitivityRow, arm: str) -> str:
     return f"{row.fell[arm]}/{row.ran[arm]} ({100 * row.fall_rate(arm):.0f} %)"
 
 
-def _sensitivity_interval(r: SensitivityRow) -> str:
-    if r.deterministic:
-        return "deterministic"
-    if not (math.isfinite(r.ci_low) and math.isfinite(r.ci_high)):
-        return "n/a"
-    return f"[{r.ci_low:+.1f}, {r.ci_high:+.1f}]"
-
-
 def sensitivity_markdown(content: ReportContent, group: SweepAxes, metric: str) -> str:
     """One sweep group's table: per cell and point, the improvement of the compared arm in
     ``metric`` with its CI and p, and every arm's falls (fell / ran)."""
@@ -126,7 +119,7 @@ def sensitivity_markdown(content: ReportContent, group: SweepAxes, metric: str) 
         counts = " | ".join(_falls(r, a) for a in arms)
         lines.append(
             f"| {r.gait} | {r.scenario} | {values} | {r.n_pairs} | {_signed(r.improvement_pct)} "
-            f"| {_sensitivity_interval(r)} | {p} | {counts} |"
+            f"| {_interval(r)} | {p} | {counts} |"
         )
     return "\n".join(lines) + "\n"
 
