@@ -501,13 +501,9 @@ def format_calibration(cal: Calibration) -> str:
 def plot_calibration(cal: Calibration, path: Any) -> Any:
     """Violation rate per knot of every foot against its risk (with the Monte Carlo bounds and
     the linearized Boole bound), and the covariance error per block against its noise floor."""
-    from pathlib import Path
+    from .plots import pyplot, save_figure
 
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
+    plt = pyplot()
     m = cal.model
     tk = np.arange(m.n_knots) * m.dt
     tx = np.arange(m.n_knots + 1) * m.dt
@@ -546,11 +542,7 @@ def plot_calibration(cal: Calibration, path: Any) -> Any:
         fontsize=9,
     )
     fig.tight_layout()
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return save_figure(fig, path)
 
 
 __all__ = [

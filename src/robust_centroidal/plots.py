@@ -10,13 +10,23 @@ import numpy as np
 from .plan import MotionPlan
 
 
-def _pyplot() -> Any:
+def pyplot() -> Any:
+    """``matplotlib.pyplot`` on the Agg backend (no display needed)."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     return plt
+
+
+def save_figure(fig: Any, path: str | Path) -> Path:
+    """Write ``fig`` to ``path`` (its folder created; format from the suffix), then close it."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=110)
+    pyplot().close(fig)
+    return path
 
 
 def _shade_contacts(ax: Any, plan: MotionPlan) -> None:
@@ -41,7 +51,7 @@ def plot_plan(plan: MotionPlan, path: str | Path, other: MotionPlan | None = Non
     With ``other`` (the nominal plan of the same gait) stochastic plans also get their friction
     back-offs and the ||f_t|| / f_z ratio of both plans side by side (paper Fig. 4).
     """
-    plt = _pyplot()
+    plt = pyplot()
     stochastic = bool(plan.stochastic)
     rows = 4 + (2 if stochastic else 0)
     fig, axes = plt.subplots(rows, 1, figsize=(9, 2.2 * rows), sharex=True)
@@ -85,8 +95,4 @@ def plot_plan(plan: MotionPlan, path: str | Path, other: MotionPlan | None = Non
     status = plan.meta.get("status", "?")
     fig.suptitle(f"{plan.meta.get('gait', '')} — {plan.meta.get('mode', '')} plan ({status})")
     fig.tight_layout()
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return save_figure(fig, path)

@@ -17,16 +17,8 @@ import numpy as np
 from ..campaign.sweep import format_value, point_values
 from ..errors import PlanFileError
 from ..files import check_npz, npz_errors, read_npz
+from ..plots import pyplot
 from .tables import Arm, ArmRow, SensitivityRow, SweepAxes
-
-
-def _pyplot() -> Any:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    return plt
 
 
 def _save(fig: Any, out: Path, stem: str) -> tuple[str, ...]:
@@ -34,7 +26,7 @@ def _save(fig: Any, out: Path, stem: str) -> tuple[str, ...]:
     for ext in ("png", "svg"):
         fig.savefig(out / f"{stem}.{ext}", dpi=110)
         names.append(f"{stem}.{ext}")
-    _pyplot().close(fig)
+    pyplot().close(fig)
     return tuple(names)
 
 
@@ -55,7 +47,7 @@ def force_ratio(
     gaits = sorted({p["gait"] for p in plans if p["path"]})
     if not gaits:
         return ()
-    plt = _pyplot()
+    plt = pyplot()
     fig, axes = plt.subplots(1, len(gaits), figsize=(5.5 * len(gaits), 3.2), squeeze=False)
     for ax, gait in zip(axes[0], gaits, strict=True):
         mu = None
@@ -113,7 +105,7 @@ def cell_curves(
 ) -> tuple[str, ...]:
     """Normalized cumulative slippage and tracking cost against time: mean and one standard
     deviation over each arm's run trials (falls included, errors not), per arm (Figs. 5-6)."""
-    plt = _pyplot()
+    plt = pyplot()
     fig, axes = plt.subplots(1, 2, figsize=(11, 3.4))
     specs = [
         ("slip_ncs", "t", "normalized cumulative slippage [m]"),
@@ -144,7 +136,7 @@ def outcomes(arm_rows: Sequence[ArmRow], out: Path) -> tuple[str, ...]:
     """Trials per status (ok / fell / error), stacked, per cell and arm."""
     if not arm_rows:
         return ()
-    plt = _pyplot()
+    plt = pyplot()
     fig, ax = plt.subplots(figsize=(max(6, 1.1 * len(arm_rows)), 3.2))
     x = np.arange(len(arm_rows))
     bottom = np.zeros(len(arm_rows))
@@ -187,7 +179,7 @@ def slip_split(
                 total.append(np.mean([v[1] for v in both]))
     if not labels:
         return ()
-    plt = _pyplot()
+    plt = pyplot()
     outside_a, total_a = np.array(outside), np.array(total)
     fig, ax = plt.subplots(figsize=(max(6, 1.1 * len(labels)), 3.4))
     x = np.arange(len(labels))
@@ -258,7 +250,7 @@ def sensitivity_lines(
     cells = _sensitivity_cells(rows)
     if not cells:
         return ()
-    plt = _pyplot()
+    plt = pyplot()
     values = group.values(axis)
     others = [f for f in group.fields if f != axis] if group.mode == "product" else []
     combos = [
@@ -346,7 +338,7 @@ def sensitivity_heatmap(
         return ()
     va, vb = group.values(a), group.values(b)
     arm_names = sorted({n for r in rows for n in r.ran}, key=lambda n: (n not in arms, n))
-    plt = _pyplot()
+    plt = pyplot()
     ncol = 1 + len(arm_names)
     fig, axes = plt.subplots(
         len(panels),
