@@ -428,7 +428,11 @@ def test_solve_time_statistics():
         "max_ms": pytest.approx(30.0),
         "missed_period": 1,
         "not_converged": 2,
+        "soft_solves": 0,
+        "soft_violation_max": 0.0,
     }
+    soft = solve_time_statistics(times, statuses, 0.02, "nominal", [0.0] * 8 + [0.3, 0.1])
+    assert soft["soft_solves"] == 2 and soft["soft_violation_max"] == 0.3
     assert solve_time_statistics([], [], 0.02, "nominal")["solves"] == 0
 
 

@@ -232,7 +232,8 @@ def solve_scp(
         lin_c, extra_c = linearizer(ocp, cand)
         t_lin_c = time.perf_counter() - t0
         phi_c, c_c, dmax_c, viol_c = merit(cand, lin_c)
-        predicted = phi - c_c
+        # softened rows (``QpLayout.soft_reach``): the model keeps its slack's merit share
+        predicted = phi - c_c - lam_c * layout.reach_slack(res.x)
         actual = phi - phi_c
         ratio = actual / predicted if predicted > 0 else (1.0 if actual >= 0 else -np.inf)
         small = abs(predicted) <= settings.cost_tol * max(1.0, abs(c_now))
@@ -254,7 +255,7 @@ def solve_scp(
                 phi_s, c_s, dmax_s, viol_s = merit(cand_soc, lin_soc)
                 # judged by its own model: the corrected rows hold at cand_soc (the original
                 # model, without the back-offs' change, can even predict an increase)
-                pred_s = phi - c_s
+                pred_s = phi - c_s - lam_c * layout.reach_slack(res_soc.x)
                 ratio_s = (phi - phi_s) / pred_s if pred_s > 0 else -np.inf
                 if ratio_s >= settings.ratio_accept:
                     corrected, accepted = True, True

@@ -18,6 +18,10 @@ computed by the adjoint product ``Linearization.backoff_vjp``): at a fixed point
 repeat) its KKT conditions are those of the lifted QP, i.e. of Problem 3, at the cost and
 sparsity of the frozen QP.
 
+``soft_reach`` (receding horizon): the reachability rows become an exact L1 penalty, slacks
+``s_k`` [2, 3] >= 0 per knot (shared by its feet) with the linear cost ``soft_reach * sum s``,
+so a pushed state outside the boxes still has a QP; the friction pyramids stay hard.
+
 Constraints: initial and final states (16h-16i), linearized dynamics (16b), the friction pyramid of
 every active foot with its back-off (5c-5d, 12b, 16f), CoM reachability boxes with back-offs (5e,
 12a, 16e), and the trust-region rows ``|dkappa_k| - Omega <= t_k`` with ``t >= 0``.
@@ -106,10 +110,17 @@ class _Pattern:
 class QpLayout:
     """Index bookkeeping of the SCP subproblem for one CentroidalOCP (built once)."""
 
-    def __init__(self, ocp: CentroidalOCP, lifted: bool = False, all_feet: bool = False):
+    def __init__(
+        self,
+        ocp: CentroidalOCP,
+        lifted: bool = False,
+        all_feet: bool = False,
+        soft_reach: float | None = None,
+    ):
         self.ocp = ocp
         self.lifted = lifted
         self.all_feet = all_feet
+        self.soft_reach = soft_reach
         self.terminal = ocp.terminal_weight is not None
         N, n_f = ocp.n_knots, ocp.n_feet
         self.N, self.n_f = N, n_f
@@ -124,6 +135,9 @@ class QpLayout:
         size[:N] += 3 * n_act_k
         if lifted:
             size[1:] += NSYM
+        before_slack = size.copy()
+        if soft_reach is not None:
+            size[:N] += 2 * 3
         start = np.concatenate([[0], np.cumsum(size)[:-1]])
         self.stage_sizes = size
         self.ix = start[:, None] + np.arange(9)
@@ -136,6 +150,8 @@ class QpLayout:
         self.it = (start + 9 + nf_k)[:, None] + np.arange(3)
         if lifted:  # ds_k for k = 1..N, after t_k
             self.isig = (start[1:] + 12 + nf_k[1:])[:, None] + np.arange(NSYM)
+        if soft_reach is not None:  # s_k [2, 3] (upper, lower side) at the end of stage k
+            self.isr = (start[:N] + before_slack[:N])[:, None, None] + np.arange(6).reshape(2, 3)
         self.n = int(size.sum())
         # columns of z_j = [dc_j; df_j] (the argument of a back-off gradient); -1: no variable
         self.z_cols = -np.ones((N, 3 + 3 * n_f), dtype=int)
@@ -214,6 +230,8 @@ class QpLayout:
             ks = self.act_k[sel] - 1
             pat.add(self.row_fric[sel][:, :, None], self.isig[ks][:, None, :])  # slot 6
             pat.add(self.row_reach[sel][..., None], self.isig[ks][:, None, None, :])  # slot 7
+        if self.soft_reach is not None:  # last slot: - s_k (upper side), + s_k (lower side)
+            pat.add(self.row_reach, self.isr[self.act_k])
         pat.finalize()
         self.ineq = pat
         self.m = m
@@ -293,6 +311,9 @@ class QpLayout:
             on_s = on[sel][:, None, None]
             Er = lin.E_r[ks] * on_s  # [n_sel, 3, 45]
             gvals += [lin.E_f[ks, i[sel]] * on_s, np.stack([Er, -Er], axis=1)]
+        if self.soft_reach is not None:
+            sign = np.array([-1.0, 1.0])[None, :, None]
+            gvals.append(sign * np.broadcast_to(on[:, None, None], (self.n_act, 2, 3)))
         G = self.ineq.build(gvals)
         inf = np.full((N + 1) * 3, np.inf)
         om = np.full((N + 1) * 3, radius)
@@ -304,6 +325,9 @@ class QpLayout:
         x_lo = np.full(self.n, -np.inf)
         x_hi = np.full(self.n, np.inf)
         x_lo[self.it] = 0.0
+        if self.soft_reach is not None:
+            x_lo[self.isr] = 0.0
+            q[self.isr] = self.soft_reach
         if duals is not None and lin.backoff_vjp is not None and not self.lifted:
             q += self.backoff_correction(lin, duals)
         return QpProblem(
@@ -343,6 +367,12 @@ class QpLayout:
         if self.all_feet:  # forces of swing feet stay decoupled
             out[self.iF] *= on[:, None]
         return out
+
+    def reach_slack(self, d: np.ndarray) -> float:
+        """Total slack of the softened reachability rows in a QP solution ``d`` (0 if hard)."""
+        if self.soft_reach is None:
+            return 0.0
+        return float(np.sum(d[self.isr]))
 
     def unpack(self, traj: Trajectory, d: np.ndarray) -> tuple[Trajectory, np.ndarray]:
         """New trajectory ``(X^j + dX, U^j + dU)`` and the trust-region slacks [N+1, 3]."""

@@ -13,6 +13,9 @@ intervals of the plan's ``dt``) from the measured centroidal state ``x_hat = (c,
   iteration style), warm-started from the previous solution shifted by the elapsed knots, one
   QP layout with every (knot, foot) force variable and one QP solver kept between solves: the
   sparsity pattern never changes, so PIQP only ``update``-s its values;
+* ``reachability: soft``: the boxes (and their chance constraints) are an exact L1 penalty
+  (:data:`MPC_SOFT_WEIGHT`): after a push the MPC plans outside its box instead of failing,
+  and says so (``MPCSolution.soft_violation``, statistics ``soft_violation_max``);
 * ``stochastic`` mode: the covariance is propagated from ``Sigma_0 = 0`` at the measured state
   over the horizon (11b) and the friction pyramids and reachability boxes are backed off (12);
   ``backoff_gradient: frozen`` re-evaluates the back-offs at every accepted iterate (constant
@@ -59,6 +62,7 @@ from .mpc_problem import (
 MODES = ("nominal", "stochastic")
 BACKOFF_GRADIENTS = ("frozen", "exact")
 FOOTHOLDS = ("fixed", "adapt")
+REACHABILITY = ("hard", "soft")
 #: SCP tolerances of one MPC solve (the offline planner's are tighter): nonlinear defect of the
 #: dynamics [state units], relative predicted merit decrease, summed constraint violation [N, m]
 MPC_DEFECT_TOL = 1e-6
@@ -69,6 +73,12 @@ MPC_CONSTRAINT_TOL = 1e-5
 #: (measured, 1 m/s lateral push on the trot and the bound, budget 2: two stale solves of 98;
 #: 0.1: none, the same tracking; 1.0: none, but no solve converges within the budget)
 MPC_INITIAL_PROX = 0.1
+#: weight [cost / m] of the exact L1 penalty on the reachability rows (5e, 12a) of the MPC's QP
+#: (``QpLayout.soft_reach``): a push can leave the measured CoM where no force inside the
+#: friction pyramids keeps it in its boxes over the horizon (1.5 m/s lateral on the trot: the
+#: hard QP is infeasible); the pyramids stay hard. Above the hard rows' multipliers, so a
+#: state that the hard QP admits gets the same solution and no slack
+MPC_SOFT_WEIGHT = 1e4
 _GRID_TOL = 1e-6
 
 
@@ -88,6 +98,9 @@ class MPCOptions(Section):
             touch-down of every swing foot).
         foothold_gain: gain of the capture-point rule, in [0, 5].
         foothold_limit: largest foothold offset [m], in [0, 0.5].
+        reachability: ``hard`` rows (5e, 12a) or ``soft`` (exact L1 penalty,
+            :data:`MPC_SOFT_WEIGHT`). Default hard: on the seed-18 PyBullet trot push the soft
+            rows end every solve's staleness but the trial falls (hard: it completes).
     """
 
     section = "mpc"
@@ -100,6 +113,7 @@ class MPCOptions(Section):
     footholds: str = setting("fixed", Choice(FOOTHOLDS))
     foothold_gain: float = setting(1.0, Number(0.0, 5.0))
     foothold_limit: float = setting(0.1, Number(0.0, 0.5, unit="m"))
+    reachability: str = setting("hard", Choice(REACHABILITY))
 
     def check(self) -> None:
         check_range("mpc.period", self.period, 0.0, self.horizon, lo_open=True, unit="s")
@@ -127,6 +141,9 @@ class MPCSolution:
         active: [N, n_f] contacts; positions: [N, n_f, 3] contact positions (adapted footholds
             included); friction_backoffs: [N, n_f, 5] (zeros in nominal mode);
         covariance: [N+1, 9, 9] state covariances (stochastic mode) or None.
+        soft_violation: total excess [m] of the planned CoM over its (backed-off) reachability
+            boxes, per knot the largest over its feet, summed over knots, axes and sides: the
+            slack of the softened rows (0 when the plan stays inside; 0 for a stale solution).
         scp: the SCP result (None for a stale solution); ocp: the window's problem.
     """
 
@@ -147,6 +164,7 @@ class MPCSolution:
     covariance: np.ndarray | None = None
     scp: ScpResult | None = None
     ocp: CentroidalOCP | None = None
+    soft_violation: float = 0.0
 
     @property
     def n_intervals(self) -> int:
@@ -177,13 +195,21 @@ class MPCSolution:
 
 
 def solve_time_statistics(
-    times_s: Sequence[float], statuses: Sequence[MPCStatus], period: float, mode: str
+    times_s: Sequence[float],
+    statuses: Sequence[MPCStatus],
+    period: float,
+    mode: str,
+    soft_violations: Sequence[float] = (),
 ) -> dict[str, Any]:
-    """``{mode, solves, median_ms, p95_ms, max_ms, missed_period, not_converged}`` of solves.
+    """``{mode, solves, median_ms, p95_ms, max_ms, missed_period, not_converged,
+    soft_solves, soft_violation_max}`` of solves.
 
     ``missed_period``: solves slower than ``period`` (would not run in real time here);
-    ``not_converged``: solves whose status is not ``converged``.
+    ``not_converged``: solves whose status is not ``converged``; ``soft_solves``: solves that
+    planned outside the reachability boxes, ``soft_violation_max`` [m]: the largest total
+    excess (``MPCSolution.soft_violation``) of one solve.
     """
+    soft = np.asarray(soft_violations, dtype=float)
     t = np.asarray(times_s, dtype=float) * 1e3
     n = int(t.size)
     pct = (lambda q: float(np.percentile(t, q))) if n else (lambda q: float("nan"))
@@ -195,6 +221,8 @@ def solve_time_statistics(
         "max_ms": float(t.max()) if n else float("nan"),
         "missed_period": int(np.sum(t > period * 1e3)),
         "not_converged": int(sum(s is not MPCStatus.CONVERGED for s in statuses)),
+        "soft_solves": int(np.sum(soft > 0)),
+        "soft_violation_max": float(soft.max()) if soft.size else 0.0,
     }
 
 
@@ -264,13 +292,19 @@ class CentroidalMPC:
             U_ref=window.U_ref,
             terminal_weight=self._cost_terminal[self._config_ids[window.intervals[-1]]],
         )
-        self._layout = QpLayout(self._template, lifted=self.lifted, all_feet=True)
+        self._layout = QpLayout(
+            self._template,
+            lifted=self.lifted,
+            all_feet=True,
+            soft_reach=MPC_SOFT_WEIGHT if opts.reachability == "soft" else None,
+        )
         self._backend = make_backend(self.scp_settings.qp)
         self._last: MPCSolution | None = None
         self._duals: np.ndarray | None = None  # the last QP's multipliers (adjoint exact form)
         self._landing: dict[int, tuple[np.ndarray, int]] = {}  # foot -> (offset, lift-off knot)
         self._times: list[float] = []
         self._statuses: list[MPCStatus] = []
+        self._soft: list[float] = []
 
     @classmethod
     def from_plan(
@@ -371,6 +405,7 @@ class CentroidalMPC:
         sol.solve_time_s = time.perf_counter() - t_start
         self._times.append(sol.solve_time_s)
         self._statuses.append(sol.status)
+        self._soft.append(sol.soft_violation)
         self._last = sol
         return sol
 
@@ -417,6 +452,7 @@ class CentroidalMPC:
             # no new plan from the measured state: a stale solution, said so
             return self._stale(ocp, window, shifted, self._last, res.message, res)
         traj = res.trajectory
+        excess = reach_excess(ocp, traj.X, res.linearization.eta_r)
         if self.stochastic:
             K = K0
             backoffs = res.stochastic["friction_backoffs"]
@@ -444,6 +480,7 @@ class CentroidalMPC:
             covariance=cov,
             scp=res,
             ocp=ocp,
+            soft_violation=excess,
         )
 
     def _gains(
@@ -555,8 +592,20 @@ class CentroidalMPC:
     def statistics(self) -> dict[str, Any]:
         """Solve-time statistics of every solve so far (:func:`solve_time_statistics`)."""
         return solve_time_statistics(
-            self._times, self._statuses, self.options.period, self.options.mode
+            self._times, self._statuses, self.options.period, self.options.mode, self._soft
         )
+
+
+def reach_excess(ocp: CentroidalOCP, X: np.ndarray, eta_r: np.ndarray) -> float:
+    """Total excess [m] of the CoMs ``X[:N, :3]`` over the backed-off reachability boxes (5e,
+    12a; back-offs ``eta_r`` [N, 3]) of the feet in contact: per knot, axis and side the largest
+    over its feet, summed (the slack of the softened QP rows at their solution)."""
+    lever = X[:-1, None, :3] - ocp.positions  # [N, n_f, 3]
+    limit = ocp.reach - eta_r[:, None, :]
+    on = ocp.active[..., None]
+    up = np.where(on, lever - limit, 0.0).max(axis=1)
+    lo = np.where(on, -lever - limit, 0.0).max(axis=1)
+    return float(np.maximum(up, 0.0).sum() + np.maximum(lo, 0.0).sum())
 
 
 def _on_grid(name: str, value: float, dt: float) -> int:

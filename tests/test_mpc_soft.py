@@ -1,0 +1,104 @@
+"""The MPC's reachability rows are an exact L1 penalty: a pushed state whose hard QP is infeasible
+still gets a new plan (with its slack reported), and an unpushed solve is unchanged."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from robust_centroidal.config import load_config
+from robust_centroidal.control.mpc import CentroidalMPC, MPCStatus
+from robust_centroidal.control.mpc_problem import MPCReference, horizon_window
+from robust_centroidal.pipeline import plan_motion
+from robust_centroidal.problem import Trajectory
+from robust_centroidal.qp import QpStatus, solve_qp
+from robust_centroidal.scp import linearize_nominal
+from robust_centroidal.transcription import QpLayout
+
+K0 = 60
+PUSH = 1.5  # lateral velocity jump [m/s]: the hard QP of the first iterate is infeasible
+
+
+@pytest.fixture(scope="module")
+def trot():
+    config = load_config("solo12_trot")
+    out = plan_motion(config, mode="nominal")
+    return config, MPCReference.from_ocp(out.ocp, out.scp.trajectory)
+
+
+def _pushed(ref, dv):
+    x = ref.X[K0].copy()
+    x[4] += ref.mass * dv
+    return x
+
+
+def _excess(ocp, X):
+    """Independent box excess: per knot, axis, side the largest over the feet in contact."""
+    total = 0.0
+    for k in range(ocp.n_knots):
+        feet = np.flatnonzero(ocp.active[k])
+        d = X[k, :3] - ocp.positions[k, feet]
+        total += np.maximum((d - ocp.reach).max(0), 0).sum()
+        total += np.maximum((-d - ocp.reach).max(0), 0).sum()
+    return total
+
+
+@pytest.mark.parametrize("mode", ["nominal", "stochastic"])
+def test_pushed_state_gets_a_plan_outside_its_box(trot, mode):
+    config, ref = trot
+    options = {"mode": mode, "reachability": "soft"}
+    mpc = CentroidalMPC(ref, options, uncertainty=config.extra.get("uncertainty"))
+    hard = CentroidalMPC(ref, {"mode": mode}, uncertainty=config.extra.get("uncertainty"))
+    assert hard.solve(K0 * ref.dt, _pushed(ref, PUSH), warm_start=False).stale
+    sol = mpc.solve(K0 * ref.dt, _pushed(ref, PUSH), warm_start=False)
+    assert not sol.stale
+    assert sol.status in (MPCStatus.CONVERGED, MPCStatus.ITERATION_BUDGET)
+    assert sol.soft_violation > 1e-3
+    np.testing.assert_allclose(sol.X[0], _pushed(ref, PUSH), atol=1e-9)
+    if mode == "nominal":  # no back-offs: the excess is the plain box's
+        assert sol.soft_violation == pytest.approx(_excess(sol.ocp, sol.X), rel=1e-9)
+    # the friction pyramids stay hard (planned forces of the feet in contact)
+    F = sol.forces[sol.ocp.active]
+    mu = ref.mu
+    assert np.all(np.abs(F[:, :2]) <= mu * F[:, 2:3] + 1e-6)
+    assert np.all(np.abs(sol.forces[~sol.ocp.active]) == 0)
+    stats = mpc.statistics()
+    assert stats["soft_solves"] == 1 and stats["soft_violation_max"] == sol.soft_violation
+
+
+def test_the_hard_qp_of_that_push_is_infeasible(trot):
+    """The premise of the test above: with hard reachability rows the first QP has no solution,
+    with the rows softened it has one whose slack is positive."""
+    config, ref = trot
+    mpc = CentroidalMPC(ref, uncertainty=config.extra.get("uncertainty"))
+    sol = mpc.solve(K0 * ref.dt, _pushed(ref, 0.0), warm_start=False)
+    ocp = dataclasses.replace(sol.ocp, x_init=_pushed(ref, PUSH))
+    window = horizon_window(ref, K0, mpc.N)
+    guess = Trajectory(X=np.vstack([ocp.x_init, window.X_ref[1:]]), U=window.U_ref)
+    lin, _ = linearize_nominal(ocp, guess)
+    hard = QpLayout(ocp, all_feet=True)
+    soft = QpLayout(ocp, all_feet=True, soft_reach=1e4)
+    assert solve_qp(hard.assemble(guess, lin, 0.05, 100.0)).status is QpStatus.PRIMAL_INFEASIBLE
+    res = solve_qp(soft.assemble(guess, lin, 0.05, 100.0))
+    assert res.status is QpStatus.SOLVED and soft.reach_slack(res.x) > 1e-3
+    assert hard.reach_slack(res.x) == 0.0
+
+
+@pytest.mark.parametrize("mode", ["nominal", "stochastic"])
+def test_no_push_no_slack_same_solution_as_the_hard_qp(trot, mode):
+    """Without a push the penalty is exact: no slack, and the solve equals the one with hard
+    reachability rows (the layout without slack variables) to 1e-9."""
+    config, ref = trot
+    unc = config.extra.get("uncertainty")
+    sols = []
+    for reach in ("soft", "hard"):
+        mpc = CentroidalMPC(ref, {"mode": mode, "reachability": reach}, uncertainty=unc)
+        first = mpc.solve(K0 * ref.dt, ref.X[K0], warm_start=False)
+        second = mpc.solve((K0 + 2) * ref.dt, first.X[2])
+        sols.append((first, second))
+    for a, b in zip(*sols, strict=True):
+        assert a.soft_violation == 0.0 and not a.stale
+        np.testing.assert_allclose(a.X, b.X, atol=1e-9)
+        np.testing.assert_allclose(a.U, b.U, atol=1e-9)
