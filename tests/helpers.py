@@ -29,6 +29,14 @@ CREATE TABLE trials (
 """
 
 
+def query(db: Path, sql: str) -> list[tuple]:
+    """Every row of one SQL query on the database at ``db``, read independently of the store."""
+    con = sqlite3.connect(db)
+    rows = con.execute(sql).fetchall()
+    con.close()
+    return rows
+
+
 def old_database(path: Path, table: str, insert: str) -> None:
     """Write an SQLite database at ``path`` from ``table`` (a CREATE script) and one INSERT."""
     con = sqlite3.connect(path)

@@ -10,6 +10,7 @@ import sqlite3
 import numpy as np
 import pytest
 
+from helpers import query
 from robust_centroidal.campaign import CampaignStore, run_campaign
 from robust_centroidal.campaign.store import TrialRow
 from robust_centroidal.cli import main
@@ -67,12 +68,11 @@ def _sign_flip_p(d):
 
 def test_table_equals_independent_recomputation(report):
     db, out, _ = report
-    con = sqlite3.connect(db)
-    rows = con.execute(
+    rows = query(
+        db,
         "SELECT gait, scenario, planner, trial, status, slippage, tracking_cost, "
-        "slippage_outside_push FROM trials"
-    ).fetchall()
-    con.close()
+        "slippage_outside_push FROM trials",
+    )
     with open(out / "summary.csv") as fh:
         table = list(csv.DictReader(fh))
     assert len(table) == 6  # 1 gait x 2 scenarios x 3 metrics
@@ -402,9 +402,7 @@ def test_damaged_trial_or_plan_file_is_one_line_error(report, tmp_path, capsys):
         root = tmp_path / kind
         shutil.copytree(db.parent, root, ignore=shutil.ignore_patterns("report"))
         table = "trials" if kind == "series_path" else "plans"
-        con = sqlite3.connect(root / db.name)
-        rel = con.execute(f"SELECT {kind} FROM {table} WHERE {kind} IS NOT NULL").fetchone()[0]
-        con.close()
+        rel = query(root / db.name, f"SELECT {kind} FROM {table} WHERE {kind} IS NOT NULL")[0][0]
         victim = root / rel
         victim.write_bytes(victim.read_bytes()[:100])
         assert main(["report", str(root / db.name), "--out", str(root / "r")]) == 2

@@ -15,14 +15,13 @@ from __future__ import annotations
 import html
 import os
 import re
-import sqlite3
 from html.parser import HTMLParser
 from pathlib import Path
 
 import numpy as np
 import pytest
 
-from helpers import short_planners
+from helpers import query, short_planners
 from robust_centroidal.campaign import CampaignStore, run_campaign, synthetic_planner
 from robust_centroidal.campaign.store import TrialRow
 from robust_centroidal.cli import main
@@ -166,11 +165,9 @@ def test_summary_and_arm_tables_equal_the_markdown_and_the_content(study, tmp_pa
 
 def test_outcomes_of_every_arm_are_counted_from_the_database(study):
     db, _, index = study
-    con = sqlite3.connect(db)
-    counts = con.execute(
-        "SELECT gait, scenario, planner, status, COUNT(*) FROM trials GROUP BY 1, 2, 3, 4"
-    ).fetchall()
-    con.close()
+    counts = query(
+        db, "SELECT gait, scenario, planner, status, COUNT(*) FROM trials GROUP BY 1, 2, 3, 4"
+    )
     expected = {}
     for gait, scenario, planner, status, n in counts:
         expected.setdefault((gait, scenario, planner), {"ok": 0, "fell": 0, "error": 0})
@@ -240,12 +237,11 @@ def test_nothing_comes_from_the_network(study):
 
 def test_the_viewer_shows_the_median_pair_of_the_first_cell(study):
     db, _, index = study
-    con = sqlite3.connect(db)
-    rows = con.execute(
+    rows = query(
+        db,
         "SELECT trial, planner, status, slippage, seed FROM trials "
-        "WHERE gait = 'solo12_trot' AND scenario = 'debris'"
-    ).fetchall()
-    con.close()
+        "WHERE gait = 'solo12_trot' AND scenario = 'debris'",
+    )
     by_trial = {}
     for trial, planner, status, slip, seed in rows:
         by_trial.setdefault(trial, {})[planner] = (status, slip, seed)
@@ -418,9 +414,7 @@ def test_figures_read_only_the_series_they_draw(study):
     from robust_centroidal.files import read_npz
 
     db, _, _ = study
-    con = sqlite3.connect(db)
-    rel = con.execute("SELECT series_path FROM trials WHERE series_path IS NOT NULL").fetchone()
-    con.close()
+    rel = query(db, "SELECT series_path FROM trials WHERE series_path IS NOT NULL")[0]
     path = db.parent / rel[0]
     full = read_npz(path, "trial file")
     some = read_npz(path, "trial file", keys=("slip_ncs", "t", "no_such_series"))
