@@ -18,7 +18,7 @@ from robust_centroidal.scp import linearize_nominal
 from robust_centroidal.transcription import QpLayout
 
 K0 = 60
-PUSH = 1.5  # lateral velocity jump [m/s]: the hard QP of the first iterate is infeasible
+PUSH = 2.0  # lateral velocity jump [m/s]: the hard QP of the first iterate is infeasible
 
 
 @pytest.fixture(scope="module")

@@ -146,3 +146,27 @@ def test_history_is_consistent(saved_plan):
     assert all(h.radius > 0 and h.qp_iterations > 0 for h in hist)
     split = outcome.scp.timing_split()
     assert split["qp_s"] <= outcome.scp.solve_time_s
+
+
+@pytest.mark.parametrize("sign", [1.0, -1.0])
+def test_trust_region_rows_are_an_l1_penalty_on_every_knot(trot_config, solo12, sign):
+    """Rows (15, 16g): |dkappa_k| - Omega <= t_k, t_k >= 0, at every knot and for both signs.
+
+    A step of +-2 Omega on one angular-momentum axis is feasible for the trust rows when its
+    slack is Omega, and infeasible when the slack is below it (the penalty, not a hard limit).
+    """
+    ocp, layout, qp = _first_qp(trot_config, solo12)
+    omega = 0.05
+    rows = layout.row_tr.ravel()
+    N = layout.N
+    for k in (0, N // 4, N // 2 + 1, N):
+        for axis in range(3):
+            x = np.zeros(qp.n)
+            x[layout.ix[k, 6 + axis]] = sign * 2.0 * omega
+            x[layout.it[k, axis]] = omega
+            g = qp.G[rows] @ x
+            assert np.all(g <= qp.g_hi[rows] + 1e-12), (k, axis)
+            assert np.all(g >= qp.g_lo[rows] - 1e-12), (k, axis)
+            x[layout.it[k, axis]] = 0.5 * omega
+            g = qp.G[rows] @ x
+            assert np.any((g > qp.g_hi[rows] + 1e-12) | (g < qp.g_lo[rows] - 1e-12)), (k, axis)

@@ -315,13 +315,15 @@ class QpLayout:
             sign = np.array([-1.0, 1.0])[None, :, None]
             gvals.append(sign * np.broadcast_to(on[:, None, None], (self.n_act, 2, 3)))
         G = self.ineq.build(gvals)
-        inf = np.full((N + 1) * 3, np.inf)
-        om = np.full((N + 1) * 3, radius)
         n_act = self.n_act
         r_lo = np.stack([np.full((n_act, 3), -np.inf), reach_lo], axis=1)
         r_hi = np.stack([reach_hi, np.full((n_act, 3), np.inf)], axis=1)
-        g_lo = np.concatenate([np.full(self.n_fric, -np.inf), r_lo.ravel(), -inf, -om])
-        g_hi = np.concatenate([fric_hi.ravel(), r_hi.ravel(), om, inf])
+        # trust rows [N+1, 2, 3] like row_tr: dkappa - t <= Omega (side 0), dkappa + t >= -Omega
+        inf, om = np.full((N + 1, 3), np.inf), np.full((N + 1, 3), radius)
+        t_lo = np.stack([-inf, -om], axis=1)
+        t_hi = np.stack([om, inf], axis=1)
+        g_lo = np.concatenate([np.full(self.n_fric, -np.inf), r_lo.ravel(), t_lo.ravel()])
+        g_hi = np.concatenate([fric_hi.ravel(), r_hi.ravel(), t_hi.ravel()])
         x_lo = np.full(self.n, -np.inf)
         x_hi = np.full(self.n, np.inf)
         x_lo[self.it] = 0.0
