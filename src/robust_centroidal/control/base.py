@@ -9,11 +9,14 @@ with the plan's :class:`~robust_centroidal.control.reference.FeedbackReference`,
 :class:`~robust_centroidal.robot.RobotModel` and the control period; then, at every control step
 ``s = 0 .. n_steps-1`` (time ``s * sim_dt``, in order, possibly stopping early),
 
-    tau = ctrl.torques(s, q, v)
+    tau = ctrl.torques(s, q, v, contacts)
 
 with the measured state in Pinocchio's conventions: ``q`` [nq] (base position, base quaternion
 (x, y, z, w), joint positions), ``v`` [nv] (base linear and angular velocity in the LOCAL base
-frame, joint velocities); ``tau`` [nj] are the joint torques to apply until the next step. The
+frame, joint velocities), and the foot contact sensors ``contacts`` [n_f] bool (the plan's foot
+order: the feet the ground pressed on during the previous step; None when unknown, e.g. at
+the first step or without sensors); ``tau`` [nj] are the joint torques to apply until the next
+step. The
 controller never raises during a trial: a failed step falls back to the previous torques and is
 recorded. After the rollout ``ctrl.step_log()`` gives the per-step diagnostics as arrays [S, ...]
 over the ``S`` steps called, ``ctrl.trial_metrics()`` the trial's controller metrics and
@@ -35,8 +38,11 @@ from .reference import FeedbackReference
 class Controller(Protocol):
     """The feedback law of one trial (see the module docstring)."""
 
-    def torques(self, step: int, q: np.ndarray, v: np.ndarray) -> np.ndarray:
-        """Joint torques [nj] at control step ``step`` from the measured ``q`` [nq], ``v`` [nv]."""
+    def torques(
+        self, step: int, q: np.ndarray, v: np.ndarray, contacts: np.ndarray | None = None
+    ) -> np.ndarray:
+        """Joint torques [nj] at control step ``step`` from the measured ``q`` [nq], ``v`` [nv]
+        and foot contacts ``contacts`` [n_f] bool (or None)."""
         ...
 
     def step_log(self) -> dict[str, np.ndarray]:

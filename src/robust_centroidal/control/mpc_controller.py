@@ -142,11 +142,13 @@ class MpcController:
 
     # ---------------------------------------------------------------- protocol
 
-    def torques(self, step: int, q: np.ndarray, v: np.ndarray) -> np.ndarray:
+    def torques(
+        self, step: int, q: np.ndarray, v: np.ndarray, contacts: np.ndarray | None = None
+    ) -> np.ndarray:
         if step >= self._next:
             self._solve(step, q, v)
             self._next = (step // self.every + 1) * self.every
-        return self.wbc.torques(step, q, v)
+        return self.wbc.torques(step, q, v, contacts)
 
     def step_log(self) -> dict[str, np.ndarray]:
         return self.wbc.step_log()

@@ -97,8 +97,10 @@ class PdController:
     def __init__(self, ref: JointReference, kp: float, kd: float) -> None:
         self.ref, self.kp, self.kd = ref, kp, kd
 
-    def torques(self, step: int, q: np.ndarray, v: np.ndarray) -> np.ndarray:
-        r = self.ref
+    def torques(
+        self, step: int, q: np.ndarray, v: np.ndarray, contacts: np.ndarray | None = None
+    ) -> np.ndarray:
+        r = self.ref  # eq. (19) replays the plan: the contact sensors are not used
         return pd_torques(r.tau[step], r.q[step], r.v[step], q[7:], v[6:], self.kp, self.kd)
 
     def step_log(self) -> dict[str, np.ndarray]:

@@ -29,8 +29,10 @@ Tasks (weights and gains in :class:`WbcSettings`):
 * base orientation: ``omega_dot -> alpha_ref + kp log3(R_ref R') + kd (omega_ref - omega)``;
 * posture: joint accelerations toward a PD on the plan's joint trajectory (low weight).
 
-A foot the plan puts in stance joins the stance set when it is within ``contact_height`` of its
-planned contact point (a late touch-down keeps its swing task until then). The QP's torques get
+A foot the plan puts in stance joins the stance set when its contact sensor reports contact
+(``contact_sensing``; e.g. an early touch-down on a debris box above the planned contact point)
+or when it is within ``contact_height`` of its planned contact point (without sensors); a late
+touch-down keeps its swing task until then. The QP's torques get
 a low-gain joint impedance on the plan's joint trajectory added (``joint_impedance``).
 
 Per step the controller records ``demanded_forces`` (``f_des`` of every foot, 0 out of the
@@ -51,7 +53,7 @@ from typing import Any
 import numpy as np
 
 from ..robot import RobotModel
-from ..validation import Integer, Number, OrNone, Section, setting
+from ..validation import Choice, Integer, Number, OrNone, Section, setting
 from .reference import FeedbackReference, hold_intervals, interval_index, lerp_knots, steps_per_knot
 
 #: ``qp_status`` values of the step log: solved, failed (the previous torques were applied).
@@ -95,6 +97,9 @@ class WbcSettings(Section):
         contact_height: a foot the plan puts in stance joins the QP's stance set once its
             frame is this close above its planned contact point [m] (and stays until its
             next swing); until then it keeps its swing task (late touch-down).
+        contact_sensing: a foot the plan puts in stance also joins the stance set when its
+            contact sensor (the ``contacts`` of :meth:`WbcController.torques`) reports
+            contact, wherever it is (a foot on a box higher than the planned contact point).
         min_normal_force: smallest normal force of a stance foot [N].
         friction_scale: the QP's pyramid has ``friction_scale * mu`` (1: the plan's pyramid).
         torque_limit: joint torque bound [Nm]; None: the robot model's ``torque_limits``
@@ -123,6 +128,7 @@ class WbcSettings(Section):
     regularization: float = setting(1e-6, Number(0.0, lo_open=True))
     contact_damping: float = setting(10.0, _NONNEG)
     contact_height: float = setting(0.005, _NONNEG)
+    contact_sensing: bool = setting(True, Choice((True, False)))
     min_normal_force: float = setting(0.5, _NONNEG)
     friction_scale: float = setting(1.0, Number(0.0, 1.0, lo_open=True))
     torque_limit: float | None = setting(None, OrNone(Number(0.0, lo_open=True)))
@@ -470,12 +476,14 @@ class WbcController:
 
     # ---------------------------------------------------------------- protocol
 
-    def torques(self, step: int, q: np.ndarray, v: np.ndarray) -> np.ndarray:
+    def torques(
+        self, step: int, q: np.ndarray, v: np.ndarray, contacts: np.ndarray | None = None
+    ) -> np.ndarray:
         t0 = time.perf_counter() if self.profile else 0.0
         s = min(step, self.n_steps - 1)
         self.steps = max(self.steps, s + 1)
         try:
-            tau = self._step(s, q, v, t0)
+            tau = self._step(s, q, v, t0, contacts)
         except Exception:  # never crash a trial: a failed step is recorded (qp_status)
             tau = None
         if tau is None or not np.all(np.isfinite(tau)):
@@ -560,10 +568,13 @@ class WbcController:
         x[3:6] = data.hg.linear
         x[6:] = data.hg.angular
 
-    def _stance(self, s: int) -> _Pattern:
-        """Latch planned-stance feet that are down; the QP workspace of the stance set."""
+    def _stance(self, s: int, contacts: np.ndarray | None) -> _Pattern:
+        """Latch planned-stance feet that are down or sensed; the QP workspace of the stance
+        set."""
         planned = self.tracks.stance[s]
         down = self._pos[:, 2] - self.tracks.ground[s] <= self.settings.contact_height
+        if contacts is not None and self.settings.contact_sensing:
+            down |= np.asarray(contacts, dtype=bool)
         self._contact &= planned
         self._contact |= planned & down
         self.contacts[s] = self._contact
@@ -651,7 +662,9 @@ class WbcController:
             H[nv:, nv:] += Hf
             g[nv:] -= Hf @ f_des[p.rows]
 
-    def _step(self, s: int, q: np.ndarray, v: np.ndarray, t0: float) -> np.ndarray | None:
+    def _step(
+        self, s: int, q: np.ndarray, v: np.ndarray, t0: float, contacts: np.ndarray | None
+    ) -> np.ndarray | None:
         tr, nv = self.tracks, self.nv
         self._model_terms(q, v)
         if self.policy is None:
@@ -660,7 +673,7 @@ class WbcController:
             state, force, K, foot_shift = self.policy(s)
         f_des = force + K @ (self._x - state)
         self.demanded[s] = f_des.reshape(self.n_f, 3) * tr.stance[s][:, None]
-        p = self._stance(s)
+        p = self._stance(s, contacts)
         if self.profile:
             t1 = time.perf_counter()
             self.times[s, 0] = t1 - t0

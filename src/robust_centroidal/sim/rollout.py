@@ -289,7 +289,9 @@ def _rollout(
     """Step the simulation; returns the log and the step at which the robot fell (or None).
 
     At every step the controller gets the measured state in Pinocchio's conventions
-    (:func:`~robust_centroidal.sim.world.pinocchio_base_state` and the joint states). Its torques
+    (:func:`~robust_centroidal.sim.world.pinocchio_base_state` and the joint states) and the
+    feet's contact sensors: the feet whose ground normal force exceeded
+    ``scenario.contact_force_min`` during the previous step (None at the first step). Its torques
     saturate at the joints' ``torque_limits`` [nj] (the model's effort
     limits: the motors cannot give more). A fall (:func:`robust_centroidal.metrics.is_fallen`)
     is a base too low or tilted, the body (``robot.base_links``) touching the ``floor`` or the
@@ -352,15 +354,16 @@ def _rollout(
 
     for s in range(n_steps):
         q, v, pos, orn = read_state(s)
-        contact, fall_step = False, s
+        contact, fall_step, sensed = False, s, None
         if s > 0:
             _read_contacts(client, body, foot_slot, log, s - 1, fn_min, base_links, floor)
             contact, fall_step = touched(s - 1)
+            sensed = log.fn[s - 1] > fn_min  # the feet's contact sensors
         if M.is_fallen(pos[2] - ground_z, orn, scenario.fall_height, max_tilt, contact):
             return log, fall_step
         if recorder is not None and s % recorder.every == 0:
             recorder.capture(np.asarray(pos))
-        tau = controller.torques(s, q, v)
+        tau = controller.torques(s, q, v, sensed)
         tau = np.clip(tau, -torque_limits, torque_limits)
         log.tau[s] = tau
         set_torques(body, joints, torque_mode, forces=tau.tolist())
