@@ -44,9 +44,11 @@ class _Timed:
         outer = self
 
         class Wrapped:
-            def torques(self, step: int, q: np.ndarray, v: np.ndarray) -> np.ndarray:
+            def torques(
+                self, step: int, q: np.ndarray, v: np.ndarray, contacts: np.ndarray | None = None
+            ) -> np.ndarray:
                 t0 = time.perf_counter()
-                tau = outer.controller.torques(step, q, v)
+                tau = outer.controller.torques(step, q, v, contacts)
                 outer.step_times.append(time.perf_counter() - t0)
                 return tau
 

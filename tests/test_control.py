@@ -218,7 +218,7 @@ class _Eq19:
     def to_dict(self):
         return {"name": "eq19"}
 
-    def torques(self, step, q, v):
+    def torques(self, step, q, v, contacts=None):
         k, j = divmod(step, self.ratio)
         frac = j / self.ratio
         qp, vp = self.plan.q[:, 7:], self.plan.v[:, 6:]

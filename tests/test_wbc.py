@@ -192,6 +192,52 @@ def test_a_push_that_fells_pd_is_survived_by_wbc(trot_plan):
     assert 0.0 < wbc.metrics["demand_violation_rate"] < 1.0
 
 
+def test_a_sensed_foot_above_its_planned_contact_point_joins_the_stance_set(robot):
+    """Feet 3 cm above their planned contact points (a box under each): with the contact
+    sensors reporting contact they are stance feet of the QP; without sensors (or with
+    ``contact_sensing`` off) they keep their swing task until they are within 5 mm."""
+    plan = standing_plan(robot, n_intervals=20)
+    ref = FeedbackReference.from_plan(plan)
+    q, v = plan.q[0].copy(), plan.v[0]
+    q[2] += 0.03
+    touching = np.ones(4, dtype=bool)
+    sensed = Wbc().setup(ref, robot, 1e-3, 3)
+    sensed.torques(0, q, v, None)
+    sensed.torques(1, q, v, touching)
+    sensed.torques(2, q, v, ~touching)  # a latched foot stays in stance until its swing
+    assert sensed.step_log()["contact"].tolist() == [[False] * 4, [True] * 4, [True] * 4]
+    snap = sensed.last_qp()
+    assert snap.stance == (0, 1, 2, 3) and snap.status == QP_SOLVED
+    blind = Wbc(WbcSettings(contact_sensing=False)).setup(ref, robot, 1e-3, 2)
+    blind.torques(0, q, v, touching)
+    blind.torques(1, plan.q[0], v, touching)  # back on the planned contact points
+    assert blind.step_log()["contact"].tolist() == [[False] * 4, [True] * 4]
+
+
+def test_bound_on_debris_without_a_push_needs_the_contact_sensors():
+    """The paper's debris field (seed 2), no push: a bound whose feet land early on the boxes
+    falls when the stance feet join the QP only at the planned contact height, and completes
+    when the contact sensors latch them (the defect behind wbc's debris falls)."""
+    from robust_centroidal.config import load_config
+    from robust_centroidal.pipeline import plan_motion
+
+    outcome = plan_motion(load_config("solo12_bound"), "nominal", whole_body=True)
+    assert outcome.converged
+    sc = scenario_for("bound", "debris").with_(push_sigma=0.0)
+    trials = {
+        sensing: run_trial(
+            outcome.plan,
+            sc,
+            seed=2,
+            controller=make_controller("wbc", {"contact_sensing": sensing}, kp=sc.kp, kd=sc.kd),
+        )
+        for sensing in (False, True)
+    }
+    assert trials[False].fell
+    assert not trials[True].fell
+    assert trials[True].metrics["qp_failures"] == 0
+
+
 def test_same_seed_same_trial(trot_plan):
     sc = scenario_for("trot", "debris")
     spec = make_controller("wbc", kp=sc.kp, kd=sc.kd)
