@@ -237,3 +237,52 @@ def load_plan(path: str | Path, whole_body: bool = False) -> MotionPlan:
     except (OSError, ValueError, EOFError) as exc:
         raise PlanFileError(f"{path} is not a readable .npz plan file ({exc})") from None
     return plan_from_arrays(arrays, source=str(path), whole_body=whole_body)
+
+
+# --- trial files ----------------------------------------------------------------------------
+# A trial file (``simulate --out``) holds the series of :mod:`robust_centroidal.sim.rollout` and
+# a JSON ``meta``. ``meta["robot"]`` and ``meta["plan"]`` say which robot and plan it came from
+# (:func:`plan_source`); files written before they existed lack both.
+
+
+def config_digest(config: Mapping[str, Any], mode: str | None = None) -> str:
+    """16 hex digits of the SHA-256 of a planner config mapping (keys sorted) and its mode."""
+    import hashlib
+
+    payload = {"config": dict(config), "mode": mode}
+    text = json.dumps(payload, sort_keys=True, default=_json_default)
+    return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+
+def plan_source(plan: MotionPlan) -> dict[str, Any]:
+    """The trial-meta entries naming the plan a trial tracked.
+
+    Returns ``{"robot": name, "plan": {"config": config name, "mode": planner mode,
+    "config_hash": config_digest}}``; entries the plan's meta does not record are None (a plan
+    without a config has no hash).
+    """
+    config = plan.meta.get("config")
+    config = config if isinstance(config, Mapping) else None
+    mode = plan.meta.get("mode")
+    mode = mode if isinstance(mode, str) else None
+    name = config.get("name") if config is not None else None
+    return {
+        "robot": plan.robot,
+        "plan": {
+            "config": name if isinstance(name, str) else None,
+            "mode": mode,
+            "config_hash": config_digest(config, mode) if config is not None else None,
+        },
+    }
+
+
+def save_trial_file(
+    series: Mapping[str, np.ndarray], meta: Mapping[str, Any], path: str | Path
+) -> Path:
+    """Write a trial file: the ``series`` arrays and ``meta`` as a JSON string (compressed npz);
+    the parent directory is created if needed."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    text = json.dumps(dict(meta), default=_json_default)
+    np.savez_compressed(path, meta=np.array(text), **dict(series))
+    return path

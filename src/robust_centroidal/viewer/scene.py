@@ -535,7 +535,8 @@ def build_trial_scene(
     Shows the measured robot, its contact forces with the ground's friction pyramid
     (``scenario.friction``) oriented along the measured contact normal, slipping feet, the push,
     the debris, and the planned and measured CoM paths. With ``plan`` (a whole-body plan): the
-    planned robot as a ghost and the planned forces.
+    planned robot as a ghost and the planned forces. The robot drawn is ``robot``, else the one
+    the trial file names, else the plan's, else Solo12 (trial files that predate the name).
     """
     options = options or SceneOptions()
     s = trial.series
@@ -560,7 +561,7 @@ def build_trial_scene(
         f_ref = _reference_force(plan_forces, plan_active)
     scale, height = _scales(options, f_ref)
 
-    robot_name = robot or (plan.robot if plan is not None else None) or "solo12"
+    robot_name = robot or trial.robot or (plan.robot if plan is not None else None) or "solo12"
     q = np.hstack(
         [s["base_position"][rows], s["base_orientation"][rows], s["joint_positions"][rows]]
     )

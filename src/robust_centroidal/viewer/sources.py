@@ -44,7 +44,8 @@ class TrialData:
     Attributes:
         series: the 1 kHz series of :data:`TRIAL_KEYS` (state series [S+1, ...], step series
             [S, ...]) and, when present, the knot series of :data:`TRIAL_KNOT_KEYS`.
-        meta: the trial's ``meta`` (seed, scenario, disturbance, ground height, metrics).
+        meta: the trial's ``meta`` (seed, scenario, disturbance, ground height, metrics; the
+            robot and plan in files that record them, see :func:`robust_centroidal.io.plan_source`).
         source: where it came from (file name), for titles and messages.
     """
 
@@ -90,6 +91,13 @@ class TrialData:
     @property
     def seed(self) -> int | None:
         return self.meta.get("seed")
+
+    @property
+    def robot(self) -> str | None:
+        """The example-robot-data name the trial file records (``meta["robot"]``), None in
+        files written before it did."""
+        robot = self.meta.get("robot")
+        return robot if isinstance(robot, str) and robot else None
 
 
 def trial_from_mapping(
