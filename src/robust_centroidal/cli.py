@@ -188,8 +188,8 @@ def _simulate_controller(args: argparse.Namespace, scenario: Any) -> Any:
 
 def _cmd_simulate(args: argparse.Namespace) -> int:
     from .files import check_npz, check_output, npz_errors
-    from .io import load_plan
-    from .sim import run_trial, save_trial, scenario_for
+    from .io import load_plan, plan_source, save_trial_file
+    from .sim import run_trial, scenario_for
 
     check_npz(args.plan, "plan file")
     check_output(args.out, "--out")
@@ -207,7 +207,7 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     result = run_trial(
         plan, scenario, args.seed, video_path=args.video, gui=args.gui, controller=controller
     )
-    path = save_trial(result, args.out)
+    path = save_trial_file(result.series, {**result.meta(), **plan_source(plan)}, args.out)
     m = result.metrics
     print(
         f"{args.scenario} trial, seed {args.seed}, controller {controller.name}: "
@@ -561,7 +561,9 @@ def _add_view(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument("--plan", type=Path, help="for a trial: the plan file it tracked (overlaid)")
     p.add_argument(
-        "--robot", help="for a trial without --plan: example-robot-data name (default: solo12)"
+        "--robot",
+        help="for a trial: example-robot-data name (default: the robot the trial file names; "
+        "solo12 for files that name none)",
     )
     p.set_defaults(func=_cmd_view)
 
@@ -580,6 +582,11 @@ def _cmd_view(args: argparse.Namespace) -> int:
         if args.plan:
             with npz_errors(check_npz(args.plan, "plan file"), "plan file"):
                 plan = load_plan(args.plan)
+        if args.robot is None and source.robot is None and plan is None:
+            print(
+                f"note: {args.file} does not name its robot; drawing solo12 (pass --robot NAME)",
+                file=sys.stderr,
+            )
         scene = build_trial_scene(source, plan=plan, robot=args.robot)
     else:
         if args.plan or args.robot:
