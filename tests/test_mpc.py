@@ -430,9 +430,13 @@ def test_solve_time_statistics():
         "not_converged": 2,
         "soft_solves": 0,
         "soft_violation_max": 0.0,
+        "fallback_solves": 0,
     }
-    soft = solve_time_statistics(times, statuses, 0.02, "nominal", [0.0] * 8 + [0.3, 0.1])
+    soft = solve_time_statistics(
+        times, statuses, 0.02, "nominal", [0.0] * 8 + [0.3, 0.1], [False] * 9 + [True]
+    )
     assert soft["soft_solves"] == 2 and soft["soft_violation_max"] == 0.3
+    assert soft["fallback_solves"] == 1
     assert solve_time_statistics([], [], 0.02, "nominal")["solves"] == 0
 
 
@@ -490,3 +494,36 @@ def test_reference_from_plan_matches_the_problem(trot, solo12):
     np.testing.assert_allclose(other.reference.gravity, solo12.gravity)
     sol = other.solve(0.0, out.plan.X[0])
     assert sol.status is MPCStatus.CONVERGED
+
+
+@pytest.mark.parametrize("terminal", ["stationary", "stage"])
+def test_gains_are_the_planners_policy_gains(trot, terminal):
+    """The MPC's gains are :func:`policy_gains` of the ``uncertainty`` weights along its
+    solution, with the stationary Riccati weight of the window's final contact configuration
+    (linearized on the plan) or the stage weight; checked against lqr_gains with the weights
+    built here from the config's numbers."""
+    from scipy.linalg import solve_discrete_are
+
+    from robust_centroidal.dynamics import jacobians
+    from robust_centroidal.stochastic import lqr_gains
+
+    config, _, ref = trot
+    unc = {**config.extra.get("uncertainty"), "lqr_terminal": terminal}
+    mpc = CentroidalMPC(ref, uncertainty=unc)
+    k0 = 40
+    sol = mpc.solve(k0 * ref.dt, ref.X[k0] + np.r_[0, 0, 0, 0, 0.5, 0, 0, 0, 0])
+    assert not sol.stale
+    Q = np.diag(np.asarray(unc["lqr_q"], dtype=float))
+    R = float(unc["lqr_r"][0]) * np.eye(3 * ref.n_feet)
+    A, B, _ = jacobians(sol.X[:-1], sol.U, sol.positions, ref.mass, ref.dt)
+    Qf = None
+    if terminal == "stationary":  # DARE of the window's last configuration, at its plan knot
+        ids, reps = configuration_table(ref.active)
+        kr = reps[ids[min(k0 + mpc.N - 1, ref.n_intervals - 1)]]
+        Ar, Br, _ = jacobians(ref.X[kr : kr + 1], ref.U[kr : kr + 1], ref.positions[kr : kr + 1],
+                              ref.mass, ref.dt)  # fmt: skip
+        cols = np.repeat(ref.active[kr], 3)
+        Qf = solve_discrete_are(Ar[0], Br[0][:, cols], Q, R[np.ix_(cols, cols)])
+    K = lqr_gains(A, B, sol.active, Q, R, Qf)
+    np.testing.assert_allclose(sol.K, K, rtol=1e-6, atol=1e-8)
+    assert np.all(sol.K[~np.repeat(sol.active, 3, axis=1)] == 0)

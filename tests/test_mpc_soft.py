@@ -102,3 +102,62 @@ def test_no_push_no_slack_same_solution_as_the_hard_qp(trot, mode):
         assert a.soft_violation == 0.0 and not a.stale
         np.testing.assert_allclose(a.X, b.X, atol=1e-9)
         np.testing.assert_allclose(a.U, b.U, atol=1e-9)
+
+
+def _outside(ref, dy):
+    """The plan's state at K0 with the CoM moved ``dy`` [m] sideways (box excess at knot 0)."""
+    x = ref.X[K0].copy()
+    x[1] += dy
+    return x
+
+
+@pytest.mark.parametrize("mode", ["nominal", "stochastic"])
+def test_fallback_solves_the_softened_qp_only_when_the_hard_one_is_infeasible(trot, mode):
+    """``reachability: fallback``: a state the hard QP admits gets the hard solution (no
+    fallback, no slack); a CoM already outside its box (no plan from it can satisfy the
+    knot-0 rows) gets a new plan, flagged ``fallback``, whose excess includes the initial one;
+    the hard controller's solve from there is stale and says so."""
+    config, ref = trot
+    unc = config.extra.get("uncertainty")
+    hard = CentroidalMPC(ref, {"mode": mode}, uncertainty=unc)
+    fb = CentroidalMPC(ref, {"mode": mode, "reachability": "fallback"}, uncertainty=unc)
+    a = hard.solve(K0 * ref.dt, ref.X[K0], warm_start=False)
+    b = fb.solve(K0 * ref.dt, ref.X[K0], warm_start=False)
+    assert not b.fallback and not b.stale and b.soft_violation == 0.0
+    np.testing.assert_array_equal(a.X, b.X)
+    np.testing.assert_array_equal(a.U, b.U)
+    x = _pushed(ref, PUSH)  # the hard QP of its first iterate is infeasible (test above)
+    stale = hard.solve(K0 * ref.dt, x, warm_start=False)
+    assert stale.stale and stale.status is MPCStatus.FAILED and "stale" in stale.message
+    sol = fb.solve(K0 * ref.dt, x, warm_start=False)
+    assert sol.fallback and not sol.stale
+    assert sol.status in (MPCStatus.CONVERGED, MPCStatus.ITERATION_BUDGET)
+    np.testing.assert_allclose(sol.X[0], x, atol=1e-9)
+    assert sol.soft_violation > 1e-3
+    if mode == "nominal":
+        assert sol.soft_violation == pytest.approx(_excess(sol.ocp, sol.X), rel=1e-6)
+    stats = fb.statistics()
+    assert stats["fallback_solves"] == 1 and stats["soft_solves"] == 1
+
+
+def test_fallback_from_a_com_outside_its_box_says_what_it_did(trot):
+    """A CoM already 1 cm outside its box (the knot-0 rows cannot hold): the hard QP is
+    infeasible, the softened one is solved (``fallback``); its one SQP step is rejected by the
+    merit test (measured), so the solve is stale, and flagged so: never a silent stale plan."""
+    config, ref = trot
+    fb = CentroidalMPC(
+        ref, {"reachability": "fallback"}, uncertainty=config.extra.get("uncertainty")
+    )
+    feet = np.flatnonzero(ref.active[K0])
+    x = _outside(
+        ref, float(ref.reach[1] - (ref.X[K0, 1] - ref.positions[K0, feet, 1]).min()) + 0.01
+    )
+    sol = fb.solve(K0 * ref.dt, x, warm_start=False)
+    assert sol.fallback
+    assert sol.stale == (sol.status is MPCStatus.FAILED)
+    if sol.stale:
+        assert "stale" in sol.message and sol.soft_violation == 0.0
+    stats = fb.statistics()
+    assert stats["fallback_solves"] == 1 and stats["not_converged"] == 1 - (
+        sol.status is MPCStatus.CONVERGED
+    )

@@ -16,6 +16,8 @@ intervals of the plan's ``dt``) from the measured centroidal state ``x_hat = (c,
 * ``reachability: soft``: the boxes (and their chance constraints) are an exact L1 penalty
   (:data:`MPC_SOFT_WEIGHT`): after a push the MPC plans outside its box instead of failing,
   and says so (``MPCSolution.soft_violation``, statistics ``soft_violation_max``);
+  ``reachability: fallback`` solves the hard QP and the softened one only where the hard one
+  is infeasible (``MPCSolution.fallback``, statistics ``fallback_solves``);
 * ``stochastic`` mode: the covariance is propagated from ``Sigma_0 = 0`` at the measured state
   over the horizon (11b) and the friction pyramids and reachability boxes are backed off (12);
   ``backoff_gradient: frozen`` re-evaluates the back-offs at every accepted iterate (constant
@@ -24,11 +26,12 @@ intervals of the plan's ``dt``) from the measured centroidal state ``x_hat = (c,
   corrected with the previous QP's multipliers, shifted with the horizon), or with the lifted
   QP (``uncertainty.exact_method: lifted``).
 
-The feedback gains ``K_k`` of the policy ``u = v_k + K_k (x - s_k)`` are the planner's TV-LQR
-(:func:`robust_centroidal.stochastic.lqr_gains`, weights and terminal rule of the plan's
-``uncertainty`` section) along the horizon: at the solution (nominal) or at the warm start, the
-gains its covariances assume (stochastic). Every solve has a status; a failed solve returns the
-previous solution shifted in time, flagged ``stale`` (never a silent stale plan).
+The feedback gains ``K_k`` of the policy ``u = v_k + K_k (x - s_k)`` are the planner's
+(:func:`robust_centroidal.stochastic.policy_gains`, weights and terminal rule of the plan's
+``uncertainty`` section; the stationary terminal weight of the window's end) along the horizon:
+at the solution (nominal) or at the warm start, the gains its covariances assume (stochastic).
+Every solve has a status; a failed solve returns the previous solution shifted in time, flagged
+``stale`` (never a silent stale plan).
 """
 
 from __future__ import annotations
@@ -62,7 +65,7 @@ from .mpc_problem import (
 MODES = ("nominal", "stochastic")
 BACKOFF_GRADIENTS = ("frozen", "exact")
 FOOTHOLDS = ("fixed", "adapt")
-REACHABILITY = ("hard", "soft")
+REACHABILITY = ("hard", "soft", "fallback")
 #: SCP tolerances of one MPC solve (the offline planner's are tighter): nonlinear defect of the
 #: dynamics [state units], relative predicted merit decrease, summed constraint violation [N, m]
 MPC_DEFECT_TOL = 1e-6
@@ -76,9 +79,15 @@ MPC_INITIAL_PROX = 0.1
 #: weight [cost / m] of the exact L1 penalty on the reachability rows (5e, 12a) of the MPC's QP
 #: (``QpLayout.soft_reach``): a push can leave the measured CoM where no force inside the
 #: friction pyramids keeps it in its boxes over the horizon (1.5 m/s lateral on the trot: the
-#: hard QP is infeasible); the pyramids stay hard. Above the hard rows' multipliers, so a
-#: state that the hard QP admits gets the same solution and no slack
-MPC_SOFT_WEIGHT = 1e4
+#: hard QP is infeasible); the pyramids stay hard. The penalty is exact (a state that the hard
+#: QP admits gets the same solution and no slack) only above the hard rows' multipliers, and
+#: those grow with the push: on the PyBullet trot, seed 18, the last feasible hard QP before
+#: the stale solves has a largest reachability multiplier of 1.1e6. The first weight, 1e4,
+#: planned the CoM 2.8 m (summed over knots) outside its boxes from that state with 80 N normal
+#: forces, 200 N later, on a 2.5 kg robot, and the trial fell. 1e7 and 1e8: the one SQP step of
+#: a solve from a 2 m/s push is rejected by the merit test (stale again). ``reachability:
+#: fallback`` solves the softened QP only when the hard one is infeasible (exact by design)
+MPC_SOFT_WEIGHT = 1e6
 _GRID_TOL = 1e-6
 
 
@@ -98,9 +107,14 @@ class MPCOptions(Section):
             touch-down of every swing foot).
         foothold_gain: gain of the capture-point rule, in [0, 5].
         foothold_limit: largest foothold offset [m], in [0, 0.5].
-        reachability: ``hard`` rows (5e, 12a) or ``soft`` (exact L1 penalty,
-            :data:`MPC_SOFT_WEIGHT`). Default hard: on the seed-18 PyBullet trot push the soft
-            rows end every solve's staleness but the trial falls (hard: it completes).
+        reachability: ``hard`` rows (5e, 12a), ``soft`` (L1 penalty, :data:`MPC_SOFT_WEIGHT`)
+            or ``fallback`` (hard, softened only where the hard QP is infeasible). Default
+            hard: measured on the PyBullet trot on flat ground, seeds 0-19, fallback ends the
+            stale solves (51 -> 0) but 1 trial falls against 0. From a state that no plan keeps
+            in its boxes (fixed footholds after a 1.3-1.7 m/s lateral push) the least-excess
+            plan brakes with normal forces of 70-300 N (friction at its limit, no normal-force
+            bound in the OCP) on a 2.5 kg robot, which the wbc executes; the stale plan's forces
+            decay.
     """
 
     section = "mpc"
@@ -141,6 +155,8 @@ class MPCSolution:
         active: [N, n_f] contacts; positions: [N, n_f, 3] contact positions (adapted footholds
             included); friction_backoffs: [N, n_f, 5] (zeros in nominal mode);
         covariance: [N+1, 9, 9] state covariances (stochastic mode) or None.
+        fallback: True when the hard QP was infeasible and this solve used the softened one
+            (``reachability: fallback``).
         soft_violation: total excess [m] of the planned CoM over its (backed-off) reachability
             boxes, per knot the largest over its feet, summed over knots, axes and sides: the
             slack of the softened rows (0 when the plan stays inside; 0 for a stale solution).
@@ -165,6 +181,7 @@ class MPCSolution:
     scp: ScpResult | None = None
     ocp: CentroidalOCP | None = None
     soft_violation: float = 0.0
+    fallback: bool = False
 
     @property
     def n_intervals(self) -> int:
@@ -200,14 +217,16 @@ def solve_time_statistics(
     period: float,
     mode: str,
     soft_violations: Sequence[float] = (),
+    fallbacks: Sequence[bool] = (),
 ) -> dict[str, Any]:
     """``{mode, solves, median_ms, p95_ms, max_ms, missed_period, not_converged,
-    soft_solves, soft_violation_max}`` of solves.
+    soft_solves, soft_violation_max, fallback_solves}`` of solves.
 
     ``missed_period``: solves slower than ``period`` (would not run in real time here);
     ``not_converged``: solves whose status is not ``converged``; ``soft_solves``: solves that
     planned outside the reachability boxes, ``soft_violation_max`` [m]: the largest total
-    excess (``MPCSolution.soft_violation``) of one solve.
+    excess (``MPCSolution.soft_violation``) of one solve; ``fallback_solves``: solves whose
+    hard QP was infeasible and that solved the softened one (``reachability: fallback``).
     """
     soft = np.asarray(soft_violations, dtype=float)
     t = np.asarray(times_s, dtype=float) * 1e3
@@ -223,6 +242,7 @@ def solve_time_statistics(
         "not_converged": int(sum(s is not MPCStatus.CONVERGED for s in statuses)),
         "soft_solves": int(np.sum(soft > 0)),
         "soft_violation_max": float(soft.max()) if soft.size else 0.0,
+        "fallback_solves": int(sum(bool(f) for f in fallbacks)),
     }
 
 
@@ -299,6 +319,16 @@ class CentroidalMPC:
             soft_reach=MPC_SOFT_WEIGHT if opts.reachability == "soft" else None,
         )
         self._backend = make_backend(self.scp_settings.qp)
+        # reachability: fallback -- the softened QP (same rows, slack variables added) and its
+        # own solver, solved only when the hard one is infeasible
+        self._soft_layout: QpLayout | None = None
+        self._soft_backend = None
+        if opts.reachability == "fallback":
+            self._soft_layout = QpLayout(
+                self._template, lifted=self.lifted, all_feet=True, soft_reach=MPC_SOFT_WEIGHT
+            )
+            self._soft_backend = make_backend(self.scp_settings.qp)
+        self._fallbacks: list[bool] = []
         self._last: MPCSolution | None = None
         self._duals: np.ndarray | None = None  # the last QP's multipliers (adjoint exact form)
         self._landing: dict[int, tuple[np.ndarray, int]] = {}  # foot -> (offset, lift-off knot)
@@ -406,6 +436,7 @@ class CentroidalMPC:
         self._times.append(sol.solve_time_s)
         self._statuses.append(sol.status)
         self._soft.append(sol.soft_violation)
+        self._fallbacks.append(sol.fallback)
         self._last = sol
         return sol
 
@@ -429,6 +460,7 @@ class CentroidalMPC:
             )
         else:
             linearizer = linearize_nominal
+        duals = self._shifted_duals()
         res = solve_scp(
             ocp,
             guess,
@@ -438,8 +470,23 @@ class CentroidalMPC:
             layout=self._layout.rebind(ocp),
             backend=self._backend,
             initial_prox=MPC_INITIAL_PROX,
-            duals=self._shifted_duals(),
+            duals=duals,
         )
+        fallback = False
+        if res.status is ScpStatus.INFEASIBLE and self._soft_layout is not None:
+            # no plan keeps the CoM in its boxes from here: the least-excess plan instead
+            fallback = True
+            res = solve_scp(
+                ocp,
+                guess,
+                self.scp_settings,
+                linearizer=linearizer,
+                lifted=self.lifted,
+                layout=self._soft_layout.rebind(ocp),
+                backend=self._soft_backend,
+                initial_prox=MPC_INITIAL_PROX,
+                duals=duals,
+            )
         self._duals = res.duals
         accepted = any(h.accepted for h in res.history)
         if res.status is ScpStatus.CONVERGED:
@@ -450,7 +497,9 @@ class CentroidalMPC:
             status = MPCStatus.FAILED
         if status is MPCStatus.FAILED or not accepted:
             # no new plan from the measured state: a stale solution, said so
-            return self._stale(ocp, window, shifted, self._last, res.message, res)
+            sol = self._stale(ocp, window, shifted, self._last, res.message, res)
+            sol.fallback = fallback
+            return sol
         traj = res.trajectory
         excess = reach_excess(ocp, traj.X, res.linearization.eta_r)
         if self.stochastic:
@@ -481,6 +530,7 @@ class CentroidalMPC:
             scp=res,
             ocp=ocp,
             soft_violation=excess,
+            fallback=fallback,
         )
 
     def _gains(
@@ -492,13 +542,22 @@ class CentroidalMPC:
         A: np.ndarray | None = None,
         B: np.ndarray | None = None,
     ) -> np.ndarray:
-        """The planner's TV-LQR gains [N, 3 n_f, 9] along ``(X, U)`` on this window."""
-        from ..stochastic import lqr_gains
+        """The planner's policy gains [N, 3 n_f, 9] along ``(X, U)`` on this window.
+
+        The design of :func:`robust_centroidal.stochastic.policy_gains` (TV-LQR, weights
+        ``lqr_q``, ``lqr_r`` of the ``uncertainty`` section, the dynamics (5b) linearized along
+        the trajectory, swing rows 0); only the terminal weight is the window's own: a horizon
+        ends mid-gait, so ``lqr_terminal: stationary`` takes the Riccati solution of the contact
+        configuration at the window's end, linearized on the plan (set up once per
+        configuration), not the final stance at rest of a whole plan
+        (:func:`~robust_centroidal.stochastic.lqr_terminal_weight`).
+        """
+        from ..stochastic import policy_gains
 
         if A is None or B is None:
             A, B, _ = dynamics.jacobians(X[:-1], U, ocp.positions, ocp.mass, ocp.dt)
         Qf = self._lqr_terminal[self._config_ids[window.intervals[-1]]]
-        return lqr_gains(A, B, ocp.active, self.Q_lqr, self.R_lqr, Qf)
+        return policy_gains(A, B, ocp.active, self.params, Qf)
 
     def _warm_start(
         self, ocp: CentroidalOCP, window: Window, previous: MPCSolution | None
@@ -592,7 +651,12 @@ class CentroidalMPC:
     def statistics(self) -> dict[str, Any]:
         """Solve-time statistics of every solve so far (:func:`solve_time_statistics`)."""
         return solve_time_statistics(
-            self._times, self._statuses, self.options.period, self.options.mode, self._soft
+            self._times,
+            self._statuses,
+            self.options.period,
+            self.options.mode,
+            self._soft,
+            self._fallbacks,
         )
 
 
