@@ -121,3 +121,46 @@ def test_campaign_survives_a_killed_worker(tmp_path, capsys):
     assert code == 0
     assert "a worker process died 1 time(s): pool restarted" in out and "retried" in out
     assert_complete(db, spec)
+
+
+def test_a_task_submitted_to_a_broken_pool_runs_on_its_replacement(tmp_path):
+    """A worker dies before the runner collects: submitting the next task restarts the pool
+    instead of raising BrokenProcessPool, and both tasks give outcomes (the lost one re-run)."""
+    from concurrent.futures import wait
+
+    spec = tiny_spec("plans", trials=1)
+    spec["planners"] = spec["planners"][:1]
+    summary = run_campaign(
+        spec, tmp_path / "plans.sqlite", executor="serial", planner=synthetic_planner,
+        progress=False,
+    )  # fmt: skip
+    from robust_centroidal.campaign import load_campaign_spec
+
+    loaded = load_campaign_spec(spec)
+    series = tmp_path / "series"
+    series.mkdir()
+
+    def task(i: int) -> BatchTask:
+        return BatchTask(
+            campaign="c",
+            gait="g",
+            planner="p",
+            scenario=loaded.scenario(loaded.gaits[0], "flat"),
+            config_hash=summary.plans[0].config_hash,
+            plan_path=str(summary.plans[0].path.resolve()),
+            trials=((i, trial_seed(3, i)),),
+            series_dir=str(series),
+        )
+
+    pool = LocalExecutor(1, batch=dying_batch)
+    try:
+        pool.submit(task(ONCE), {})
+        done, _ = wait(list(pool._pending), timeout=60.0)  # the worker kills itself
+        assert done, "the worker did not die"
+        pool.submit(task(0), {})
+        outcomes = {o.trials[0].trial: o.trials[0] for o in pool.completed(block=True)}
+    finally:
+        pool.close()
+    assert sorted(outcomes) == [0, ONCE]
+    assert all(o.status in ("ok", "fell") for o in outcomes.values())
+    assert pool.restarts == 1 and pool.retried_trials == 1

@@ -407,7 +407,13 @@ class LocalExecutor:
         self._submit(number)
 
     def _submit(self, number: int) -> None:
-        future = self._pool.submit(_pool_task, self._batch, number, self._tasks[number])
+        """Submit task ``number``; a pool that broke since the last collection (a worker died)
+        is replaced first (:meth:`_restart`), as :meth:`completed` would have done."""
+        try:
+            future = self._pool.submit(_pool_task, self._batch, number, self._tasks[number])
+        except BrokenProcessPool:
+            self._restart()
+            future = self._pool.submit(_pool_task, self._batch, number, self._tasks[number])
         self._pending[future] = number
 
     def _start_retry(self) -> None:
