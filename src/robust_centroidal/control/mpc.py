@@ -110,7 +110,8 @@ class MPCOptions(Section):
         reachability: ``hard`` rows (5e, 12a), ``soft`` (L1 penalty, :data:`MPC_SOFT_WEIGHT`)
             or ``fallback`` (hard, softened only where the hard QP is infeasible). Default
             hard: measured on the PyBullet trot on flat ground, seeds 0-19, fallback ends the
-            stale solves (51 -> 0) but 1 trial falls against 0. From a state that no plan keeps
+            stale solves (51 -> 0) but 1 trial falls against 0 (bound: 29 -> 0 stale, 3 falls
+            both). From a state that no plan keeps
             in its boxes (fixed footholds after a 1.3-1.7 m/s lateral push) the least-excess
             plan brakes with normal forces of 70-300 N (friction at its limit, no normal-force
             bound in the OCP) on a 2.5 kg robot, which the wbc executes; the stale plan's forces
