@@ -10,7 +10,14 @@ is in Solo12 units (the scenario's tracking weights are scaled to the robot). Pr
 table and writes one picture per robot (a PyBullet render of the plan's middle knot) to
 ``docs/figures/robot_<name>.png``.
 
+With ``--push-tolerance`` it prints instead how large a lateral push each robot withstands when
+it stands still under the ``pd`` law (19) with its flat scenario's gains (and with twice them):
+the push of the scenario's Froude-scaled duration along +y at ``push_start_min``, then 1 s of
+standing; bisection on the force as a share of the weight. This is the robot's own margin for the
+scenario's push (61 % of the weight for every robot).
+
     python benchmarks/robots.py [--robots solo12 anymal ...] [--gaits trot bound] [--no-pictures]
+    python benchmarks/robots.py --push-tolerance [--robots ...]
 """
 
 from __future__ import annotations
@@ -29,6 +36,8 @@ from robust_centroidal.config import load_config
 from robust_centroidal.pipeline import plan_motion
 from robust_centroidal.robot import load_robot
 from robust_centroidal.sim import run_trial, scenario_for
+from robust_centroidal.sim.disturbance import trial_streams
+from robust_centroidal.sim.synthetic import standing_plan
 
 ROBOTS = ("solo12", "anymal", "go1", "go2", "a1", "solo8")
 GAITS = ("trot", "bound")
@@ -68,6 +77,62 @@ def _trial(plan, robot: str, **changes) -> dict:
         "tracking": m["tracking_cost"],
         "push": float(np.linalg.norm(res.push.force)),
     }
+
+
+def push_tolerance(
+    name: str, gain: float = 1.0, bisections: int = 7, hold: float = 1.0
+) -> tuple[float, float]:
+    """Bracket (withstood, fell) of the +y push, in shares of the weight, on ``name`` standing at
+    ``q0`` under ``pd`` with its flat scenario's gains times ``gain`` (see the module docstring).
+
+    The push is the scenario's own draw (seed 0, y axis only) with its sigma set so that the
+    drawn force is the share wanted; the plan ends with the push, so that it starts at
+    ``push_start_min``, and ``hold`` s of standing follow.
+    """
+    robot = load_robot(name)
+    base = scenario_for("stand", "flat", name)
+    push_rng, _ = trial_streams(0)
+    push_rng.random()
+    z_y = float(push_rng.standard_normal(2)[1])  # the seed's unit y draw (draw_push's order)
+    assert z_y > 0.1, z_y
+    dt = 0.01
+    plan = standing_plan(robot, n_intervals=round((base.push_start_min + base.push_duration) / dt))
+    weight = robot.mass * float(np.linalg.norm(robot.gravity))
+
+    def falls(share: float) -> bool:
+        scenario = base.with_(
+            push_axes=("y",),
+            push_sigma=share * weight / z_y,
+            kp=base.kp * gain,
+            kd=base.kd * gain,
+            extra_time=hold,
+        )
+        return bool(run_trial(plan, scenario, seed=0).metrics["fell"])
+
+    lo, hi = 0.0, 2.0
+    for _ in range(bisections):
+        mid = 0.5 * (lo + hi)
+        lo, hi = (lo, mid) if falls(mid) else (mid, hi)
+    return lo, hi
+
+
+def _print_push_tolerance(names: list[str]) -> None:
+    print(
+        "| robot | stance half-width / CoM height | standing push withstood, % of weight "
+        "(scaled gains) | (gains x 2) |"
+    )
+    print("|---|---:|---|---|")
+    for name in names:
+        robot = load_robot(name)
+        half_width = float(np.abs(robot.feet0[:, 1] - robot.com0[1]).mean())
+        cells = []
+        for gain in (1.0, 2.0):
+            with _bullet_to_stderr():
+                lo, hi = push_tolerance(name, gain)
+            cells.append(f"{100 * lo:.0f}-{100 * hi:.0f}")
+        print(
+            f"| {name} | {half_width / robot.com0[2]:.2f} | {cells[0]} | {cells[1]} |", flush=True
+        )
 
 
 def picture(plan, robot_name: str, path: Path, size: tuple[int, int] = (480, 360)) -> Path:
@@ -132,7 +197,11 @@ def main() -> None:
     parser.add_argument("--robots", nargs="+", default=list(ROBOTS))
     parser.add_argument("--gaits", nargs="+", default=list(GAITS))
     parser.add_argument("--no-pictures", action="store_true")
+    parser.add_argument("--push-tolerance", action="store_true")
     args = parser.parse_args()
+    if args.push_tolerance:
+        _print_push_tolerance(args.robots)
+        return
 
     load_robot("solo12")
     plan_motion(load_config("solo12_trot"), "nominal")  # imports and caches out of the timings

@@ -19,6 +19,12 @@ robot's leg length", measured on a 0.3 m leg; ours is 0.325 m hip to foot), the 
 Froude time, the PD gains with the torque (``m g L``) and damping scales, the fall height, the
 contact and slip thresholds and the tracking-cost weights in the robot's units (so the tracking
 cost is in Solo12 units for every robot). Solo12 itself keeps the paper's exact numbers.
+
+Similarity holds only as far as the robots are alike in shape (stance width, leg posture, mass
+distribution), and they are not: standing still under the scaled PD law, Go1 and A1 withstand a
+lateral push of about a fifth of their weight, ANYmal and Go2 two fifths, Solo12 two thirds
+(``python benchmarks/robots.py --push-tolerance``), so the same 61 % push is a larger
+disturbance for some robots than for others.
 """
 
 from __future__ import annotations
