@@ -13,7 +13,8 @@ import numpy as np
 import pytest
 
 from robust_centroidal.cli import main
-from robust_centroidal.io import plan_source, save_plan, save_trial_file
+from robust_centroidal.errors import ConfigError
+from robust_centroidal.io import load_plan, plan_source, save_plan, save_trial_file
 from robust_centroidal.robot import load_robot
 from robust_centroidal.sim.synthetic import standing_plan
 from robust_centroidal.viewer import build_trial_scene, load_trial
@@ -133,3 +134,14 @@ def test_view_of_an_old_trial_file_without_a_robot(go1_trial, tmp_path, capsys):
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 2 and err[-1].startswith("error: trial/robot: configurations have 15")
     assert main(["view", str(trial_path), "--html", str(tmp_path / "new8.html")]) == 0
+
+
+def test_view_refuses_a_plan_of_another_robot(go1_trial, tmp_path, capsys):
+    solo12_plan = save_plan(standing_plan(load_robot("solo12"), n_intervals=3), tmp_path / "p.npz")
+    with pytest.raises(ConfigError, match="trial of go1, the plan is of solo12"):
+        build_trial_scene(load_trial(go1_trial), plan=load_plan(solo12_plan))
+    capsys.readouterr()
+    html = str(tmp_path / "v.html")
+    assert main(["view", str(go1_trial), "--plan", str(solo12_plan), "--html", html]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "is a trial of go1, the plan is of solo12" in err[0]

@@ -537,6 +537,9 @@ def build_trial_scene(
     the debris, and the planned and measured CoM paths. With ``plan`` (a whole-body plan): the
     planned robot as a ghost and the planned forces. The robot drawn is ``robot``, else the one
     the trial file names, else the plan's, else Solo12 (trial files that predate the name).
+
+    Raises:
+        ConfigError: without ``robot``, a trial and a plan that name different robots.
     """
     options = options or SceneOptions()
     s = trial.series
@@ -561,7 +564,13 @@ def build_trial_scene(
         f_ref = _reference_force(plan_forces, plan_active)
     scale, height = _scales(options, f_ref)
 
-    robot_name = robot or trial.robot or (plan.robot if plan is not None else None) or "solo12"
+    planned = plan.robot if plan is not None else None
+    if robot is None and trial.robot and planned and trial.robot != planned:
+        raise ConfigError(
+            f"{trial.source} is a trial of {trial.robot}, the plan is of {planned}: "
+            "pass the plan it tracked (or --robot NAME)"
+        )
+    robot_name = robot or trial.robot or planned or "solo12"
     q = np.hstack(
         [s["base_position"][rows], s["base_orientation"][rows], s["joint_positions"][rows]]
     )
