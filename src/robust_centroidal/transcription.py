@@ -22,6 +22,12 @@ sparsity of the frozen QP.
 ``s_k`` [2, 3] >= 0 per knot (shared by its feet) with the linear cost ``soft_reach * sum s``,
 so a pushed state outside the boxes still has a QP; the friction pyramids stay hard.
 
+``max_normal_force`` (receding horizon; off by default): rows ``n' (F + dF) <= f_max - eta``
+per (knot, foot), ``n`` the contact normal (the third column of the contact frame), ``f_max``
+[N], ``eta`` the back-off of the pyramid's unilateral face ``-n' f <= 0`` (the same variance, so
+the same back-off at the same risk; zero in nominal problems). The rows come after the trust
+region rows, so every other row keeps its index; without the option the QP is unchanged.
+
 Constraints: initial and final states (16h-16i), linearized dynamics (16b), the friction pyramid of
 every active foot with its back-off (5c-5d, 12b, 16f), CoM reachability boxes with back-offs (5e,
 12a, 16e), and the trust-region rows ``|dkappa_k| - Omega <= t_k`` with ``t >= 0``.
@@ -116,11 +122,15 @@ class QpLayout:
         lifted: bool = False,
         all_feet: bool = False,
         soft_reach: float | None = None,
+        max_normal_force: float | None = None,
     ):
         self.ocp = ocp
         self.lifted = lifted
         self.all_feet = all_feet
         self.soft_reach = soft_reach
+        if max_normal_force is not None and not max_normal_force > 0:
+            raise ValueError(f"max_normal_force must be > 0 N, got {max_normal_force}")
+        self.max_normal_force = max_normal_force
         self.terminal = ocp.terminal_weight is not None
         N, n_f = ocp.n_knots, ocp.n_feet
         self.N, self.n_f = N, n_f
@@ -215,6 +225,10 @@ class QpLayout:
         self.row_fric = np.arange(n_fric).reshape(n_act, N_FRICTION_FACES)
         self.row_reach = n_fric + np.arange(n_reach).reshape(n_act, 2, 3)  # upper, lower side
         self.row_tr = n_fric + n_reach + np.arange(n_tr).reshape(N + 1, 2, 3)
+        self.row_fz = None
+        if self.max_normal_force is not None:  # n' df <= f_max - n' F - eta, one per active
+            self.row_fz = m + np.arange(n_act)
+            m += n_act
         pat = _Pattern((m, self.n))
         pat.add(self.row_fric[:, :, None], self.iF[:, None, :])  # slot 0: g R' df
         pat.add(self.row_reach, self.ix[self.act_k][:, None, :3])  # slot 1: dc (both sides)
@@ -230,8 +244,13 @@ class QpLayout:
             ks = self.act_k[sel] - 1
             pat.add(self.row_fric[sel][:, :, None], self.isig[ks][:, None, :])  # slot 6
             pat.add(self.row_reach[sel][..., None], self.isig[ks][:, None, None, :])  # slot 7
-        if self.soft_reach is not None:  # last slot: - s_k (upper side), + s_k (lower side)
+        if self.soft_reach is not None:  # - s_k (upper side), + s_k (lower side)
             pat.add(self.row_reach, self.isr[self.act_k])
+        if self.row_fz is not None:  # last slots: n' df (and its back-off's gradient, lifted)
+            pat.add(self.row_fz[:, None], self.iF)
+            if self.lifted:
+                sel = self.lift_sel
+                pat.add(self.row_fz[sel][:, None], self.isig[self.act_k[sel] - 1])
         pat.finalize()
         self.ineq = pat
         self.m = m
@@ -314,6 +333,16 @@ class QpLayout:
         if self.soft_reach is not None:
             sign = np.array([-1.0, 1.0])[None, :, None]
             gvals.append(sign * np.broadcast_to(on[:, None, None], (self.n_act, 2, 3)))
+        fz_hi = np.zeros(0)
+        if self.row_fz is not None:
+            normal = ocp.orientations[k, i][:, :, 2] * on[:, None]  # [n_act, 3]
+            fz_hi = self.max_normal_force - np.einsum("nb,nb->n", normal, F[k, i])
+            fz_hi -= lin.eta_f[k, i, N_FRICTION_FACES - 1]
+            fz_hi[on == 0] = 1.0  # zero rows of swing feet: a finite, always slack bound
+            gvals.append(normal)
+            if self.lifted:
+                sel = self.lift_sel
+                gvals.append(lin.E_f[k[sel], i[sel], N_FRICTION_FACES - 1] * on[sel][:, None])
         G = self.ineq.build(gvals)
         n_act = self.n_act
         r_lo = np.stack([np.full((n_act, 3), -np.inf), reach_lo], axis=1)
@@ -322,8 +351,9 @@ class QpLayout:
         inf, om = np.full((N + 1, 3), np.inf), np.full((N + 1, 3), radius)
         t_lo = np.stack([-inf, -om], axis=1)
         t_hi = np.stack([om, inf], axis=1)
-        g_lo = np.concatenate([np.full(self.n_fric, -np.inf), r_lo.ravel(), t_lo.ravel()])
-        g_hi = np.concatenate([fric_hi.ravel(), r_hi.ravel(), t_hi.ravel()])
+        fz_lo = np.full(fz_hi.size, -np.inf)
+        g_lo = np.concatenate([np.full(self.n_fric, -np.inf), r_lo.ravel(), t_lo.ravel(), fz_lo])
+        g_hi = np.concatenate([fric_hi.ravel(), r_hi.ravel(), t_hi.ravel(), fz_hi])
         x_lo = np.full(self.n, -np.inf)
         x_hi = np.full(self.n, np.inf)
         x_lo[self.it] = 0.0
@@ -359,6 +389,8 @@ class QpLayout:
         on = self.ocp.active[k, i].astype(float)
         w_f = np.zeros((N, n_f, N_FRICTION_FACES))
         w_f[k, i] = z[self.row_fric] * on[:, None]
+        if self.row_fz is not None:  # the normal-force rows carry the unilateral face's eta
+            w_f[k, i, N_FRICTION_FACES - 1] += z[self.row_fz] * on
         zr = z[self.row_reach]  # [n_act, 2, 3]
         w_r = np.zeros((N, 3))
         np.add.at(w_r, k, (zr[:, 0] - zr[:, 1]) * on[:, None])
@@ -407,7 +439,10 @@ class QpLayout:
         if not self.all_feet:
             raise ValueError("shift_duals needs the all-feet layout (one row block per knot)")
         out = np.zeros_like(z)
-        for rows in (self.row_fric, self.row_reach):
+        groups = [self.row_fric, self.row_reach]
+        if self.row_fz is not None:
+            groups.append(self.row_fz)
+        for rows in groups:
             blocks = rows.reshape(self.N, -1)  # knot-major: every knot has n_f feet
             out[blocks[: self.N - knots]] = z[blocks[knots:]]
         return out

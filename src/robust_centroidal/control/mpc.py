@@ -52,7 +52,7 @@ from ..problem import CentroidalOCP, Trajectory
 from ..qp import make_backend
 from ..scp import ScpResult, ScpStatus, linearize_nominal, solve_scp
 from ..transcription import QpLayout
-from ..validation import Choice, Integer, Number, Section, check_range, setting
+from ..validation import Choice, Integer, Number, OrNone, Section, check_range, setting
 from .mpc_problem import (
     MPCReference,
     Window,
@@ -116,6 +116,11 @@ class MPCOptions(Section):
             plan brakes with normal forces of 70-300 N (friction at its limit, no normal-force
             bound in the OCP) on a 2.5 kg robot, which the wbc executes; the stale plan's forces
             decay.
+        max_normal_force: upper bound on the planned normal force of every stance foot, as a
+            multiple of the robot's weight ``m |g|`` (rows ``n' f <= f_max`` of the MPC's QP,
+            backed off like the pyramid's unilateral face in stochastic mode), in (0, 100];
+            None: no bound (the offline planners never have one). The bound applies to the
+            planned forces ``v_k``; the feedback ``K (x - s)`` on top is not bounded.
     """
 
     section = "mpc"
@@ -129,6 +134,7 @@ class MPCOptions(Section):
     foothold_gain: float = setting(1.0, Number(0.0, 5.0))
     foothold_limit: float = setting(0.1, Number(0.0, 0.5, unit="m"))
     reachability: str = setting("hard", Choice(REACHABILITY))
+    max_normal_force: float | None = setting(None, OrNone(Number(0.0, 100.0, lo_open=True)))
 
     def check(self) -> None:
         check_range("mpc.period", self.period, 0.0, self.horizon, lo_open=True, unit="s")
@@ -313,11 +319,17 @@ class CentroidalMPC:
             U_ref=window.U_ref,
             terminal_weight=self._cost_terminal[self._config_ids[window.intervals[-1]]],
         )
+        #: the normal-force bound [N] of the QP rows, or None
+        self.max_normal_force = None
+        if opts.max_normal_force is not None:
+            weight = ref.mass * float(np.linalg.norm(ref.gravity))
+            self.max_normal_force = opts.max_normal_force * weight
         self._layout = QpLayout(
             self._template,
             lifted=self.lifted,
             all_feet=True,
             soft_reach=MPC_SOFT_WEIGHT if opts.reachability == "soft" else None,
+            max_normal_force=self.max_normal_force,
         )
         self._backend = make_backend(self.scp_settings.qp)
         # reachability: fallback -- the softened QP (same rows, slack variables added) and its
@@ -326,7 +338,11 @@ class CentroidalMPC:
         self._soft_backend = None
         if opts.reachability == "fallback":
             self._soft_layout = QpLayout(
-                self._template, lifted=self.lifted, all_feet=True, soft_reach=MPC_SOFT_WEIGHT
+                self._template,
+                lifted=self.lifted,
+                all_feet=True,
+                soft_reach=MPC_SOFT_WEIGHT,
+                max_normal_force=self.max_normal_force,
             )
             self._soft_backend = make_backend(self.scp_settings.qp)
         self._fallbacks: list[bool] = []
