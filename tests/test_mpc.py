@@ -213,6 +213,11 @@ def test_configuration_table(trot):
 def test_capture_point_offset():
     off = capture_point_offset([0.3, -0.1, 0.0], [0.1, 0.0, 0.0], 0.24, -9.81, limit=1.0)
     np.testing.assert_allclose(off, np.array([0.2, -0.1]) * np.sqrt(0.24 / 9.81))
+    # a CoM displaced by dc: the capture point moves by dc too
+    off = capture_point_offset(
+        [0.3, -0.1, 0], [0.1, 0, 0], 0.24, -9.81, limit=1.0, com_error=[0.02, 0.03, 0.5]
+    )
+    np.testing.assert_allclose(off, np.array([0.2, -0.1]) * np.sqrt(0.24 / 9.81) + [0.02, 0.03])
     capped = capture_point_offset([2.0, 0.0, 0.0], [0.0, 0.0, 0.0], 0.24, -9.81, limit=0.1)
     np.testing.assert_allclose(capped, [0.1, 0.0])
     assert np.all(capture_point_offset([0.1, 0.1, 0], [0.1, 0.1, 0], 0.3, -9.81) == 0.0)
@@ -395,9 +400,10 @@ def test_adapted_footholds_move_with_the_push_and_stay_after_touchdown(trot):
     for sol, i in moved:
         k = min(sol.knot, ref.n_intervals - 1)
         planned = ref.positions[k, i]
-        # the rule, written out: (v - v_ref) sqrt(h / g), capped at 0.1 m
+        # the rule, written out: (c - c_ref) + (v - v_ref) sqrt(h / g), capped at 0.1 m
         dv = (sol.X[0, 3:5] - ref.X[sol.knot, 3:5]) / ref.mass
         off = dv * np.sqrt((sol.X[0, 2] - planned[2]) / 9.81)
+        off += sol.X[0, :2] - ref.X[sol.knot, :2]
         off *= min(1.0, 0.1 / max(np.linalg.norm(off), 1e-300))
         np.testing.assert_allclose(sol.positions[0, i, :2] - planned[:2], off, atol=1e-12)
     first = moved[0][0]
@@ -414,6 +420,24 @@ def test_adapted_footholds_move_with_the_push_and_stay_after_touchdown(trot):
     fixed = _mpc(trot)
     run_fixed = run_closed_loop(fixed, ref.X[0], 0.9, push)
     assert not np.allclose(run.positions, run_fixed.positions)
+
+
+def test_adapted_foothold_follows_a_displaced_com(trot):
+    """The capture point is ``c + v sqrt(h / g)``: a CoM 4 cm to the side of the plan's, moving
+    as planned, moves every swing foot's next touch-down (and the stance after it) 4 cm along
+    (gain 1, under the 0.1 m cap); the feet in contact stay."""
+    _, _, ref = trot
+    k0 = next(k for k in range(20, ref.n_intervals) if not ref.active[k].all())
+    x = ref.X[k0].copy()
+    x[1] += 0.04
+    sol = _mpc(trot, footholds="adapt").solve(k0 * ref.dt, x, warm_start=False)
+    window = horizon_window(ref, k0, sol.n_intervals)
+    swing = np.flatnonzero(~window.active[0])
+    assert swing.size
+    for i in range(ref.n_feet):
+        moved = sol.positions[0, i] - window.positions[0, i]
+        expected = [0.0, 0.04, 0.0] if i in swing else [0.0, 0.0, 0.0]
+        np.testing.assert_allclose(moved, expected, atol=1e-12)
 
 
 def test_solve_time_statistics():

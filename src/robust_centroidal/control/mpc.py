@@ -104,7 +104,8 @@ class MPCOptions(Section):
             up to 1 m/s, the same tracking as a budget of 2 at half the time (benchmarks/mpc.py).
         backoff_gradient: ``frozen`` or ``exact`` back-off linearization (stochastic mode).
         footholds: ``fixed`` (the plan's) or ``adapt`` (capture-point rule on the next
-            touch-down of every swing foot).
+            touch-down of every swing foot: CoM position and velocity error,
+            :func:`~.mpc_problem.capture_point_offset`).
         foothold_gain: gain of the capture-point rule, in [0, 5].
         foothold_limit: largest foothold offset [m], in [0, 0.5].
         reachability: ``hard`` rows (5e, 12a), ``soft`` (L1 penalty, :data:`MPC_SOFT_WEIGHT`)
@@ -651,7 +652,13 @@ class CentroidalMPC:
                 v, v_ref = x_hat[3:6] / m, window.X_ref[0, 3:6] / m
                 height = float(x_hat[2] - window.positions[0, i, 2])
                 off = capture_point_offset(
-                    v, v_ref, height, g, self.options.foothold_gain, self.options.foothold_limit
+                    v,
+                    v_ref,
+                    height,
+                    g,
+                    self.options.foothold_gain,
+                    self.options.foothold_limit,
+                    com_error=x_hat[:2] - window.X_ref[0, :2],
                 )
                 positions, end = shift_next_touchdown(positions, window.active, i, off)
                 self._landing[i] = (off, k0 + end)

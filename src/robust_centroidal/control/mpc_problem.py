@@ -7,7 +7,8 @@ knot ``k0``: the contact schedule, contact positions and references of the plan 
 past the plan's end the final stance is held (final contacts, final state, static forces).
 
 Footholds: :func:`capture_point_offset` is the capture-point rule that moves a swing foot's next
-touch-down by the velocity error times ``sqrt(h / g)``; :func:`shift_next_touchdown` applies such
+touch-down by the capture-point error (CoM position error plus velocity error times
+``sqrt(h / g)``); :func:`shift_next_touchdown` applies such
 an offset to a window's contact positions.
 """
 
@@ -230,15 +231,20 @@ def capture_point_offset(
     gravity: float,
     gain: float = 1.0,
     limit: float = 0.1,
+    com_error: np.ndarray | None = None,
 ) -> np.ndarray:
     """Horizontal foothold offset [2] of the capture-point rule.
 
-    ``gain * (v - v_ref)_xy * sqrt(h / g)``: a CoM moving faster than planned by ``dv`` is caught
-    by a step ``dv sqrt(h / g)`` further along (linear inverted pendulum of height ``h``); the
-    offset's norm is capped at ``limit`` [m].
+    ``gain * (dc + dv sqrt(h / g))_xy``: the instantaneous capture point ``c + v sqrt(h / g)``
+    (linear inverted pendulum of height ``h``) minus the planned one, i.e. a CoM displaced by
+    ``dc = com_error`` [>= 2] and moving faster than planned by ``dv = v - v_ref`` is caught by
+    a step that much further along (the wbc's step adaptation is the same rule, uncapped); the
+    offset's norm is capped at ``limit`` [m]. ``com_error`` None: zero.
     """
     dv = np.asarray(velocity, dtype=float)[:2] - np.asarray(velocity_ref, dtype=float)[:2]
     off = gain * dv * np.sqrt(max(height, 0.0) / abs(gravity))
+    if com_error is not None:
+        off = off + gain * np.asarray(com_error, dtype=float)[:2]
     norm = float(np.linalg.norm(off))
     if norm > limit:
         off *= limit / norm
