@@ -224,7 +224,7 @@ def test_simulate_cli_runs_the_mpc_and_writes_its_statistics(short_trot, tmp_pat
 def test_adapted_footholds_reach_the_swing_targets(robot, short_trot):
     """With ``footholds: adapt`` the wbc's swing feet aim at the MPC's moved touch-downs: the
     shift it gets is the solution's contact positions minus the plan's, the capture-point
-    offset of the measured velocity error, on the feet in swing."""
+    offset of the measured CoM position and velocity error, on the feet in swing."""
     from robust_centroidal.control.mpc_problem import capture_point_offset
 
     sc = scenario_for("trot", "flat")
@@ -245,6 +245,9 @@ def test_adapted_footholds_reach_the_swing_targets(robot, short_trot):
     m, g = ctrl.mpc.reference.mass, float(ctrl.mpc.reference.gravity[2])
     for i in np.flatnonzero(swing):
         height = x_hat[2] - ref.contact_positions[k, i, 2]
-        want = capture_point_offset(x_hat[3:6] / m, ref.X[k, 3:6] / m, height, g, 1.0, 0.1)
+        dc = x_hat[:2] - ref.X[k, :2]
+        want = capture_point_offset(
+            x_hat[3:6] / m, ref.X[k, 3:6] / m, height, g, 1.0, 0.1, com_error=dc
+        )
         np.testing.assert_allclose(shift[i], want, atol=1e-12)
         assert abs(shift[i, 1]) > 0.02
