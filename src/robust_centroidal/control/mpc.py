@@ -107,7 +107,11 @@ class MPCOptions(Section):
             touch-down of every swing foot: CoM position and velocity error,
             :func:`~.mpc_problem.capture_point_offset`).
         foothold_gain: gain of the capture-point rule, in [0, 5].
-        foothold_limit: largest foothold offset [m], in [0, 0.5].
+        foothold_limit: largest foothold offset [m], in [0, 0.5]. ``adapt`` replaces the
+            wbc's own step adaptation (the same rule, uncapped) with this capped one: after
+            the largest push of the PyBullet trot, flat, seeds 0-19 (seed 18, 2.5 m/s; every
+            solve stale from 1.22 s), the fixed arm's wbc lands the feet 0.7-0.9 m off the
+            plan and survives, the adapt arm 0.3-0.6 m and falls (with 0.5 m as well).
         reachability: ``hard`` rows (5e, 12a), ``soft`` (L1 penalty, :data:`MPC_SOFT_WEIGHT`)
             or ``fallback`` (hard, softened only where the hard QP is infeasible). Default
             hard: measured on the PyBullet trot on flat ground, seeds 0-19, fallback ends the
@@ -121,7 +125,12 @@ class MPCOptions(Section):
             multiple of the robot's weight ``m |g|`` (rows ``n' f <= f_max`` of the MPC's QP,
             backed off like the pyramid's unilateral face in stochastic mode), in (0, 100];
             None: no bound (the offline planners never have one). The bound applies to the
-            planned forces ``v_k``; the feedback ``K (x - s)`` on top is not bounded.
+            planned forces ``v_k``; the feedback ``K (x - s)`` on top is not bounded. A value
+            from physics: 1.0, two stance feet (trot, bound) lift at most twice the weight
+            (upward acceleration at most g), twice the plans' peaks (0.50 W trot, 0.64 W
+            bound; the model's effort limits, 1000 Nm, bound nothing). Measured with 1.0 and
+            ``reachability: fallback``, nominal, PyBullet, flat, seeds 0-19: trot falls 1 / 20
+            both (seed 15 without, 18 with), bound 3 -> 1 / 20, stale 0 -> 0 and 0 -> 1.
     """
 
     section = "mpc"
