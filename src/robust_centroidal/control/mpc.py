@@ -111,7 +111,7 @@ class MPCOptions(Section):
             wbc's own step adaptation (the same rule, uncapped) with this capped one: after
             the largest push of the PyBullet trot, flat, seeds 0-19 (seed 18, 2.5 m/s; every
             solve stale from 1.22 s), the fixed arm's wbc lands the feet 0.7-0.9 m off the
-            plan and survives, the adapt arm 0.3-0.6 m and falls (with 0.5 m as well).
+            plan and survives, the adapt arm 0.25-0.65 m and falls (with 0.5 m as well).
         reachability: ``hard`` rows (5e, 12a), ``soft`` (L1 penalty, :data:`MPC_SOFT_WEIGHT`)
             or ``fallback`` (hard, softened only where the hard QP is infeasible). Default
             hard: measured on the PyBullet trot on flat ground, seeds 0-19, fallback ends the
