@@ -145,3 +145,17 @@ def test_view_refuses_a_plan_of_another_robot(go1_trial, tmp_path, capsys):
     assert main(["view", str(go1_trial), "--plan", str(solo12_plan), "--html", html]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "is a trial of go1, the plan is of solo12" in err[0]
+
+
+def test_every_trial_result_names_its_robot_and_plan(tmp_path):
+    """Campaign workers write trial files through ``save_trial``: their meta names the source
+    too (the same entries as ``plan_source``)."""
+    from robust_centroidal.sim import run_trial, save_trial, scenario_for
+
+    plan = standing_plan(load_robot("go1"), n_intervals=3)
+    plan = dataclasses.replace(plan, meta={"config": GO1_CONFIG, "mode": "synthetic"})
+    result = run_trial(plan, scenario_for(plan.gait_type, "flat", plan.robot), seed=0)
+    meta = _meta(save_trial(result, tmp_path / "t.npz"))
+    assert meta["robot"] == "go1"
+    assert meta["plan"] == plan_source(plan)["plan"]
+    assert meta["plan"]["config"] == "go1_stand" and len(meta["plan"]["config_hash"]) == 16

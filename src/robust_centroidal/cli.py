@@ -188,8 +188,8 @@ def _simulate_controller(args: argparse.Namespace, scenario: Any) -> Any:
 
 def _cmd_simulate(args: argparse.Namespace) -> int:
     from .files import check_npz, check_output, npz_errors
-    from .io import load_plan, plan_source, save_trial_file
-    from .sim import run_trial, scenario_for
+    from .io import load_plan
+    from .sim import run_trial, save_trial, scenario_for
 
     check_npz(args.plan, "plan file")
     check_output(args.out, "--out")
@@ -207,7 +207,7 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     result = run_trial(
         plan, scenario, args.seed, video_path=args.video, gui=args.gui, controller=controller
     )
-    path = save_trial_file(result.series, {**result.meta(), **plan_source(plan)}, args.out)
+    path = save_trial(result, args.out)
     m = result.metrics
     print(
         f"{args.scenario} trial, seed {args.seed}, controller {controller.name}: "

@@ -178,8 +178,9 @@ def _foot_radius(model_path: str, foot_link_names: list[str]) -> float:
         return 0.0
     for link in root.iter("link"):
         if link.get("name") in foot_link_names:
-            for sphere in link.iter("sphere"):
-                return float(sphere.get("radius", 0.0))
+            for collision in link.iter("collision"):
+                for sphere in collision.iter("sphere"):
+                    return float(sphere.get("radius", 0.0))
     return 0.0
 
 

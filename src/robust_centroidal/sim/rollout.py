@@ -40,7 +40,6 @@ Sampling conventions of :attr:`TrialResult.series` (``S`` control steps, ``dt = 
 
 from __future__ import annotations
 
-import json
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -52,7 +51,7 @@ from .. import metrics as M
 from ..control import ControllerSpec, FeedbackReference, Pd, steps_per_knot
 from ..control.base import Controller
 from ..errors import PlanFileError, SimulationError
-from ..io import check_whole_body, plan_from_arrays
+from ..io import check_whole_body, plan_from_arrays, plan_source, save_trial_file
 from ..kinematics import centroidal_states
 from ..plan import MotionPlan
 from .disturbance import DebrisPiece, Push, clear_of, draw_debris, draw_push, trial_streams
@@ -111,6 +110,7 @@ class TrialResult:
     series: dict[str, np.ndarray] = field(repr=False)
     metrics: dict[str, Any] = field(default_factory=dict)
     controller: dict[str, Any] = field(default_factory=lambda: {"name": "pd"})
+    source: dict[str, Any] = field(default_factory=dict)
 
     @property
     def fell(self) -> bool:
@@ -132,6 +132,7 @@ class TrialResult:
             "controller": self.controller,
             "metrics": self.metrics,
             "version": __version__,
+            **self.source,
         }
 
 
@@ -597,12 +598,10 @@ def run_trial(
         series=series,
         metrics=metrics,
         controller={**spec.to_dict(), **ctrl.meta()},
+        source=plan_source(plan),
     )
 
 
 def save_trial(result: TrialResult, path: str | Path) -> Path:
     """Write the time series and ``meta`` (JSON: seed, scenario, draws, metrics, version) to npz."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    np.savez_compressed(path, meta=np.array(json.dumps(result.meta())), **result.series)
-    return path
+    return save_trial_file(result.series, result.meta(), path)
