@@ -136,9 +136,10 @@ def test_shipped_closed_loop_spec():
         pytest.skip("the mpc controller is not in robust_centroidal.control yet")
     spec = load_campaign_spec("closed_loop")
     arms = [(c.planner.name, c.controller.name) for c in spec.cells() if c.scenario == "flat"]
-    assert arms[:5] == [
+    assert arms[:6] == [
         ("nominal", "pd"),
         ("nominal", "mpc"),
+        ("nominal", "mpc_bounded"),
         ("stochastic", "pd"),
         ("stochastic", "smpc"),
         ("stochastic", "smpc_adapt"),
@@ -148,7 +149,10 @@ def test_shipped_closed_loop_spec():
     }
     assert modes["smpc"]["mode"] == "stochastic" and modes["mpc"]["mode"] == "nominal"
     assert modes["smpc_adapt"]["footholds"] == "adapt"
-    assert spec.trials == 100 and len(spec.cells()) == 2 * 5 * 2
+    bounded = modes["mpc_bounded"]
+    assert bounded["mode"] == "nominal" and bounded["reachability"] == "fallback"
+    assert bounded["max_normal_force"] == 1.0
+    assert spec.trials == 100 and len(spec.cells()) == 2 * 6 * 2
 
 
 # ------------------------------------------------------------------------------------------
