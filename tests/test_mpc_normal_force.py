@@ -9,31 +9,20 @@ from statistics import NormalDist
 import numpy as np
 import pytest
 
-from robust_centroidal.config import load_config
+from mpc_cases import K0, nominal_trot, pushed
 from robust_centroidal.control.mpc import CentroidalMPC, MPCStatus
-from robust_centroidal.control.mpc_problem import MPCReference
 from robust_centroidal.errors import ConfigError
-from robust_centroidal.pipeline import plan_motion
 from robust_centroidal.problem import Trajectory
 from robust_centroidal.qp import QpSettings, QpStatus, kkt_residuals, solve_qp
 from robust_centroidal.scp import linearize_nominal
 from robust_centroidal.transcription import QpLayout
 
-K0 = 60
 BOUND = 1.0  # [weights]
 
 
 @pytest.fixture(scope="module")
 def trot():
-    config = load_config("solo12_trot")
-    out = plan_motion(config, mode="nominal")
-    return config, MPCReference.from_ocp(out.ocp, out.scp.trajectory)
-
-
-def _pushed(ref, dv):
-    x = ref.X[K0].copy()
-    x[4] += ref.mass * dv  # lateral velocity jump dv [m/s]
-    return x
+    return nominal_trot()
 
 
 def _mpc(setup, **options):
@@ -51,7 +40,7 @@ def test_pushed_plan_respects_the_bound_at_a_kkt_point(trot):
     the returned iterate gives a KKT point with a zero step whose bound rows are active."""
     _, ref = trot
     W = _weight(ref)
-    x = _pushed(ref, 1.5)
+    x = pushed(ref, 1.5)
     free = _mpc(trot, reachability="fallback", max_iterations=10).solve(
         K0 * ref.dt, x, warm_start=False
     )
@@ -89,7 +78,7 @@ def test_stochastic_bound_is_backed_off(trot):
     _, ref = trot
     W = _weight(ref)
     mpc = _mpc(trot, mode="stochastic", max_iterations=10, max_normal_force=BOUND)
-    sol = mpc.solve(K0 * ref.dt, _pushed(ref, 1.0), warm_start=False)
+    sol = mpc.solve(K0 * ref.dt, pushed(ref, 1.0), warm_start=False)
     assert not sol.stale
     factor = NormalDist().inv_cdf(1.0 - mpc.params.friction_risk / 5)
     Kz = sol.K.reshape(sol.n_intervals, ref.n_feet, 3, 9)[:, :, 2]  # [N, n_f, 9]
@@ -105,7 +94,7 @@ def test_without_the_bound_the_qp_is_unchanged(trot):
     """No option: the rows of today (no extra row); a bound no force reaches: the same rows
     first, the extra ones after, and the same QP solution."""
     _, ref = trot
-    sol = _mpc(trot).solve(K0 * ref.dt, _pushed(ref, 0.5), warm_start=False)
+    sol = _mpc(trot).solve(K0 * ref.dt, pushed(ref, 0.5), warm_start=False)
     traj = Trajectory(sol.X, sol.U)
     lin, _ = linearize_nominal(sol.ocp, traj)
     plain = QpLayout(sol.ocp, all_feet=True)

@@ -8,30 +8,20 @@ import dataclasses
 import numpy as np
 import pytest
 
-from robust_centroidal.config import load_config
+from mpc_cases import K0, nominal_trot, pushed
 from robust_centroidal.control.mpc import CentroidalMPC, MPCStatus
-from robust_centroidal.control.mpc_problem import MPCReference, horizon_window
-from robust_centroidal.pipeline import plan_motion
+from robust_centroidal.control.mpc_problem import horizon_window
 from robust_centroidal.problem import Trajectory
 from robust_centroidal.qp import QpStatus, solve_qp
 from robust_centroidal.scp import linearize_nominal
 from robust_centroidal.transcription import QpLayout
 
-K0 = 60
 PUSH = 2.0  # lateral velocity jump [m/s]: the hard QP of the first iterate is infeasible
 
 
 @pytest.fixture(scope="module")
 def trot():
-    config = load_config("solo12_trot")
-    out = plan_motion(config, mode="nominal")
-    return config, MPCReference.from_ocp(out.ocp, out.scp.trajectory)
-
-
-def _pushed(ref, dv):
-    x = ref.X[K0].copy()
-    x[4] += ref.mass * dv
-    return x
+    return nominal_trot()
 
 
 def _excess(ocp, X):
@@ -51,12 +41,12 @@ def test_pushed_state_gets_a_plan_outside_its_box(trot, mode):
     options = {"mode": mode, "reachability": "soft"}
     mpc = CentroidalMPC(ref, options, uncertainty=config.extra.get("uncertainty"))
     hard = CentroidalMPC(ref, {"mode": mode}, uncertainty=config.extra.get("uncertainty"))
-    assert hard.solve(K0 * ref.dt, _pushed(ref, PUSH), warm_start=False).stale
-    sol = mpc.solve(K0 * ref.dt, _pushed(ref, PUSH), warm_start=False)
+    assert hard.solve(K0 * ref.dt, pushed(ref, PUSH), warm_start=False).stale
+    sol = mpc.solve(K0 * ref.dt, pushed(ref, PUSH), warm_start=False)
     assert not sol.stale
     assert sol.status in (MPCStatus.CONVERGED, MPCStatus.ITERATION_BUDGET)
     assert sol.soft_violation > 1e-3
-    np.testing.assert_allclose(sol.X[0], _pushed(ref, PUSH), atol=1e-9)
+    np.testing.assert_allclose(sol.X[0], pushed(ref, PUSH), atol=1e-9)
     if mode == "nominal":  # no back-offs: the excess is the plain box's
         assert sol.soft_violation == pytest.approx(_excess(sol.ocp, sol.X), rel=1e-9)
     # the friction pyramids stay hard (planned forces of the feet in contact)
@@ -73,8 +63,8 @@ def test_the_hard_qp_of_that_push_is_infeasible(trot):
     with the rows softened it has one whose slack is positive."""
     config, ref = trot
     mpc = CentroidalMPC(ref, uncertainty=config.extra.get("uncertainty"))
-    sol = mpc.solve(K0 * ref.dt, _pushed(ref, 0.0), warm_start=False)
-    ocp = dataclasses.replace(sol.ocp, x_init=_pushed(ref, PUSH))
+    sol = mpc.solve(K0 * ref.dt, pushed(ref, 0.0), warm_start=False)
+    ocp = dataclasses.replace(sol.ocp, x_init=pushed(ref, PUSH))
     window = horizon_window(ref, K0, mpc.N)
     guess = Trajectory(X=np.vstack([ocp.x_init, window.X_ref[1:]]), U=window.U_ref)
     lin, _ = linearize_nominal(ocp, guess)
@@ -126,7 +116,7 @@ def test_fallback_solves_the_softened_qp_only_when_the_hard_one_is_infeasible(tr
     assert not b.fallback and not b.stale and b.soft_violation == 0.0
     np.testing.assert_array_equal(a.X, b.X)
     np.testing.assert_array_equal(a.U, b.U)
-    x = _pushed(ref, PUSH)  # the hard QP of its first iterate is infeasible (test above)
+    x = pushed(ref, PUSH)  # the hard QP of its first iterate is infeasible (test above)
     stale = hard.solve(K0 * ref.dt, x, warm_start=False)
     assert stale.stale and stale.status is MPCStatus.FAILED and "stale" in stale.message
     sol = fb.solve(K0 * ref.dt, x, warm_start=False)

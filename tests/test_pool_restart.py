@@ -37,7 +37,10 @@ def dying_batch(task: BatchTask):
     return run_batch(task)
 
 
-def test_lost_batches_are_rerun_once_and_twice_dead_batches_are_errors(tmp_path):
+def _task_maker(tmp_path: Path):
+    """``task(i)``: a one-trial batch of trial i on a synthetic plan (planned once, serially)."""
+    from robust_centroidal.campaign import load_campaign_spec
+
     spec = tiny_spec("plans", trials=1)
     spec["planners"] = spec["planners"][:1]
     summary = run_campaign(
@@ -45,8 +48,6 @@ def test_lost_batches_are_rerun_once_and_twice_dead_batches_are_errors(tmp_path)
         progress=False,
     )  # fmt: skip
     plan = summary.plans[0]
-    from robust_centroidal.campaign import load_campaign_spec
-
     loaded = load_campaign_spec(spec)
     scenario = loaded.scenario(loaded.gaits[0], "flat")
     series = tmp_path / "series"
@@ -64,6 +65,11 @@ def test_lost_batches_are_rerun_once_and_twice_dead_batches_are_errors(tmp_path)
             series_dir=str(series),
         )
 
+    return task
+
+
+def test_lost_batches_are_rerun_once_and_twice_dead_batches_are_errors(tmp_path):
+    task = _task_maker(tmp_path)
     pool = LocalExecutor(2, batch=dying_batch)
     try:
         for i in range(7):
@@ -128,30 +134,7 @@ def test_a_task_submitted_to_a_broken_pool_runs_on_its_replacement(tmp_path):
     instead of raising BrokenProcessPool, and both tasks give outcomes (the lost one re-run)."""
     from concurrent.futures import wait
 
-    spec = tiny_spec("plans", trials=1)
-    spec["planners"] = spec["planners"][:1]
-    summary = run_campaign(
-        spec, tmp_path / "plans.sqlite", executor="serial", planner=synthetic_planner,
-        progress=False,
-    )  # fmt: skip
-    from robust_centroidal.campaign import load_campaign_spec
-
-    loaded = load_campaign_spec(spec)
-    series = tmp_path / "series"
-    series.mkdir()
-
-    def task(i: int) -> BatchTask:
-        return BatchTask(
-            campaign="c",
-            gait="g",
-            planner="p",
-            scenario=loaded.scenario(loaded.gaits[0], "flat"),
-            config_hash=summary.plans[0].config_hash,
-            plan_path=str(summary.plans[0].path.resolve()),
-            trials=((i, trial_seed(3, i)),),
-            series_dir=str(series),
-        )
-
+    task = _task_maker(tmp_path)
     pool = LocalExecutor(1, batch=dying_batch)
     try:
         pool.submit(task(ONCE), {})

@@ -488,32 +488,26 @@ class CentroidalMPC:
         else:
             linearizer = linearize_nominal
         duals = self._shifted_duals()
-        res = solve_scp(
-            ocp,
-            guess,
-            self.scp_settings,
-            linearizer=linearizer,
-            lifted=self.lifted,
-            layout=self._layout.rebind(ocp),
-            backend=self._backend,
-            initial_prox=MPC_INITIAL_PROX,
-            duals=duals,
-        )
-        fallback = False
-        if res.status is ScpStatus.INFEASIBLE and self._soft_layout is not None:
-            # no plan keeps the CoM in its boxes from here: the least-excess plan instead
-            fallback = True
-            res = solve_scp(
+
+        def scp(layout, backend):
+            return solve_scp(
                 ocp,
                 guess,
                 self.scp_settings,
                 linearizer=linearizer,
                 lifted=self.lifted,
-                layout=self._soft_layout.rebind(ocp),
-                backend=self._soft_backend,
+                layout=layout.rebind(ocp),
+                backend=backend,
                 initial_prox=MPC_INITIAL_PROX,
                 duals=duals,
             )
+
+        res = scp(self._layout, self._backend)
+        fallback = False
+        if res.status is ScpStatus.INFEASIBLE and self._soft_layout is not None:
+            # no plan keeps the CoM in its boxes from here: the least-excess plan instead
+            fallback = True
+            res = scp(self._soft_layout, self._soft_backend)
         self._duals = res.duals
         accepted = any(h.accepted for h in res.history)
         if res.status is ScpStatus.CONVERGED:
