@@ -34,6 +34,16 @@ zero gradient on a terminal node, which stalled the tracking solves near their o
 With ``settings.solver == "csqp"`` (mim_solvers) the friction cones become hard inequality
 constraints instead of the barrier cost.
 
+Torque limits: the joint torques of every running model are bounded by ``+-u_limit``,
+``settings.torque_limit_factor`` times the model's effort limits (``RobotModel.torque_limits``).
+FDDP gets them as the action models' control bounds (``u_lb``, ``u_ub``), which Crocoddyl's
+``SolverBoxFDDP`` enforces (box QP in the backward pass, clamped forward pass); CSQP as a hard
+constraint on the control. A quadratic-barrier cost on the excess instead (like the friction
+cones) does not hold them: on ANYmal's bound the overshoot is the swing legs' hip flexion right
+after lift-off, which the swing-foot tracking (weight 1e6, scaled) outweighs; with a weight large
+enough to matter FDDP stalls at its iteration limit (max |tau| / limit 1.39 unbounded; barrier
+weight 1e3: 1.34; 3e3 and 1e4: no convergence in 100 iterations, 1.42 and 3.2).
+
 Knot convention (as in :mod:`robust_centroidal.contact.gaits`): running model ``k`` acts on state
 ``x_k`` over interval ``[t_k, t_k + dt)`` with the contacts ``plan.active[k]``; a foot that lands at
 knot ``k`` (``active[k]`` and not ``active[k - 1]``) gets the impact cost on ``x_k``.
@@ -110,6 +120,7 @@ class _Context:
         self.foot_ids = robot.foot_ids
         self.x0 = np.concatenate([robot.q0, np.zeros(robot.model.nv)])
         self.u_ref = self._standing_torques()
+        self.u_limit = self._torque_bounds()
         nj = robot.n_joints
         self.state_weights = np.concatenate(
             [
@@ -138,6 +149,13 @@ class _Context:
                 )
                 model.addContact(self.robot.feet[i], contact)
         return model
+
+    def _torque_bounds(self) -> np.ndarray:
+        """Bounds [n_joints] (Nm) on ``|tau|``: ``settings.torque_limit_factor`` times the model's
+        effort limits; ``inf`` where the model gives none (a limit that is not finite and > 0)."""
+        limits = np.asarray(self.robot.torque_limits, dtype=float)
+        usable = np.isfinite(limits) & (limits > 0.0)
+        return np.where(usable, self.settings.torque_limit_factor * limits, np.inf)
 
     def _standing_torques(self) -> np.ndarray:
         """Quasi-static joint torques [n_joints] at ``q0`` on four feet."""
@@ -267,6 +285,13 @@ def _friction(
     _add(costs, f"{name}_cone", residual, weight, barrier)
 
 
+def _torque_limits(ctx: _Context, constraints: Any) -> None:
+    """Hard bound ``|u| <= ctx.u_limit`` [n_joints] on the control (CSQP)."""
+    residual = crocoddyl.ResidualModelControl(ctx.state, ctx.nu)  # r = u
+    constraint = crocoddyl.ConstraintModelResidual(ctx.state, residual, -ctx.u_limit, ctx.u_limit)
+    constraints.addConstraint("torque_limits", constraint)
+
+
 def _force_tracking(
     ctx: _Context, costs: Any, name: str, fid: int, f_ref: np.ndarray, weight: float
 ) -> None:
@@ -340,7 +365,12 @@ def _running_model(
     _regularization(ctx, costs, w, 1.0, control=True)
     _centroidal(ctx, costs, refs, k, w)
     _foot_costs(ctx, costs, constraints, plan, refs, k, w)
-    return _action_model(ctx, costs, constraints, plan.active[k], plan.positions[k], plan.dt)
+    if constraints is not None:
+        _torque_limits(ctx, constraints)
+    model = _action_model(ctx, costs, constraints, plan.active[k], plan.positions[k], plan.dt)
+    # control bounds of the box-constrained FDDP (Crocoddyl's default: the model's effort limits)
+    model.u_lb, model.u_ub = -ctx.u_limit, ctx.u_limit
+    return model
 
 
 def _terminal_model(

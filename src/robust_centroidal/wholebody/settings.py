@@ -84,7 +84,8 @@ class WholeBodySettings(Section):
 
     section = "wholebody.settings"
 
-    #: "fddp" (Crocoddyl) or "csqp" (mim_solvers, hard friction cones)
+    #: "fddp" (Crocoddyl's box-constrained FDDP: torque bounds) or "csqp" (mim_solvers: hard
+    #: friction cones and torque bounds)
     solver: str = setting("fddp", Choice(SOLVERS))
     max_iterations: int = setting(100, Integer(1))  #: iteration limit of one solve
     th_stop: float = setting(1e-6, _POSITIVE)  #: FDDP stopping threshold per knot (see above)
@@ -111,6 +112,9 @@ class WholeBodySettings(Section):
     stance_foot_factor: float = setting(0.1, _WEIGHT)
     #: state regularization factor of the terminal model
     terminal_factor: float = setting(100.0, _WEIGHT)
+    #: share of the model's joint effort limits (``RobotModel.torque_limits``) that bounds the
+    #: planned joint torques (hard bounds of both solvers)
+    torque_limit_factor: float = setting(1.0, Number(0.0, 1.0, lo_open=True))
     #: warm-start CoM progression: "linear" or "smooth" in time
     com_profile: str = setting("linear", Choice(COM_PROFILES))
     #: damping (1/kg) added to J M^-1 J^T of the contact dynamics before its Cholesky: 0 for a

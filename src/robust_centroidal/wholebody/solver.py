@@ -6,8 +6,9 @@
 2. **Tracking** (:func:`solve_tracking`): a whole-body motion that tracks the SCP's centroidal
    states ``X`` [N+1, 9] and world-frame contact forces ``F`` [N, n_f, 3] on every knot.
 
-FDDP is Crocoddyl's; with ``settings.solver == "csqp"`` ``mim_solvers`` is imported (after
-Crocoddyl, which it links against) and the friction cones are hard constraints.
+FDDP is Crocoddyl's box-constrained FDDP (``SolverBoxFDDP``: the joint torques within their
+limits); with ``settings.solver == "csqp"`` ``mim_solvers`` is imported (after Crocoddyl, which it
+links against) and the friction cones and torque limits are hard constraints.
 """
 
 from __future__ import annotations
@@ -38,7 +39,9 @@ def _make_solver(problem: Any, settings: WholeBodySettings) -> Any:
         solver.termination_tolerance = settings.kkt_tolerance
         solver.use_filter_line_search = True
         return solver
-    solver = crocoddyl.SolverFDDP(problem)
+    # the running models' control bounds are the torque limits (problem.py): the box FDDP
+    # clamps the controls to them; where none is reached it takes FDDP's steps (to roundoff)
+    solver = crocoddyl.SolverBoxFDDP(problem)
     solver.th_stop = settings.th_stop * problem.T
     return solver
 
