@@ -78,11 +78,31 @@ def test_torque_limit_factor_tightens_the_bound(anymal) -> None:
     peak = np.abs(free.tau).max()  # about 0.54 x 80 Nm
     factor = 0.8 * peak / 80.0
     tight = solve_warm_start(
-        anymal, plan, weights, WholeBodySettings(max_iterations=30, torque_limit_factor=factor)
+        anymal,
+        plan,
+        weights,
+        WholeBodySettings(
+            max_iterations=30, torque_limit_factor=factor, warm_start_torque_limits=True
+        ),
     )
     assert np.all(np.isfinite(tight.tau))
     assert np.abs(tight.tau).max() <= 0.8 * peak + ROUNDOFF
     assert np.abs(tight.tau).max() > 0.8 * peak - 1e-6  # at the tightened bound
+
+
+def test_warm_start_is_unbounded_by_default(anymal) -> None:
+    """The default warm start (it only seeds the SCP and the tracking solve) keeps its torques
+    free: a bound at 0.8 x its peak leaves the same motion."""
+    plan = make_contact_plan(
+        dataclasses.replace(load_config("anymal_bound").gait, n_steps=1), anymal.feet0, anymal.feet
+    )
+    weights = WholeBodyWeights.for_gait("bound")
+    free = solve_warm_start(anymal, plan, weights, WholeBodySettings(max_iterations=30))
+    factor = 0.8 * np.abs(free.tau).max() / 80.0
+    same = solve_warm_start(
+        anymal, plan, weights, WholeBodySettings(max_iterations=30, torque_limit_factor=factor)
+    )
+    np.testing.assert_array_equal(same.tau, free.tau)
 
 
 @pytest.fixture(scope="module")
@@ -122,7 +142,9 @@ def test_csqp_bounds_the_torques_hard(solo, solo_plan) -> None:
     (about 1.5 Nm, a factor 1.5e-3 of Solo12's 1000 Nm) holds to 1e-5 Nm."""
     free = solve_warm_start(solo, solo_plan, settings=WholeBodySettings(solver="csqp"))
     bound = 0.9 * np.abs(free.tau).max()
-    settings = WholeBodySettings(solver="csqp", torque_limit_factor=bound / 1000.0)
+    settings = WholeBodySettings(
+        solver="csqp", torque_limit_factor=bound / 1000.0, warm_start_torque_limits=True
+    )
     bounded = solve_warm_start(solo, solo_plan, settings=settings)
     assert bounded.status is WholeBodyStatus.CONVERGED
     assert np.abs(bounded.tau).max() <= bound + 1e-5

@@ -38,11 +38,15 @@ Torque limits: the joint torques of every running model are bounded by ``+-u_lim
 ``settings.torque_limit_factor`` times the model's effort limits (``RobotModel.torque_limits``).
 FDDP gets them as the action models' control bounds (``u_lb``, ``u_ub``), which Crocoddyl's
 ``SolverBoxFDDP`` enforces (box QP in the backward pass, clamped forward pass); CSQP as a hard
-constraint on the control. A quadratic-barrier cost on the excess instead (like the friction
-cones) does not hold them: on ANYmal's bound the overshoot is the swing legs' hip flexion right
-after lift-off, which the swing-foot tracking (weight 1e6, scaled) outweighs; with a weight large
-enough to matter FDDP stalls at its iteration limit (max |tau| / limit 1.39 unbounded; barrier
-weight 1e3: 1.34; 3e3 and 1e4: no convergence in 100 iterations, 1.42 and 3.2).
+constraint on the control. The warm start is unbounded unless
+``settings.warm_start_torque_limits``: its motion only seeds the SCP and the tracking solve, whose
+torques are the plan's, and bounds that bind in its first iterations (from the quasi-static guess)
+doubled its iterations on ANYmal, Go1, A1 even where none binds at the solution. A quadratic-
+barrier cost on the excess instead (like the friction cones) does not hold them: on ANYmal's bound
+the overshoot is the swing legs' hip flexion right after lift-off, which the swing-foot tracking
+(weight 1e6, scaled) outweighs; with a weight large enough to matter FDDP stalls at its iteration
+limit (max |tau| / limit 1.39 unbounded; barrier weight 1e3: 1.34; 3e3 and 1e4: no convergence in
+100 iterations, 1.42 and 3.2).
 
 Knot convention (as in :mod:`robust_centroidal.contact.gaits`): running model ``k`` acts on state
 ``x_k`` over interval ``[t_k, t_k + dt)`` with the contacts ``plan.active[k]``; a foot that lands at
@@ -111,7 +115,9 @@ def com_progression(robot: RobotModel, plan: ContactPlan, profile: str = "smooth
 class _Context:
     """Crocoddyl objects shared by all the action models of one problem."""
 
-    def __init__(self, robot: RobotModel, settings: WholeBodySettings) -> None:
+    def __init__(
+        self, robot: RobotModel, settings: WholeBodySettings, torque_limits: bool = True
+    ) -> None:
         self.robot = robot
         self.settings = settings
         self.state = crocoddyl.StateMultibody(robot.model)
@@ -120,7 +126,7 @@ class _Context:
         self.foot_ids = robot.foot_ids
         self.x0 = np.concatenate([robot.q0, np.zeros(robot.model.nv)])
         self.u_ref = self._standing_torques()
-        self.u_limit = self._torque_bounds()
+        self.u_limit = self._torque_bounds() if torque_limits else np.full(self.nu, np.inf)
         nj = robot.n_joints
         self.state_weights = np.concatenate(
             [
@@ -365,7 +371,7 @@ def _running_model(
     _regularization(ctx, costs, w, 1.0, control=True)
     _centroidal(ctx, costs, refs, k, w)
     _foot_costs(ctx, costs, constraints, plan, refs, k, w)
-    if constraints is not None:
+    if constraints is not None and np.isfinite(ctx.u_limit).any():
         _torque_limits(ctx, constraints)
     model = _action_model(ctx, costs, constraints, plan.active[k], plan.positions[k], plan.dt)
     # control bounds of the box-constrained FDDP (Crocoddyl's default: the model's effort limits)
@@ -391,12 +397,13 @@ def build_problem(
     weights: WholeBodyWeights,
     settings: WholeBodySettings,
     refs: ProblemReferences,
+    torque_limits: bool = True,
 ) -> crocoddyl.ShootingProblem:
     """Crocoddyl shooting problem of the plan (``N`` running models + terminal) from
-    ``x0 = (robot.q0, 0)``."""
+    ``x0 = (robot.q0, 0)``; ``torque_limits=False`` leaves the joint torques unbounded."""
     if tuple(plan.feet) != tuple(robot.feet):
         raise ConfigError(f"plan feet {plan.feet} differ from the robot's feet {robot.feet}")
-    ctx = _Context(robot, settings)
+    ctx = _Context(robot, settings, torque_limits)
     running = [_running_model(ctx, plan, refs, k, weights) for k in range(plan.n_knots)]
     terminal = _terminal_model(ctx, plan, refs, weights)
     problem = crocoddyl.ShootingProblem(ctx.x0, running, terminal)

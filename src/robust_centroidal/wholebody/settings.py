@@ -115,6 +115,8 @@ class WholeBodySettings(Section):
     #: share of the model's joint effort limits (``RobotModel.torque_limits``) that bounds the
     #: planned joint torques (hard bounds of both solvers)
     torque_limit_factor: float = setting(1.0, Number(0.0, 1.0, lo_open=True))
+    #: bound the warm start's torques too (the tracking solve's, the plan's, always are)
+    warm_start_torque_limits: bool = setting(False, Choice((True, False)))
     #: warm-start CoM progression: "linear" or "smooth" in time
     com_profile: str = setting("linear", Choice(COM_PROFILES))
     #: damping (1/kg) added to J M^-1 J^T of the contact dynamics before its Cholesky: 0 for a

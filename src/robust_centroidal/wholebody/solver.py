@@ -140,7 +140,7 @@ def solve_warm_start(
         forces=static_forces(robot, plan),
         force_weight=weights.force_regularization,
     )
-    problem = build_problem(robot, plan, weights, settings, refs)
+    problem = build_problem(robot, plan, weights, settings, refs, settings.warm_start_torque_limits)
     solver, status, elapsed = _solve(problem, settings, None)
     return _result(robot, plan, problem, solver, status, elapsed)
 
