@@ -18,6 +18,13 @@ scenario's push (61 % of the weight for every robot).
 
     python benchmarks/robots.py [--robots solo12 anymal ...] [--gaits trot bound] [--no-pictures]
     python benchmarks/robots.py --push-tolerance [--robots ...]
+    python benchmarks/robots.py --fall-rates [--robots ...] [--seeds 40] [--workers 2]
+
+With ``--fall-rates`` it prints how often the stochastic whole-body trot of each robot falls in
+its ``flat`` scenario (with the push) over seeds ``0 .. seeds-1``, per controller: ``pd`` with the
+scenario's gains, the same law with the gains times 2 and 3 (a diagnostic: do stiffer joints
+help?), ``wbc`` (the plan's feedback policy) and ``mpc`` (nominal centroidal MPC), with Wilson 95 %
+intervals, and whether seed 0 completes.
 """
 
 from __future__ import annotations
@@ -116,6 +123,67 @@ def push_tolerance(
     return lo, hi
 
 
+#: Arms of ``--fall-rates``: (label, controller, gain factor of the scenario's kp and kd).
+FALL_ARMS = (
+    ("pd", "pd", 1.0),
+    ("pd, gains x 2", "pd", 2.0),
+    ("pd, gains x 3", "pd", 3.0),
+    ("wbc", "wbc", 1.0),
+    ("mpc", "mpc", 1.0),
+)
+
+
+def _fall_trial(job: tuple[str, str, str, float, int]) -> tuple[str, str, int, bool]:
+    """One flat trial (push on) of the plan file ``path``: (robot, arm label, seed, fell)."""
+    from robust_centroidal.control import make_controller
+    from robust_centroidal.io import load_plan
+
+    path, label, controller, gain, seed = job
+    plan = load_plan(path, whole_body=True)
+    scenario = scenario_for(plan.gait_type, "flat", plan.robot)
+    scenario = scenario.with_(kp=gain * scenario.kp, kd=gain * scenario.kd)
+    spec = make_controller(controller, None, kp=scenario.kp, kd=scenario.kd)
+    with _bullet_to_stderr():
+        fell = bool(run_trial(plan, scenario, seed, controller=spec).metrics["fell"])
+    return plan.robot, label, seed, fell
+
+
+def _print_fall_rates(names: list[str], seeds: int, workers: int) -> None:
+    import multiprocessing
+    import tempfile
+    from concurrent.futures import ProcessPoolExecutor
+
+    from tqdm import tqdm
+
+    from arms import wilson
+    from robust_centroidal.io import save_plan
+
+    with tempfile.TemporaryDirectory() as tmp:
+        jobs = []
+        for name in names:
+            outcome = plan_motion(load_config(f"{name}_trot"), mode="stochastic", whole_body=True)
+            if not outcome.plan.has_whole_body:
+                print(f"{name}: no whole-body plan ({outcome.scp.status.value})", file=sys.stderr)
+                continue
+            path = str(save_plan(outcome.plan, Path(tmp) / f"{name}.npz"))
+            jobs += [(path, a, c, g, s) for a, c, g in FALL_ARMS for s in range(seeds)]
+        context = multiprocessing.get_context("spawn")
+        with ProcessPoolExecutor(workers, mp_context=context) as pool:
+            results = list(tqdm(pool.map(_fall_trial, jobs), total=len(jobs), file=sys.stderr))
+    fell = {(r, a, s): f for r, a, s, f in results}
+    print(f"Falls of the stochastic whole-body trot, flat with the push, seeds 0-{seeds - 1}:")
+    print("| robot | " + " | ".join(a for a, _, _ in FALL_ARMS) + " |")
+    print("|---|" + "---|" * len(FALL_ARMS))
+    for name in dict.fromkeys(r for r, _, _, _ in results):
+        cells = []
+        for arm, _, _ in FALL_ARMS:
+            k = sum(fell[(name, arm, s)] for s in range(seeds))
+            lo, hi = wilson(k, seeds)
+            seed0 = "fell" if fell[(name, arm, 0)] else "done"
+            cells.append(f"{k} / {seeds} [{lo:.0f}, {hi:.0f}] %, seed 0 {seed0}")
+        print(f"| {name} | " + " | ".join(cells) + " |", flush=True)
+
+
 def _print_push_tolerance(names: list[str]) -> None:
     print(
         "| robot | stance half-width / CoM height | standing push withstood, % of weight "
@@ -198,9 +266,15 @@ def main() -> None:
     parser.add_argument("--gaits", nargs="+", default=list(GAITS))
     parser.add_argument("--no-pictures", action="store_true")
     parser.add_argument("--push-tolerance", action="store_true")
+    parser.add_argument("--fall-rates", action="store_true")
+    parser.add_argument("--seeds", type=int, default=40, help="--fall-rates: seeds per arm")
+    parser.add_argument("--workers", type=int, default=2, help="--fall-rates: processes")
     args = parser.parse_args()
     if args.push_tolerance:
         _print_push_tolerance(args.robots)
+        return
+    if args.fall_rates:
+        _print_fall_rates(args.robots, args.seeds, args.workers)
         return
 
     load_robot("solo12")
