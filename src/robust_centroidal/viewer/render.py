@@ -1,7 +1,9 @@
 """Rendering of a :class:`~robust_centroidal.viewer.scene.Scene` with meshcat.
 
 A scene becomes a list of meshcat commands: the robot meshes once (through Pinocchio's
-``MeshcatVisualizer``, which reads example-robot-data's mesh files), every other object once, and
+``MeshcatVisualizer``, which reads example-robot-data's mesh files; COLLADA files and meshes
+above the face budget go as decimated triangle arrays with the file's colours, :mod:`.meshes`),
+every other object once, and
 one three.js animation clip per moving object with its poses and visibility per frame (keyframes
 only where a value changes). Meshes are therefore sent once, however many frames there are.
 
@@ -24,6 +26,7 @@ from typing import Any
 import numpy as np
 
 from .geometry import hull_edges, quat_from_matrix, quat_from_y
+from .meshes import DEFAULT_MAX_FACES, check_max_faces
 from .scene import ArrowTrack, Color, MarkerTrack, MeshTrack, RobotTrack, Scene
 
 #: Viewer-side camera placement relative to the scene's target [m] (world frame, z up).
@@ -126,9 +129,54 @@ def _visual_model(robot_name: str) -> tuple[Any, Any]:
     return robot.model, visual
 
 
-def _add_robot(vis: Any, anim: _Animation, track: RobotTrack, models: dict) -> None:
+def _compact_mesh(obj: Any, max_faces: int) -> Any:
+    """The :class:`~.meshes.VisualMesh` that replaces a geometry object's mesh file in the page,
+    or None to let Pinocchio send the file itself (STL/OBJ files within the face budget; not a
+    mesh file). COLLADA files are always replaced: their text is ~80 bytes per face."""
+    from .meshes import load_visual_mesh
+
+    path = Path(obj.meshPath) if obj.meshPath else None
+    if path is None or not path.is_file() or not hasattr(obj.geometry, "num_tris"):
+        return None
+    if path.suffix.lower() != ".dae" and obj.geometry.num_tris <= max_faces:
+        return None
+    return load_visual_mesh(path, max_faces)
+
+
+def _mesh_object(mesh: Any, urdf_color: np.ndarray, color: Color | None) -> tuple[Any, Any]:
+    """Meshcat geometry and material of a compact mesh: the file's colours per face (the URDF
+    colour where the file gives none), or the one colour ``color`` (a ghost)."""
+    import meshcat.geometry as mg
+
+    rgba = np.asarray(urdf_color if color is None else color, dtype=float)
+    vertex_colors = None
+    if color is None and np.any(np.isfinite(mesh.face_colors[:, 0])):
+        colors = np.unique(mesh.vertex_colors(rgba[:3]), axis=0)
+        if len(colors) == 1:
+            rgba = np.r_[colors[0], rgba[3]]
+        else:
+            vertex_colors = mesh.vertex_colors(rgba[:3])
+            rgba = np.r_[1.0, 1.0, 1.0, rgba[3]]
+    extra: dict[str, Any] = {"vertexColors": vertex_colors is not None}
+    if rgba[3] < 1.0:
+        extra.update(transparent=True, opacity=float(rgba[3]), depthWrite=False)
+    material = mg.MeshPhongMaterial(color=_color_int(tuple(rgba)), **extra)
+    return mg.TriangularMeshGeometry(mesh.vertices, mesh.faces, vertex_colors), material
+
+
+def _add_robot(vis: Any, anim: _Animation, track: RobotTrack, models: dict, max_faces: int) -> None:
     import pinocchio as pin
     from pinocchio.visualize import MeshcatVisualizer
+
+    class _CompactVisualizer(MeshcatVisualizer):
+        """Pinocchio's visualizer, sending big or COLLADA meshes as compact triangle arrays."""
+
+        def loadViewerGeometryObject(self, geometry_object, geometry_type, color=None):
+            mesh = _compact_mesh(geometry_object, max_faces)
+            if mesh is None:
+                return super().loadViewerGeometryObject(geometry_object, geometry_type, color)
+            node = self.viewer[self.getViewerNodeName(geometry_object, geometry_type)]
+            node.set_object(*_mesh_object(mesh, geometry_object.meshColor, color))
 
     if track.robot not in models:
         models[track.robot] = _visual_model(track.robot)
@@ -140,7 +188,7 @@ def _add_robot(vis: Any, anim: _Animation, track: RobotTrack, models: dict) -> N
             f"{track.name}: configurations have {track.q.shape[1]} entries, robot "
             f"{track.robot} has nq = {model.nq}"
         )
-    viz = MeshcatVisualizer(model, None, visual)
+    viz = _CompactVisualizer(model, None, visual)
     viz.initViewer(viewer=vis)
     color = None if track.color is None else list(track.color)
     viz.loadViewerModel(rootNodeName=track.name, visual_color=color)
@@ -267,11 +315,15 @@ def _add_floor(vis: Any, scene: Scene) -> None:
     vis["floor"].set_transform(T)
 
 
-def scene_commands(scene: Scene) -> list[Any]:
-    """The meshcat commands that draw and animate ``scene``, in order."""
+def scene_commands(scene: Scene, max_faces: int = DEFAULT_MAX_FACES) -> list[Any]:
+    """The meshcat commands that draw and animate ``scene``, in order.
+
+    ``max_faces``: face budget of each robot mesh sent (see :mod:`.meshes`; >= 100).
+    """
     import meshcat
     from meshcat.commands import SetAnimation
 
+    max_faces = check_max_faces(max_faces)
     recorder = _Recorder()
     vis = meshcat.Visualizer(window=recorder)
     anim = _Animation(fps=1.0 / scene.frame_dt)
@@ -283,7 +335,7 @@ def scene_commands(scene: Scene) -> list[Any]:
     )
     models: dict = {}
     for robot in scene.robots:
-        _add_robot(vis, anim, robot, models)
+        _add_robot(vis, anim, robot, models, max_faces)
     for arrow in scene.arrows:
         _add_arrow(vis, anim, arrow)
     for mesh in scene.meshes:
@@ -369,27 +421,31 @@ def _legend(scene: Scene) -> str:
     return "<br>".join(items)
 
 
-def scene_html(scene: Scene) -> str:
-    """ONE self-contained HTML document that shows and animates ``scene`` (works offline)."""
+def scene_html(scene: Scene, max_faces: int = DEFAULT_MAX_FACES) -> str:
+    """ONE self-contained HTML document that shows and animates ``scene`` (works offline).
+
+    ``max_faces``: face budget of each robot mesh (see :mod:`.meshes`).
+    """
     t = scene.camera_target
     return _PAGE.format(
         title=html.escape(scene.title),
         legend=_legend(scene),
         viewer_js=_viewer_js(),
-        commands=json.dumps(_packed(scene_commands(scene))),
+        commands=json.dumps(_packed(scene_commands(scene, max_faces))),
         target=f"{t[0]:.6g}, {t[2]:.6g}, {-t[1]:.6g}",
     )
 
 
-def export_html(scene: Scene, path: str | Path) -> Path:
+def export_html(scene: Scene, path: str | Path, max_faces: int = DEFAULT_MAX_FACES) -> Path:
     """Write :func:`scene_html` to ``path`` (parent folders created); returns the path."""
+    page = scene_html(scene, max_faces)
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(scene_html(scene), encoding="utf-8")
+    path.write_text(page, encoding="utf-8")
     return path
 
 
-def serve(scene: Scene) -> Any:
+def serve(scene: Scene, max_faces: int = DEFAULT_MAX_FACES) -> Any:
     """Draw ``scene`` in a new live meshcat server; returns its ``meshcat.Visualizer``.
 
     The server runs until the returned visualizer's process ends; its URL is ``vis.url()``.
@@ -397,6 +453,6 @@ def serve(scene: Scene) -> Any:
     import meshcat
 
     vis = meshcat.Visualizer()
-    for command in scene_commands(scene):
+    for command in scene_commands(scene, max_faces):
         vis.window.send(command)
     return vis
