@@ -14,7 +14,7 @@ import pytest
 
 from robust_centroidal.errors import ConfigError
 from robust_centroidal.robot import load_robot
-from robust_centroidal.viewer import Scene, export_html, scene_html
+from robust_centroidal.viewer import Scene, export_html, meshes, scene_html
 from robust_centroidal.viewer.meshes import DEFAULT_MAX_FACES, check_max_faces, load_visual_mesh
 from robust_centroidal.viewer.render import _visual_model
 from robust_centroidal.viewer.scene import RobotTrack
@@ -25,6 +25,16 @@ from test_viewer_browser import Page, _check_rendered, browser  # noqa: F401  (f
 BBOX_TOLERANCE = 0.02
 #: Size budget of a Go1 page with two robots (measured robot and its ghost) [bytes].
 PAGE_BUDGET = 10e6
+
+
+@pytest.fixture(autouse=True, scope="module")
+def _fresh_mesh_cache(tmp_path_factory):
+    """Decimate afresh here: an empty disk cache of this module's own, an empty memory cache."""
+    with pytest.MonkeyPatch.context() as patch:
+        patch.setenv("XDG_CACHE_HOME", str(tmp_path_factory.mktemp("cache")))
+        meshes._load.cache_clear()
+        yield
+    meshes._load.cache_clear()
 
 
 def _geometry(robot: str, name: str):
@@ -52,6 +62,24 @@ def test_decimated_mesh_keeps_bounding_box_within_budget(robot, name, max_faces)
     used = mesh.vertices[np.unique(mesh.faces)]
     np.testing.assert_allclose(used.min(0), reference.min(0), atol=BBOX_TOLERANCE * diagonal)
     np.testing.assert_allclose(used.max(0), reference.max(0), atol=BBOX_TOLERANCE * diagonal)
+
+
+def test_disk_cache_gives_the_decimated_mesh_again(tmp_path, monkeypatch):
+    """A second process (memory cache cleared) reads the disk cache: the same arrays."""
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path))
+    path = _geometry("a1", "trunk_0").meshPath
+    meshes._load.cache_clear()
+    first = load_visual_mesh(path, 500)
+    (cached,) = (tmp_path / "robust_centroidal" / "meshes").glob("*.npz")
+    meshes._load.cache_clear()
+    again = load_visual_mesh(path, 500)
+    assert again is not first
+    for name in ("vertices", "faces", "face_colors", "n_faces_file"):
+        np.testing.assert_array_equal(getattr(again, name), getattr(first, name))
+    cached.write_bytes(b"not an npz")  # a broken cache file is decimated again
+    meshes._load.cache_clear()
+    np.testing.assert_array_equal(load_visual_mesh(path, 500).faces, first.faces)
+    meshes._load.cache_clear()
 
 
 def test_small_mesh_kept_with_its_colour():

@@ -7,10 +7,16 @@ each sub-mesh's material in the file; NaN where the file gives none). Meshes abo
 budget are decimated (quadric edge collapse, each colour's faces apart, the budget shared by
 face count); vertices are then split where faces meet at more than ``SHARP_ANGLE`` so
 that per-vertex normals (three.js computes them) keep the hard edges of CAD parts.
+
+Decimating a large CAD file takes seconds (Go1's trunk: about 20 s), so results are kept in
+memory and on disk, in ``$XDG_CACHE_HOME/robust_centroidal/meshes`` (default ``~/.cache``), one
+``.npz`` per file, modification time, size and budget; a cache that cannot be written is skipped.
 """
 
 from __future__ import annotations
 
+import hashlib
+import os
 from dataclasses import dataclass
 from functools import lru_cache
 from pathlib import Path
@@ -161,9 +167,58 @@ def _sharp_edges_split(vertices: np.ndarray, faces: np.ndarray) -> tuple[np.ndar
     return np.asarray(smooth.vertices), np.asarray(smooth.faces)
 
 
+#: Version of the decimation: part of the disk cache key (change it when the output changes).
+CACHE_VERSION = 1
+
+
+def _cache_file(path: Path, max_faces: int) -> Path:
+    stat = path.stat()
+    key = f"{CACHE_VERSION}|{path}|{stat.st_mtime_ns}|{stat.st_size}|{max_faces}"
+    root = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache")
+    digest = hashlib.sha256(key.encode()).hexdigest()[:24]
+    return root / "robust_centroidal" / "meshes" / f"{path.stem}-{digest}.npz"
+
+
+def _freeze(mesh: VisualMesh) -> VisualMesh:
+    for array in (mesh.vertices, mesh.faces, mesh.face_colors):
+        array.flags.writeable = False
+    return mesh
+
+
 @lru_cache(maxsize=64)
 def _load(path: str, mtime: float, max_faces: int) -> VisualMesh:
-    groups = _parts(Path(path))
+    cache = _cache_file(Path(path), max_faces)
+    try:
+        with np.load(cache) as data:
+            return _freeze(
+                VisualMesh(
+                    vertices=data["vertices"],
+                    faces=data["faces"],
+                    face_colors=data["face_colors"],
+                    n_faces_file=int(data["n_faces_file"]),
+                )
+            )
+    except (OSError, KeyError, ValueError):
+        pass
+    mesh = _decimated(Path(path), max_faces)
+    try:
+        cache.parent.mkdir(parents=True, exist_ok=True)
+        partial = cache.with_suffix(f".{os.getpid()}.tmp.npz")
+        np.savez(
+            partial,
+            vertices=mesh.vertices,
+            faces=mesh.faces,
+            face_colors=mesh.face_colors,
+            n_faces_file=mesh.n_faces_file,
+        )
+        partial.replace(cache)
+    except OSError:
+        pass
+    return mesh
+
+
+def _decimated(path: Path, max_faces: int) -> VisualMesh:
+    groups = _parts(path)
     n_faces = [len(f) for _, f, _ in groups]
     vertices, faces, colors, offset = [], [], [], 0
     for (v, f, color), budget in zip(groups, _budgets(n_faces, max_faces), strict=True):
@@ -180,15 +235,13 @@ def _load(path: str, mtime: float, max_faces: int) -> VisualMesh:
         face_colors=np.vstack(colors).astype(np.float32),
         n_faces_file=sum(n_faces),
     )
-    for array in (out.vertices, out.faces, out.face_colors):
-        array.flags.writeable = False
-    return out
+    return _freeze(out)
 
 
 def load_visual_mesh(path: str | Path, max_faces: int = DEFAULT_MAX_FACES) -> VisualMesh:
     """The mesh file ``path`` as one :class:`VisualMesh` of at most ``max_faces`` faces.
 
-    Cached per file (and its modification time) and budget.
+    Cached per file (and its modification time) and budget, in memory and on disk.
     """
     max_faces = check_max_faces(max_faces)
     path = Path(path).resolve()
