@@ -168,3 +168,12 @@ def test_go1_page_renders(browser, tmp_path):  # noqa: F811
         assert re.match(r"file:", page.requests[0])
     finally:
         page.close()
+
+
+def test_view_rejects_a_small_face_budget_before_any_work(tmp_path, capsys):
+    from robust_centroidal.cli import main
+
+    missing = tmp_path / "no_such_plan.npz"  # not read: the budget is checked first
+    assert main(["view", str(missing), "--max-faces", "50"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.splitlines() == [err] and "--max-faces must be an integer >= 100, got 50" in err

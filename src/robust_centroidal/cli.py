@@ -565,6 +565,14 @@ def _add_view(sub: argparse._SubParsersAction) -> None:
         help="for a trial: example-robot-data name (default: the robot the trial file names; "
         "solo12 for files that name none)",
     )
+    p.add_argument(
+        "--max-faces",
+        type=int,
+        default=None,
+        metavar="N",
+        help="face budget of each robot mesh on the page, >= 100 (default 8000): larger meshes "
+        "are decimated (Go1's trunk has 351k faces)",
+    )
     p.set_defaults(func=_cmd_view)
 
 
@@ -573,7 +581,11 @@ def _cmd_view(args: argparse.Namespace) -> int:
     from .files import check_npz, check_output, npz_errors
     from .io import load_plan
     from .viewer import TrialData, build_plan_scene, build_trial_scene, load_viewable
+    from .viewer.meshes import DEFAULT_MAX_FACES, MIN_MAX_FACES
 
+    max_faces = DEFAULT_MAX_FACES if args.max_faces is None else args.max_faces
+    if max_faces < MIN_MAX_FACES:
+        raise ConfigError(f"--max-faces must be an integer >= {MIN_MAX_FACES}, got {max_faces}")
     if args.html:
         check_output(args.html, "--html")
     source = load_viewable(args.file)
@@ -598,7 +610,7 @@ def _cmd_view(args: argparse.Namespace) -> int:
     if html is not None:
         from .viewer import export_html
 
-        path = export_html(scene, html)
+        path = export_html(scene, html, max_faces)
         print(f"wrote {path} ({path.stat().st_size / 1e6:.1f} MB, {scene.n_frames} frames)")
     if args.open:
         import time
@@ -606,7 +618,7 @@ def _cmd_view(args: argparse.Namespace) -> int:
 
         from .viewer import serve
 
-        vis = serve(scene)
+        vis = serve(scene, max_faces)
         print(f"serving {scene.title} at {vis.url()} (Ctrl-C to stop)")
         webbrowser.open(vis.url(), new=2)
         try:
