@@ -59,11 +59,11 @@ def _independent_terms(robot, q, v, feet):
     return M, h, J, drift
 
 
-def _perturbed_states(plan, steps, rng):
+def _perturbed_states(plan, steps, rng, robot_name="solo12"):
     """Plan states at the control steps, perturbed (joints, base twist, joint velocities)."""
     import pinocchio as pin
 
-    model = load_robot("solo12").model
+    model = load_robot(robot_name).model
     for s in steps:
         k = s // 10
         dq = np.concatenate([rng.normal(0, 0.01, 6), rng.normal(0, 0.05, model.nv - 6)])
@@ -246,3 +246,73 @@ def test_same_seed_same_trial(trot_plan):
     assert a.metrics == b.metrics
     for key in a.series:
         assert np.array_equal(a.series[key], b.series[key]), key
+
+
+@pytest.fixture(scope="module")
+def solo8_trot_plan():
+    """The stochastic whole-body Solo8 trot (two-joint, sagittal legs)."""
+    from robust_centroidal.config import load_config
+    from robust_centroidal.pipeline import plan_motion
+
+    outcome = plan_motion(load_config("solo8_trot"), "stochastic", whole_body=True)
+    assert outcome.converged
+    return outcome.plan
+
+
+def test_two_joint_legs_four_stance_feet_keep_the_least_squares_contact_rows(solo8_trot_plan):
+    """Solo8 with four stance feet: the stacked stance Jacobian [12, 14] is rank-deficient (the
+    lateral rows of sagittal legs), so the QP keeps a row basis of it. At perturbed states (whose
+    drifts are not in its range) the QP is solved, the unactuated rows hold, the stance-foot
+    acceleration error is the least-squares residual (no component in the range of J_C, by an
+    independent pseudo-inverse), the forces lie in the pyramid and (x, y, z) is a KKT point."""
+    plan = solo8_trot_plan
+    robot8 = load_robot("solo8")
+    nv = robot8.model.nv
+    ref = FeedbackReference.from_plan(plan)
+    ctrl = Wbc(WbcSettings(contact_height=1.0)).setup(ref, robot8, 1e-3, plan.n_knots * 10)
+    four = np.flatnonzero(plan.contact_active.all(axis=1))
+    assert len(four) > 0
+    steps = [10 * k + 3 for k in four[:: max(len(four) // 8, 1)]]
+    faces = friction_faces(plan.mu)
+    for s, q, v in _perturbed_states(plan, steps, np.random.default_rng(2), "solo8"):
+        ctrl.torques(s, q, v)
+        qp = ctrl.last_qp()
+        assert qp.status == QP_SOLVED and qp.stance == (0, 1, 2, 3)
+        tol = ctrl.settings.contact_rank_tol
+        M, h, J, drift = _independent_terms(robot8, q, v, plan.feet)
+        Jc = J.reshape(-1, nv)
+        sv = np.linalg.svd(Jc, compute_uv=False)
+        assert sv[-1] < 1e-12 * sv[0]  # structurally rank-deficient
+        assert qp.A.shape[0] == 6 + int(np.count_nonzero(sv > tol * sv[0])) < 18
+        a, f = qp.x[:nv], qp.x[nv:]
+        gen = M @ a + h - Jc.T @ f
+        assert np.abs(gen[:6]).max() < RESIDUAL_TOL
+        np.testing.assert_allclose(gen[6:], qp.tau_qp, atol=RESIDUAL_TOL)
+        err = Jc @ a + (drift + ctrl.settings.contact_damping * (J @ v)).ravel()
+        in_range = Jc @ (np.linalg.pinv(Jc, rcond=tol) @ err)
+        assert np.abs(in_range).max() < RESIDUAL_TOL
+        lhs = f.reshape(-1, 3) @ faces.T
+        assert lhs[:, :4].max() <= 1e-9
+        assert f.reshape(-1, 3)[:, 2].min() >= ctrl.settings.min_normal_force - 1e-9
+        stat = qp.H @ qp.x + qp.g + qp.A.T @ qp.y + qp.C.T @ qp.z
+        assert np.abs(stat).max() < 1e-6 * max(1.0, np.abs(qp.g).max())
+        assert np.abs(qp.A @ qp.x - qp.b).max() < RESIDUAL_TOL
+        cx = qp.C @ qp.x
+        assert np.all(cx <= qp.u + 1e-9) and np.all(cx >= qp.l - 1e-9)
+        upper, lower = np.maximum(qp.z, 0.0), np.maximum(-qp.z, 0.0)
+        assert np.abs(upper * (qp.u - cx)).max() < 1e-6
+        finite = np.isfinite(qp.l) & (qp.l > -1e19)
+        assert np.all(lower[~finite] < 1e-9)
+        assert np.abs(lower[finite] * (cx - qp.l)[finite]).max(initial=0.0) < 1e-6
+
+
+def test_solo8_trot_without_push_has_no_qp_failures(solo8_trot_plan):
+    """The flat Solo8 trot, no push: every QP is solved and only the feet touch the ground
+    (with the full stance rows the four-foot QPs were infeasible: 137 failures, a body touch)."""
+    sc = scenario_for("trot", "flat", "solo8").with_(push_sigma=0.0)
+    res = run_trial(
+        solo8_trot_plan, sc, seed=0, controller=make_controller("wbc", kp=sc.kp, kd=sc.kd)
+    )
+    assert not res.fell and res.metrics["n_steps"] == 1650
+    assert res.metrics["qp_failures"] == 0
+    assert not res.metrics["non_foot_contact"]

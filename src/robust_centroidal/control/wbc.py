@@ -6,7 +6,8 @@ the stance feet; the torques are eliminated through the actuated rows)
 
     min  sum of weighted squared task errors (below) + reg ||x||^2
     s.t. M_u a + h_u = J_u' f                    (the 6 unactuated rows of M a + h = S'tau + J'f)
-         J_i a + dJ_i v = -k_c J_i v              (stance feet do not accelerate; Baumgarte k_c)
+         J_C a + dJ_C v = -k_c J_C v              (stance feet do not accelerate; Baumgarte k_c;
+                                                  rank-deficient J_C: its row basis, least squares)
          G f_i <= (0, 0, 0, 0, -f_min)            (the plan's friction pyramid, f_z >= f_min)
          -tau_max <= M_a a + h_a - J_a' f <= tau_max    (torque limits, actuated rows)
 
@@ -94,6 +95,13 @@ class WbcSettings(Section):
             singularity); 0 disables it.
         regularization: weight of ``||x||^2`` (strict convexity).
         contact_damping: Baumgarte velocity gain of the stance feet, ``k_c`` [1/s].
+        contact_rank_tol: relative tolerance of the rank of the stacked stance-foot Jacobian
+            ``J_C`` [3 |C|, nv]: where it has singular values below ``contact_rank_tol`` times
+            its largest, the stance-foot rows are those of a row basis ``U_r' J_C`` (the left
+            singular vectors of the others) with the right-hand side projected on it, i.e.
+            the least-squares part of the contact condition (two-joint legs: four 3-D contacts
+            have rank 11 at most, 10 on level ground, and the measured state's drift is not in
+            the range of ``J_C``); full row rank: the rows ``J_C`` as they are.
         contact_height: a foot the plan puts in stance joins the QP's stance set once its
             frame is this close above its planned contact point [m] (and stays until its
             next swing); until then it keeps its swing task (late touch-down).
@@ -127,6 +135,7 @@ class WbcSettings(Section):
     joint_impedance: float = setting(0.25, Number(0.0, 1.0))
     regularization: float = setting(1e-6, Number(0.0, lo_open=True))
     contact_damping: float = setting(10.0, _NONNEG)
+    contact_rank_tol: float = setting(1e-2, Number(0.0, 1.0))
     contact_height: float = setting(0.005, _NONNEG)
     contact_sensing: bool = setting(True, Choice((True, False)))
     min_normal_force: float = setting(0.5, _NONNEG)
@@ -378,7 +387,9 @@ class _Pattern:
         mu: float,
         tau_max: np.ndarray | None,
         s: WbcSettings,
+        n_rows: int | None = None,
     ) -> None:
+        """``n_rows``: the stance-foot equality rows (the rank of ``J_C``; None: ``3 |C|``)."""
         from ..problem import friction_faces
 
         self.stance = stance
@@ -393,7 +404,7 @@ class _Pattern:
         self.H_forces += s.force_weight * np.eye(3 * nc)
         self.W_angular = np.zeros((3, nc, 3))
         self.n = nv + 3 * nc
-        self.n_eq = 6 + 3 * nc
+        self.n_eq = 6 + (3 * nc if n_rows is None else n_rows)
         self.n_tau = 0 if tau_max is None else nv - 6
         self.n_in = 5 * nc + self.n_tau
         self.H = np.zeros((self.n, self.n))
@@ -544,13 +555,15 @@ class WbcController:
 
     # ---------------------------------------------------------------- one step
 
-    def _pattern(self, stance: np.ndarray) -> _Pattern:
-        key = stance.tobytes()
+    def _pattern(self, stance: np.ndarray, n_rows: int | None = None) -> _Pattern:
+        """The QP workspace of the stance set ``stance`` [n_f] bool with ``n_rows``
+        stance-foot equality rows (None: ``3 |C|``)."""
+        key = stance.tobytes() + (b"" if n_rows is None else b"r%d" % n_rows)
         p = self.patterns.get(key)
         if p is None:
             feet = tuple(int(i) for i in np.flatnonzero(stance))
             mu = self.settings.friction_scale * self.reference.mu
-            p = _Pattern(feet, self.n_f, self.nv, mu, self.tau_max, self.settings)
+            p = _Pattern(feet, self.n_f, self.nv, mu, self.tau_max, self.settings, n_rows)
             self.patterns[key] = p
         return p
 
@@ -568,9 +581,8 @@ class WbcController:
         x[3:6] = data.hg.linear
         x[6:] = data.hg.angular
 
-    def _stance(self, s: int, contacts: np.ndarray | None) -> _Pattern:
-        """Latch planned-stance feet that are down or sensed; the QP workspace of the stance
-        set."""
+    def _stance(self, s: int, contacts: np.ndarray | None) -> np.ndarray:
+        """Latch planned-stance feet that are down or sensed; the stance set [n_f] bool."""
         planned = self.tracks.stance[s]
         down = self._pos[:, 2] - self.tracks.ground[s] <= self.settings.contact_height
         if contacts is not None and self.settings.contact_sensing:
@@ -578,25 +590,41 @@ class WbcController:
         self._contact &= planned
         self._contact |= planned & down
         self.contacts[s] = self._contact
-        return self._pattern(self._contact)
+        return self._contact.copy()
 
-    def _constraints(self, p: _Pattern, v: np.ndarray) -> np.ndarray:
-        """Fill the equalities and the torque rows of ``p``; returns the stance Jacobian."""
-        M, h, nv, st = self.data.M, self.data.nle, self.nv, p.stance_index
+    def _constraints(self, stance: np.ndarray, v: np.ndarray) -> tuple[_Pattern, np.ndarray]:
+        """The QP workspace of the stance set with its equalities and torque rows filled, and
+        the stance Jacobian ``J_C`` [3 |C|, nv].
+
+        The stance-foot rows ``J_C a = -(dJ v + k_c J_C v)``; where ``J_C`` is rank-deficient
+        (``contact_rank_tol``) the rows ``U_r' J_C a = U_r' rhs`` of its row basis instead
+        (``U_r``: the left singular vectors of the kept singular values).
+        """
+        M, h, nv = self.data.M, self.data.nle, self.nv
+        st = np.flatnonzero(stance)
         Jc = self._J[st].reshape(3 * len(st), nv)
+        rhs = -(self._drift[st].ravel() + self.settings.contact_damping * (Jc @ v))
+        rows, n_rows = Jc, None
+        if len(st):
+            U, sv, _ = np.linalg.svd(Jc, full_matrices=False)
+            rank = int(np.count_nonzero(sv > self.settings.contact_rank_tol * sv[0]))
+            if rank < Jc.shape[0]:
+                basis = U[:, :rank].T  # [rank, 3 |C|], orthonormal rows
+                rows, rhs, n_rows = basis @ Jc, basis @ rhs, rank
+        p = self._pattern(stance, n_rows)
         A = p.A
         A[:6, :nv] = M[:6]
         A[:6, nv:] = -Jc[:, :6].T
-        A[6:, :nv] = Jc
+        A[6:, :nv] = rows
         p.b[:6] = -h[:6]
-        p.b[6:] = -(self._drift[st].ravel() + self.settings.contact_damping * (Jc @ v))
+        p.b[6:] = rhs
         if p.n_tau:
             r = 5 * len(st)
             p.C[r:, :nv] = M[6:]
             p.C[r:, nv:] = -Jc[:, 6:].T
             p.l[r:] = -p.tau_max - h[6:]
             p.u[r:] = p.tau_max - h[6:]
-        return Jc
+        return p, Jc
 
     def _cost(
         self,
@@ -673,11 +701,11 @@ class WbcController:
             state, force, K, foot_shift = self.policy(s)
         f_des = force + K @ (self._x - state)
         self.demanded[s] = f_des.reshape(self.n_f, 3) * tr.stance[s][:, None]
-        p = self._stance(s, contacts)
+        stance = self._stance(s, contacts)
         if self.profile:
             t1 = time.perf_counter()
             self.times[s, 0] = t1 - t0
-        Jc = self._constraints(p, v)
+        p, Jc = self._constraints(stance, v)
         self._cost(p, s, q, v, f_des, foot_shift)
         status = p.solver.solve(p.H, p.g, p.A, p.b, p.C, p.l, p.u)
         self.last = p
