@@ -148,7 +148,9 @@ def _fall_trial(job: tuple[str, str, str, float, int]) -> tuple[str, str, int, b
     return plan.robot, label, seed, fell
 
 
-def _print_fall_rates(names: list[str], seeds: int, workers: int) -> None:
+def _print_fall_rates(
+    names: list[str], seeds: int, workers: int, arms: list[str] | None = None
+) -> None:
     import multiprocessing
     import tempfile
     from concurrent.futures import ProcessPoolExecutor
@@ -158,6 +160,7 @@ def _print_fall_rates(names: list[str], seeds: int, workers: int) -> None:
     from arms import wilson
     from robust_centroidal.io import save_plan
 
+    chosen = [arm for arm in FALL_ARMS if arms is None or arm[0] in arms]
     with tempfile.TemporaryDirectory() as tmp:
         jobs = []
         for name in names:
@@ -166,17 +169,17 @@ def _print_fall_rates(names: list[str], seeds: int, workers: int) -> None:
                 print(f"{name}: no whole-body plan ({outcome.scp.status.value})", file=sys.stderr)
                 continue
             path = str(save_plan(outcome.plan, Path(tmp) / f"{name}.npz"))
-            jobs += [(path, a, c, g, s) for a, c, g in FALL_ARMS for s in range(seeds)]
+            jobs += [(path, a, c, g, s) for a, c, g in chosen for s in range(seeds)]
         context = multiprocessing.get_context("spawn")
         with ProcessPoolExecutor(workers, mp_context=context) as pool:
             results = list(tqdm(pool.map(_fall_trial, jobs), total=len(jobs), file=sys.stderr))
     fell = {(r, a, s): f for r, a, s, f in results}
     print(f"Falls of the stochastic whole-body trot, flat with the push, seeds 0-{seeds - 1}:")
-    print("| robot | " + " | ".join(a for a, _, _ in FALL_ARMS) + " |")
-    print("|---|" + "---|" * len(FALL_ARMS))
+    print("| robot | " + " | ".join(a for a, _, _ in chosen) + " |")
+    print("|---|" + "---|" * len(chosen))
     for name in dict.fromkeys(r for r, _, _, _ in results):
         cells = []
-        for arm, _, _ in FALL_ARMS:
+        for arm, _, _ in chosen:
             k = sum(fell[(name, arm, s)] for s in range(seeds))
             lo, hi = wilson(k, seeds)
             seed0 = "fell" if fell[(name, arm, 0)] else "done"
@@ -269,12 +272,18 @@ def main() -> None:
     parser.add_argument("--fall-rates", action="store_true")
     parser.add_argument("--seeds", type=int, default=40, help="--fall-rates: seeds per arm")
     parser.add_argument("--workers", type=int, default=2, help="--fall-rates: processes")
+    parser.add_argument(
+        "--arms",
+        nargs="+",
+        choices=[a for a, _, _ in FALL_ARMS],
+        help="--fall-rates: only these arms (default: all)",
+    )
     args = parser.parse_args()
     if args.push_tolerance:
         _print_push_tolerance(args.robots)
         return
     if args.fall_rates:
-        _print_fall_rates(args.robots, args.seeds, args.workers)
+        _print_fall_rates(args.robots, args.seeds, args.workers, args.arms)
         return
 
     load_robot("solo12")
