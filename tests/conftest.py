@@ -14,6 +14,14 @@ def solo12():
 
 
 @pytest.fixture(scope="session")
+def solo12_one_step_plan(solo12):
+    """Contact plan of one trot step of Solo12 (the gait defaults)."""
+    from robust_centroidal.contact.gaits import GaitParams, make_contact_plan
+
+    return make_contact_plan(GaitParams(n_steps=1), solo12.feet0, solo12.feet)
+
+
+@pytest.fixture(scope="session")
 def trot_config():
     return load_config("solo12_trot")
 

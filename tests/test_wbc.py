@@ -72,6 +72,22 @@ def _perturbed_states(plan, steps, rng, robot_name="solo12"):
         yield s, q, v
 
 
+def _assert_kkt(qp) -> None:
+    """KKT conditions of the QP ``min 1/2 x'Hx + g'x, A x = b, l <= C x <= u`` at its solution
+    ``x`` with multipliers ``y``, ``z``: stationarity, primal feasibility, dual signs and
+    complementarity."""
+    stat = qp.H @ qp.x + qp.g + qp.A.T @ qp.y + qp.C.T @ qp.z
+    assert np.abs(stat).max() < 1e-6 * max(1.0, np.abs(qp.g).max())
+    assert np.abs(qp.A @ qp.x - qp.b).max() < RESIDUAL_TOL
+    cx = qp.C @ qp.x
+    assert np.all(cx <= qp.u + 1e-9) and np.all(cx >= qp.l - 1e-9)
+    upper, lower = np.maximum(qp.z, 0.0), np.maximum(-qp.z, 0.0)
+    assert np.abs(upper * (qp.u - cx)).max() < 1e-6
+    finite = np.isfinite(qp.l) & (qp.l > -1e19)
+    assert np.all(lower[~finite] < 1e-9)
+    assert np.abs(lower[finite] * (cx - qp.l)[finite]).max(initial=0.0) < 1e-6
+
+
 def test_qp_solution_is_a_certified_optimum(robot, trot_plan):
     """At perturbed states of all contact patterns: the unactuated rows of the dynamics and the
     stance-foot accelerations hold to 1e-8 (model terms recomputed independently), the forces lie
@@ -101,17 +117,7 @@ def test_qp_solution_is_a_certified_optimum(robot, trot_plan):
         assert np.abs(acc + damping).max() < RESIDUAL_TOL
         lhs = f @ faces.T  # [n_c, 5]
         assert lhs[:, :4].max() <= 1e-9 and f[:, 2].min() >= ctrl.settings.min_normal_force - 1e-9
-        # KKT: stationarity, primal feasibility, dual signs and complementarity
-        stat = qp.H @ qp.x + qp.g + qp.A.T @ qp.y + qp.C.T @ qp.z
-        assert np.abs(stat).max() < 1e-6 * max(1.0, np.abs(qp.g).max())
-        assert np.abs(qp.A @ qp.x - qp.b).max() < RESIDUAL_TOL
-        cx = qp.C @ qp.x
-        assert np.all(cx <= qp.u + 1e-9) and np.all(cx >= qp.l - 1e-9)
-        upper, lower = np.maximum(qp.z, 0.0), np.maximum(-qp.z, 0.0)
-        assert np.abs(upper * (qp.u - cx)).max() < 1e-6
-        finite = np.isfinite(qp.l) & (qp.l > -1e19)
-        assert np.all(lower[~finite] < 1e-9)
-        assert np.abs(lower[finite] * (cx - qp.l)[finite]).max(initial=0.0) < 1e-6
+        _assert_kkt(qp)
     assert len(patterns) >= 3  # four feet and both diagonals
 
 
@@ -294,16 +300,7 @@ def test_two_joint_legs_four_stance_feet_keep_the_least_squares_contact_rows(sol
         lhs = f.reshape(-1, 3) @ faces.T
         assert lhs[:, :4].max() <= 1e-9
         assert f.reshape(-1, 3)[:, 2].min() >= ctrl.settings.min_normal_force - 1e-9
-        stat = qp.H @ qp.x + qp.g + qp.A.T @ qp.y + qp.C.T @ qp.z
-        assert np.abs(stat).max() < 1e-6 * max(1.0, np.abs(qp.g).max())
-        assert np.abs(qp.A @ qp.x - qp.b).max() < RESIDUAL_TOL
-        cx = qp.C @ qp.x
-        assert np.all(cx <= qp.u + 1e-9) and np.all(cx >= qp.l - 1e-9)
-        upper, lower = np.maximum(qp.z, 0.0), np.maximum(-qp.z, 0.0)
-        assert np.abs(upper * (qp.u - cx)).max() < 1e-6
-        finite = np.isfinite(qp.l) & (qp.l > -1e19)
-        assert np.all(lower[~finite] < 1e-9)
-        assert np.abs(lower[finite] * (cx - qp.l)[finite]).max(initial=0.0) < 1e-6
+        _assert_kkt(qp)
 
 
 def test_solo8_trot_without_push_has_no_qp_failures(solo8_trot_plan):

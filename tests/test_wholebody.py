@@ -12,10 +12,8 @@ import pytest
 pytest.importorskip("crocoddyl")
 import pinocchio as pin  # noqa: E402
 
-from robust_centroidal.contact.gaits import GaitParams, make_contact_plan  # noqa: E402
 from robust_centroidal.errors import ConfigError  # noqa: E402
 from robust_centroidal.kinematics import centroidal_states  # noqa: E402
-from robust_centroidal.robot import load_robot  # noqa: E402
 from robust_centroidal.wholebody import (  # noqa: E402
     ProblemReferences,
     WholeBodyResult,
@@ -32,13 +30,13 @@ from robust_centroidal.wholebody import (  # noqa: E402
 
 
 @pytest.fixture(scope="module")
-def robot():
-    return load_robot("solo12")
+def robot(solo12):
+    return solo12
 
 
 @pytest.fixture(scope="module")
-def plan(robot):
-    return make_contact_plan(GaitParams(n_steps=1), robot.feet0, robot.feet)
+def plan(solo12_one_step_plan):
+    return solo12_one_step_plan
 
 
 @pytest.fixture(scope="module")

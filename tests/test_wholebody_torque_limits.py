@@ -16,7 +16,7 @@ crocoddyl = pytest.importorskip("crocoddyl")
 
 from robust_centroidal.cli import main  # noqa: E402
 from robust_centroidal.config import load_config  # noqa: E402
-from robust_centroidal.contact.gaits import GaitParams, make_contact_plan  # noqa: E402
+from robust_centroidal.contact.gaits import make_contact_plan  # noqa: E402
 from robust_centroidal.errors import ConfigError  # noqa: E402
 from robust_centroidal.fields import config_with_settings  # noqa: E402
 from robust_centroidal.pipeline import plan_motion  # noqa: E402
@@ -105,47 +105,37 @@ def test_warm_start_is_unbounded_by_default(anymal) -> None:
     np.testing.assert_array_equal(same.tau, free.tau)
 
 
-@pytest.fixture(scope="module")
-def solo():
-    return load_robot("solo12")
-
-
-@pytest.fixture(scope="module")
-def solo_plan(solo):
-    return make_contact_plan(GaitParams(n_steps=1), solo.feet0, solo.feet)
-
-
-def test_solo12_plan_is_the_unbounded_fddp_one(solo, solo_plan) -> None:
+def test_solo12_plan_is_the_unbounded_fddp_one(solo12, solo12_one_step_plan) -> None:
     """Solo12's 1000 Nm placeholders are never reached: the box FDDP's warm start is plain FDDP's
     on the same problem, up to roundoff (the box QP's factorization)."""
-    assert np.all(_urdf_limits(solo) == 1000.0)
+    assert np.all(_urdf_limits(solo12) == 1000.0)
     settings, weights = WholeBodySettings(), WholeBodyWeights()
-    boxed = solve_warm_start(solo, solo_plan, weights, settings)
+    boxed = solve_warm_start(solo12, solo12_one_step_plan, weights, settings)
     refs = ProblemReferences(
-        com=com_progression(solo, solo_plan, settings.com_profile),
-        forces=static_forces(solo, solo_plan),
+        com=com_progression(solo12, solo12_one_step_plan, settings.com_profile),
+        forces=static_forces(solo12, solo12_one_step_plan),
         force_weight=weights.force_regularization,
     )
-    problem = build_problem(solo, solo_plan, weights, settings, refs)
+    problem = build_problem(solo12, solo12_one_step_plan, weights, settings, refs)
     fddp = crocoddyl.SolverFDDP(problem)
     fddp.th_stop = settings.th_stop * problem.T
     xs = [np.array(problem.x0)] * (problem.T + 1)
     assert fddp.solve(xs, list(problem.quasiStatic(xs[:-1])), 100, False, settings.init_reg)
     assert boxed.iterations == fddp.iter
     np.testing.assert_allclose(boxed.tau, np.array(fddp.us), rtol=0, atol=1e-8)
-    np.testing.assert_allclose(boxed.q, np.array(fddp.xs)[:, : solo.model.nq], rtol=0, atol=1e-10)
+    np.testing.assert_allclose(boxed.q, np.array(fddp.xs)[:, : solo12.model.nq], rtol=0, atol=1e-10)
     assert np.abs(boxed.tau).max() < 0.01 * 1000.0
 
 
-def test_csqp_bounds_the_torques_hard(solo, solo_plan) -> None:
+def test_csqp_bounds_the_torques_hard(solo12, solo12_one_step_plan) -> None:
     """CSQP's control constraint: a bound of 0.9 x the unbounded warm start's peak torque
     (about 1.5 Nm, a factor 1.5e-3 of Solo12's 1000 Nm) holds to 1e-5 Nm."""
-    free = solve_warm_start(solo, solo_plan, settings=WholeBodySettings(solver="csqp"))
+    free = solve_warm_start(solo12, solo12_one_step_plan, settings=WholeBodySettings(solver="csqp"))
     bound = 0.9 * np.abs(free.tau).max()
     settings = WholeBodySettings(
         solver="csqp", torque_limit_factor=bound / 1000.0, warm_start_torque_limits=True
     )
-    bounded = solve_warm_start(solo, solo_plan, settings=settings)
+    bounded = solve_warm_start(solo12, solo12_one_step_plan, settings=settings)
     assert bounded.status is WholeBodyStatus.CONVERGED
     assert np.abs(bounded.tau).max() <= bound + 1e-5
     assert np.abs(bounded.tau).max() > bound - 1e-3  # at the bound

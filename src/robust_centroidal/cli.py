@@ -581,11 +581,10 @@ def _cmd_view(args: argparse.Namespace) -> int:
     from .files import check_npz, check_output, npz_errors
     from .io import load_plan
     from .viewer import TrialData, build_plan_scene, build_trial_scene, load_viewable
-    from .viewer.meshes import DEFAULT_MAX_FACES, MIN_MAX_FACES
+    from .viewer.meshes import DEFAULT_MAX_FACES, check_max_faces
 
     max_faces = DEFAULT_MAX_FACES if args.max_faces is None else args.max_faces
-    if max_faces < MIN_MAX_FACES:
-        raise ConfigError(f"--max-faces must be an integer >= {MIN_MAX_FACES}, got {max_faces}")
+    max_faces = check_max_faces(max_faces, "--max-faces")
     if args.html:
         check_output(args.html, "--html")
     source = load_viewable(args.file)

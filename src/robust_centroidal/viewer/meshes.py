@@ -62,13 +62,12 @@ class VisualMesh:
         return out
 
 
-def check_max_faces(max_faces: object) -> int:
-    """``max_faces`` if it is an integer >= :data:`MIN_MAX_FACES`, else a ConfigError."""
+def check_max_faces(max_faces: object, field: str = "viewer max_faces") -> int:
+    """``max_faces`` if it is an integer >= :data:`MIN_MAX_FACES`, else a ConfigError naming
+    ``field``."""
     integer = isinstance(max_faces, int | np.integer) and not isinstance(max_faces, bool)
     if not integer or max_faces < MIN_MAX_FACES:
-        raise ConfigError(
-            f"viewer max_faces must be an integer >= {MIN_MAX_FACES}, got {max_faces!r}"
-        )
+        raise ConfigError(f"{field} must be an integer >= {MIN_MAX_FACES}, got {max_faces!r}")
     return int(max_faces)
 
 

@@ -151,11 +151,12 @@ def _mesh_object(mesh: Any, urdf_color: np.ndarray, color: Color | None) -> tupl
     rgba = np.asarray(urdf_color if color is None else color, dtype=float)
     vertex_colors = None
     if color is None and np.any(np.isfinite(mesh.face_colors[:, 0])):
-        colors = np.unique(mesh.vertex_colors(rgba[:3]), axis=0)
+        per_vertex = mesh.vertex_colors(rgba[:3])
+        colors = np.unique(per_vertex, axis=0)
         if len(colors) == 1:
             rgba = np.r_[colors[0], rgba[3]]
         else:
-            vertex_colors = mesh.vertex_colors(rgba[:3])
+            vertex_colors = per_vertex
             rgba = np.r_[1.0, 1.0, 1.0, rgba[3]]
     extra: dict[str, Any] = {"vertexColors": vertex_colors is not None}
     if rgba[3] < 1.0:
