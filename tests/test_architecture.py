@@ -141,10 +141,9 @@ def test_every_module_imports(module):
 #: The longest a function may be, in lines from its ``def`` to its last line.
 MAX_FUNCTION_LINES = 80
 #: Functions allowed to be longer: the rollout's hot loop reads as one piece (every simulator
-#: step's order of operations in one place); the others are being split by their owners.
+#: step's order of operations in one place).
 LONG_FUNCTIONS_ALLOWED = {
     "sim.rollout._rollout",  # the hot loop: one simulator step's operations in order
-    "control.mpc.CentroidalMPC.__init__",  # being split (control/)
 }
 
 
