@@ -3,8 +3,9 @@
 Warm: the library already imported and the robot loaded; the best of ``--repeat`` solves, the
 arms of one gait run back to back in every repetition (so that load on the machine hits them
 alike and the ratios stay meaningful). Arms: nominal; stochastic with exact back-off gradients
-in adjoint form (the default), the same with the lifted QP (the reference, ``--lifted``), and
-frozen back-offs. Printed: status, iterations (warm-up + second phase), per-iteration split,
+in adjoint form (the default), the same with the optimized risk allocation
+(``risk_allocation: optimized``), the same with the lifted QP (the reference, ``--lifted``),
+and frozen back-offs. Printed: status, iterations (warm-up + second phase), per-iteration split,
 total time, cost, and the stochastic / nominal time ratios. Cold: a fresh
 ``robust-centroidal plan`` process end to end (imports, robot loading, SCP, file).
 
@@ -46,6 +47,7 @@ def arms(gait: str, lifted: bool) -> dict[str, tuple]:
     out = {
         "nominal": (base, "nominal"),
         "exact (adjoint)": (_with_uncertainty(sto, exact_method="adjoint"), "stochastic"),
+        "exact optimized": (_with_uncertainty(sto, risk_allocation="optimized"), "stochastic"),
         "frozen": (_with_uncertainty(sto, backoff_gradient="frozen"), "stochastic"),
     }
     if lifted:
@@ -121,13 +123,19 @@ def main() -> None:
     print()
     for gait in args.gaits:
         nom = by[(gait, "nominal")]["total_s"]
-        for arm in ("exact (adjoint)", "frozen", "exact (lifted)"):
+        for arm in ("exact (adjoint)", "exact optimized", "frozen", "exact (lifted)"):
             if (gait, arm) in by:
                 r = by[(gait, arm)]
                 print(
                     f"{gait}: stochastic {arm} {r['total_s']:.3f} s = {r['total_s'] / nom:.2f} x "
                     f"nominal ({nom:.3f} s), {r['status']}"
                 )
+        u, o = by[(gait, "exact (adjoint)")], by[(gait, "exact optimized")]
+        print(
+            f"{gait}: optimized allocation {o['total_s'] / u['total_s']:.2f} x the uniform "
+            f"exact solve ({o['iters']} vs {u['iters']} iterations), cost "
+            f"{o['cost'] / u['cost'] - 1:+.2%}"
+        )
         if (gait, "exact (lifted)") in by:
             a, b = by[(gait, "exact (adjoint)")], by[(gait, "exact (lifted)")]
             rel = abs(a["cost"] - b["cost"]) / abs(b["cost"])

@@ -153,8 +153,10 @@ def _with_uncertainty(config, **changes):
 
 
 def test_explicit_zero_mu_sigma_is_todays_model_to_the_bit(trot_config, tmp_path):
-    """mu_sigma: 0 gives the plan of a section without it; the plan file keeps the new keys
-    (mu_sigma, risk_per_face, meta.cost, the final objective) and reads back equal."""
+    """mu_sigma: 0 and risk_allocation: uniform give the plan of a section without them (today's
+    plan to the bit: the comparison with the code before either is in docs/decisions/); the
+    plan file keeps the new keys (mu_sigma, risk_per_face, meta.cost, the final objective) and
+    reads back equal."""
     from robust_centroidal.plan.file_format import load_plan, save_plan
 
     outcome = plan_motion(trot_config, "stochastic")
@@ -165,7 +167,9 @@ def test_explicit_zero_mu_sigma_is_todays_model_to_the_bit(trot_config, tmp_path
     for key in ("mu_sigma", "risk_per_face"):
         assert np.array_equal(back.stochastic[key], base.stochastic[key])
     np.testing.assert_array_equal(back.stochastic["risk_per_face"], 0.1 / 5)
-    zero = plan_motion(_with_uncertainty(trot_config, mu_sigma=0.0), "stochastic").plan
+    zero = plan_motion(
+        _with_uncertainty(trot_config, mu_sigma=0.0, risk_allocation="uniform"), "stochastic"
+    ).plan
     assert np.array_equal(base.X, zero.X) and np.array_equal(base.forces, zero.forces)
     for key, value in base.stochastic.items():
         assert np.array_equal(value, zero.stochastic[key]), key

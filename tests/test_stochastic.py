@@ -301,6 +301,8 @@ def _strongly_active(result, layout_rows, rel=1e-3):
         # the floor's friction uncertainty: back-offs that depend on the forces directly
         ("solo12_trot", 4, {"mu_sigma": 0.05}),
         ("solo12_bound", 2, {"mu_sigma": 0.05}),
+        # the optimized risk allocation: the designated faces' back-offs (12b')
+        ("solo12_bound", 2, {"risk_allocation": "optimized"}),
     ],
 )
 def test_adjoint_and_lifted_exact_gradients_reach_the_same_kkt_point(name, n_steps, uncertainty):

@@ -232,8 +232,10 @@ def solve_scp(
         t_lin, duals_used, duals = step.t_lin, duals, step.duals
         if step.accepted:
             lin_used, (traj, lin, stochastic) = lin, (step.traj, step.lin, step.stochastic)
-            if hasattr(run.linearizer, "on_accept"):
-                run.linearizer.on_accept(stochastic)
+            # the linearizer may change its problem's form at the new iterate (the designated
+            # faces of an optimized risk allocation): then it is linearized again
+            if hasattr(run.linearizer, "on_accept") and run.linearizer.on_accept(stochastic):
+                lin, stochastic, _ = run.linearize(traj)
             run.after_accepted(step.ratio)
             done = step.small and step.merit.defect <= settings.defect_tol
             done = done and step.merit.violation <= settings.constraint_tol

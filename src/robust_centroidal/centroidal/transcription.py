@@ -78,6 +78,10 @@ class Linearization:
     #: [N, n_f, 5, 3] d eta_f / d (force of the same foot and interval): the direct dependence
     #: of the back-offs on the mean forces (the floor's mu uncertainty), in the friction rows
     eta_f_force: np.ndarray | None = None
+    #: [N, n_f, 5, 3, 3] the second derivative of eta_f in that force (PSD): weighted by the
+    #: previous multipliers it is the Lagrangian's curvature the QP's cost carries in the
+    #: force blocks of a ``force_curvature`` layout
+    eta_f_force_hessian: np.ndarray | None = None
 
 
 class _SparsityPattern:
@@ -126,9 +130,13 @@ class QpLayout:
         all_feet: bool = False,
         soft_reach: float | None = None,
         max_normal_force: float | None = None,
+        force_curvature: bool = False,
     ):
+        """``force_curvature``: 3x3 Hessian blocks on the forces of every active (knot, foot),
+        for the back-offs' curvature (``Linearization.eta_f_force_hessian``)."""
         self.ocp = ocp
         self.lifted = lifted
+        self.force_curvature = force_curvature
         self.all_feet = all_feet
         self.soft_reach = soft_reach
         if max_normal_force is not None and not max_normal_force > 0:
@@ -180,6 +188,9 @@ class QpLayout:
         if self.terminal:
             self.iu_term = np.triu_indices(9, 1)
             self.P_pat.add(self.ix[N][self.iu_term[0]], self.ix[N][self.iu_term[1]])
+        if force_curvature:  # strict upper triangles of the force blocks
+            self.iu_force = np.triu_indices(3, 1)
+            self.P_pat.add(self.iF[:, self.iu_force[0]], self.iF[:, self.iu_force[1]])
         self.P_pat.finalize()
         # ---- equality rows
         self._build_equalities()
@@ -278,7 +289,7 @@ class QpLayout:
         ``duals`` [m]: inequality multipliers of a previous QP of this layout; with a
         ``lin.backoff_vjp`` they weight the back-off gradient added to the cost (adjoint form).
         """
-        P, q = self._cost(traj, weight, prox)
+        P, q = self._cost(traj, weight, prox, self._force_curvature(lin, duals))
         if duals is not None and lin.backoff_vjp is not None and not self.lifted:
             q += self.backoff_correction(lin, duals)
         Aeq, b = self._equalities(traj, lin)
@@ -310,12 +321,25 @@ class QpLayout:
         ``all_feet``): the factor that zeroes the rows of swing feet."""
         return self.ocp.active[self.act_k, self.act_i].astype(float)
 
+    def _force_curvature(self, lin: Linearization, duals: np.ndarray | None) -> np.ndarray | None:
+        """``sum_j z_j d^2 eta_j / df^2`` [n_act, 3, 3] of a ``force_curvature`` layout: the
+        back-offs' curvature in the forces weighted by the previous QP's multipliers ``z``
+        (zero without them); None for other layouts."""
+        if not self.force_curvature:
+            return None
+        if duals is None or lin.eta_f_force_hessian is None:
+            return np.zeros((self.n_act, 3, 3))
+        k, i = self.act_k, self.act_i
+        z = np.maximum(duals[self.row_fric], 0.0) * self._in_contact()[:, None]
+        return np.einsum("nj,njab->nab", z, lin.eta_f_force_hessian[k, i])
+
     def _cost(
-        self, traj: Trajectory, weight: float, prox: float
+        self, traj: Trajectory, weight: float, prox: float, curvature: np.ndarray | None = None
     ) -> tuple[sp.csc_matrix, np.ndarray]:
         """Hessian (upper triangle) and gradient of the QP's cost in the step: the OCP's
         tracking cost, the trust-region penalty ``weight`` on the slacks, the proximal
-        (Levenberg-Marquardt) damping ``prox`` and the softened rows' L1 penalty."""
+        (Levenberg-Marquardt) damping ``prox``, the softened rows' L1 penalty and the
+        ``curvature`` [n_act, 3, 3] of a ``force_curvature`` layout's force blocks."""
         ocp, N = self.ocp, self.N
         X, F = traj.X, traj.forces
         k, i = self.act_k, self.act_i
@@ -335,6 +359,9 @@ class QpLayout:
             diag[self.ix[N]] += 2 * np.diagonal(W)
             q[self.ix[N]] += 2 * W @ (X[N] - ocp.X_ref[N])
             p_vals.append(2 * (1.0 + prox) * W[self.iu_term])
+        if curvature is not None:
+            diag[self.iF] += np.diagonal(curvature, axis1=1, axis2=2)
+            p_vals.append((1.0 + prox) * curvature[:, self.iu_force[0], self.iu_force[1]])
         # the damping is scaled by the cost's own weights: it bounds the steps in c and f,
         # where the exact back-offs are nonlinear too
         diag *= 1.0 + prox

@@ -36,6 +36,10 @@ EXACT_METHODS = ("adjoint", "lifted")
 #: terminal weight of the feedback LQR: ``Q`` itself, or the stationary Riccati solution of the
 #: final knot's dynamics (the feedback that holds the final stance indefinitely)
 LQR_TERMINALS = ("stage", "stationary")
+#: how the risk of a (knot, foot) friction chance constraint is split over its faces: equally
+#: (Boole, the paper's 9-10) or chosen inside the SCP (the paper's Remark 1)
+RISK_ALLOCATIONS = ("uniform", "optimized")
+
 #: The value of ``mu_sigma`` for the paper's planning/floor mismatch, by a rule fixed before any
 #: trial: the paper plans with mu 0.5 and runs on a floor of 0.4, so the floor is taken two
 #: standard deviations below the plan's mu, ``(0.5 - 0.4) / 2`` (the per-face quantile of the
@@ -133,6 +137,37 @@ class UncertaintyParams(Section):
             two standard deviations below the plan's mu); the shipped configs are the paper's
             and keep 0, so their plans are unchanged. It widens the variance of the four
             lateral faces of every pyramid (:mod:`~robust_centroidal.stochastic.chance`).
+        risk_allocation: how ``friction_risk`` is split over the 5 faces of a (knot, foot)
+            pyramid. ``"uniform"`` (default): ``risk / 5`` each (Boole, 9-10). ``"optimized"``:
+            the faces' risks are decision variables of the SCP, summing to at most
+            ``friction_risk`` (the same guarantee, less back-off where a face is far from
+            active; :mod:`~robust_centroidal.stochastic.allocation`). The reachability boxes
+            and the receding-horizon MPC keep the uniform split.
+        lqr_q: 9 non-negative diagonal weights of the state in the feedback LQR.
+        lqr_r: positive diagonal weight of the force components: 1 value for all, or 3 for
+            (x, y, z) repeated over the feet.
+        backoff_gradient: ``"exact"`` linearizes every back-off exactly in the trajectory
+            (16e-16f, 17-18); ``"frozen"`` keeps the back-offs constant within an SCP
+            iteration. Both first take a few frozen iterations while the gains settle; then
+            ``"exact"`` finishes with exact gradients, so its result is a KKT point of
+            Problem 3, and ``"frozen"`` at the fixed point of frozen back-offs.
+        exact_method: how ``exact`` gradients enter the QPs. ``"adjoint"`` (default): the QP of
+            frozen back-offs plus the back-offs' gradient in its cost, weighted by the previous
+            QP's multipliers and computed by one adjoint sweep (18 transposed); converged when
+            the multipliers repeat, which makes its KKT conditions those of ``"lifted"``: the
+            covariance perturbation as 45 QP variables per knot with its own linear recursion
+            (a QP about ten times as costly to solve; the reference).
+        lqr_terminal: terminal weight of the LQR. ``"stage"``: ``Q``, so the gains fade out
+            towards the end of the horizon (less future to protect) and with them the force
+            back-offs; ``"stationary"``: the stationary Riccati solution of the final stance
+            held at rest (:func:`~.covariance.final_stance_weight`), the policy that keeps
+            holding the final stance after the plan ends, so the gains stay at full strength to
+            the end (default; the back-offs then also guard the final deceleration, where the
+            plans load their friction cones most).
+        gain_updates: the LQR gains are recomputed at the linearization of each of the first
+            ``gain_updates`` accepted SCP iterates and then held: the policy ``u = v + K (x - s)``
+            the plan reports is the one its covariance and back-offs were computed with, and
+            the SCP then converges on a fixed problem instead of chasing moving gains.
     """
 
     section = "uncertainty"
@@ -142,6 +177,7 @@ class UncertaintyParams(Section):
     friction_risk: float = setting(0.1, _RISK)
     reachability_risk: float = setting(0.1, _RISK)
     mu_sigma: float = setting(0.0, Number(0.0, 1.0))
+    risk_allocation: str = setting("uniform", Choice(RISK_ALLOCATIONS))
     lqr_q: np.ndarray = setting(DEFAULT_LQR_Q, Weights((NX,)))
     lqr_r: np.ndarray = setting(DEFAULT_LQR_R, Weights((1, 3), positive=True))
     backoff_gradient: str = setting("exact", Choice(BACKOFF_GRADIENTS))
@@ -157,6 +193,7 @@ class UncertaintyParams(Section):
             "friction_risk": self.friction_risk,
             "reachability_risk": self.reachability_risk,
             "mu_sigma": self.mu_sigma,
+            "risk_allocation": self.risk_allocation,
             "lqr_q": self.lqr_q.tolist(),
             "lqr_r": self.lqr_r.tolist(),
             "backoff_gradient": self.backoff_gradient,

@@ -46,3 +46,4 @@ uncertainty:            # stochastic mode (paper §3, §4)
   # Not set here (the paper's model, so these plans stay the paper's):
   # mu_sigma: 0.05        # std of the floor's mu about constraints.mu; default 0. Rule, fixed
   #                       # before any trial: the paper's floor 0.4 two std below its plan's 0.5
+  # risk_allocation: optimized  # split friction_risk over the faces in the SCP; default uniform

@@ -35,9 +35,10 @@ import numpy as np
 from ..centroidal import dynamics
 from ..centroidal.problem import N_FRICTION_FACES, CentroidalOCP, Trajectory
 from ..centroidal.scp import ScpResult, ScpStatus, StochasticSolution, solve_scp
-from ..centroidal.transcription import Linearization
+from ..centroidal.transcription import Linearization, QpLayout
 from ..config.planner import PlannerConfig
 from ..config.uncertainty import UncertaintyParams
+from .allocation import allocated_backoffs, recorded_allocation, redesignate, used_risk_of
 from .chance import (
     friction_backoff_form,
     state_backoff_gradient,
@@ -71,9 +72,14 @@ class StochasticLinearizer:
         exact: bool,
         gains: np.ndarray | None = None,
         lifted: bool | None = None,
+        allocate: bool = False,
     ):
         """``lifted`` (exact only): T, D, E for the lifted QP instead of the adjoint product;
-        default from ``params.exact_method``."""
+        default from ``params.exact_method``. ``allocate``: the friction back-offs of the
+        optimized risk allocation (:mod:`.allocation`), faces designated at the first call and
+        then at accepted iterates; :func:`solve_stochastic` sets it from
+        ``params.risk_allocation`` for its second phase (a receding horizon keeps the uniform
+        split)."""
         self.params = params
         self.exact = exact
         self.lifted = exact and (params.exact_method == "lifted" if lifted is None else lifted)
@@ -81,14 +87,33 @@ class StochasticLinearizer:
         self.St = params.sigma_theta_stacked(self.n_f)
         self.sigma_theta = np.broadcast_to(params.sigma_theta, (self.n_f, 3, 3)).copy()
         self.K = gains  # frozen gains, once set
+        self.allocate = allocate
+        self.designated: np.ndarray | None = None  # designated faces, once set
+        #: with an optimized allocation: compute the split the plan records (False while a
+        #: solve iterates: it is needed at the end only, :func:`solve_stochastic`)
+        self.record = True
+        self._used: dict[int, np.ndarray] = {}  # the faces' used risks by solution (designation)
         self.accepted = 0
         self._ocp = ocp
         self._terminal: dict[bytes, np.ndarray | None] = {}  # terminal weights by final contacts
 
-    def on_accept(self, solution: StochasticSolution) -> None:
+    def on_accept(self, solution: StochasticSolution) -> bool:
+        """Hold the gains after ``gain_updates`` accepted iterates; with an optimized risk
+        allocation designate at the accepted iterate (:func:`~.allocation.redesignate`).
+        True when the designation changed (the SCP then linearizes the iterate again)."""
         self.accepted += 1
         if self.K is None and self.accepted >= self.params.gain_updates:
             self.K = solution.feedback_gains
+        if not self.allocate:
+            return False
+        used = self._used.get(id(solution))
+        self._used.clear()
+        if used is None:
+            return False
+        new = redesignate(self.designated, used)
+        changed = not np.array_equal(new, self.designated)
+        self.designated = new
+        return changed
 
     def _gains(self, A: np.ndarray, B: np.ndarray, active: np.ndarray) -> np.ndarray:
         """The policy gains [N, 3 n_f, 9] at Jacobians ``A``, ``B`` (:func:`~.policy.policy_gains`).
@@ -120,11 +145,23 @@ class StochasticLinearizer:
             K, Sigma, problem.orientations, problem.active, problem.mu, p.friction_risk,
             forces=traj.forces, mu_sigma=p.mu_sigma,
         )  # fmt: skip
+        eta_rec = risk_rec = used = None
+        if self.allocate:  # the QP's rows carry (12b'); the plan records the guarantee's split
+            form = allocated_backoffs(
+                form, problem.orientations, problem.active, problem.mu, traj.forces,
+                p.friction_risk, self.designated,
+            )  # fmt: skip
+            self.designated = form.designated
+            used = used_risk_of(form, traj.forces)
+            if self.record:
+                risk_rec, eta_rec = recorded_allocation(form, used, p.friction_risk)
         eta_f = form.eta
         eta_r = state_backoffs(Sigma, p.reachability_risk)[:N]
         lin = Linearization(problem.defects(traj), A, B, eta_f, eta_r)
-        if self.exact:  # the mu term's direct dependence on the forces, in the friction rows
+        if self.exact:  # the back-offs' direct dependence on the forces, in the friction rows
             lin.eta_f_force = form.force_gradient()
+            if self.allocate:
+                lin.eta_f_force_hessian = form.force_hessian()
         if self.lifted:
             lin.T, lin.D = covariance_tangent(
                 A, B, K, C, Sigma, self.St, problem.positions, traj.X, traj.U, problem.dt
@@ -148,12 +185,18 @@ class StochasticLinearizer:
             state_covariance=Sigma,
             sigma_w=p.sigma_w,
             sigma_theta=self.sigma_theta,
-            friction_backoffs=eta_f,
+            friction_backoffs=eta_f if eta_rec is None else eta_rec,
             reachability_backoffs=eta_r,
             risk_per_foot=np.full(self.n_f, p.friction_risk),
-            risk_per_face=np.full(eta_f.shape, p.friction_risk / N_FRICTION_FACES),
+            risk_per_face=(
+                np.full(eta_f.shape, p.friction_risk / N_FRICTION_FACES)
+                if risk_rec is None
+                else risk_rec
+            ),
             mu_sigma=float(p.mu_sigma),
         )
+        if used is not None:
+            self._used[id(solution)] = used
         return lin, solution
 
 
@@ -193,8 +236,17 @@ def solve_stochastic(
             "reached (in the warm-up with frozen back-offs)",
         )
     linearizer = StochasticLinearizer(
-        ocp, params, exact=exact, gains=first.stochastic.feedback_gains
+        ocp,
+        params,
+        exact=exact,
+        gains=first.stochastic.feedback_gains,
+        allocate=params.risk_allocation == "optimized",
     )
+    layout = None
+    if linearizer.allocate:
+        linearizer.record = False  # the recorded split: once, at the end
+        if exact:  # the curvature of (12b') in the QP's force blocks
+            layout = QpLayout(ocp, lifted=linearizer.lifted, force_curvature=True)
     second = solve_scp(
         ocp,
         first.trajectory,
@@ -203,8 +255,12 @@ def solve_stochastic(
         lifted=linearizer.lifted,
         callback=callback,
         initial_prox=SECOND_PHASE_PROX,
+        layout=layout,
         duals=first.duals,
     )
+    if linearizer.allocate:  # the plan's record of the split at the last iterate
+        linearizer.record = True
+        second = dataclasses.replace(second, stochastic=linearizer(ocp, second.trajectory)[1])
     history = first.history + second.history
     for n, record in enumerate(history, start=1):
         record.iteration = n

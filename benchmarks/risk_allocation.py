@@ -1,0 +1,139 @@
+"""Uniform against optimized risk allocation (``uncertainty.risk_allocation``) on the shipped gaits.
+
+For every gait the stochastic plan with each allocation (centroidal only, the shipped config
+otherwise): SCP status and iterations, the final objective (``meta.cost``), the back-offs, and
+`check` of the plan (``--samples`` Monte Carlo samples, seed ``--seed``): the worst per-foot
+violation rate with its one-sided 95 % Clopper-Pearson bounds (family-wise over the stance
+(knot, foot) pairs, as `check` prints them) against the risk, and its ratio to the risk.
+
+Back-offs, summed over the stance (knot, foot) pairs:
+
+* ``binding``: the back-off of the face that uses the most risk, ``Phi(-m / sd)`` largest (the
+  face closest to its bound, the one whose back-off the plan pays for);
+* ``all faces``: every face's recorded back-off. An optimized allocation takes the risk of the
+  faces far from their bound (their back-off then rises up to their margin, at no cost), so this
+  sum grows where the budget binds.
+
+    python benchmarks/risk_allocation.py [--gaits trot bound pace] [--samples 4000] [--seed 0]
+        [--set uncertainty.mu_sigma=0.05] [--json]
+
+A gait is a shipped config name (``a1_trot``) or a Solo12 gait (``trot`` = ``solo12_trot``).
+"""
+
+from __future__ import annotations
+
+import os
+
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")  # as the CLI does, before numpy loads
+
+import argparse  # noqa: E402
+import dataclasses  # noqa: E402
+import json  # noqa: E402
+
+import numpy as np  # noqa: E402
+
+from robust_centroidal.centroidal.problem import friction_rows  # noqa: E402
+from robust_centroidal.config.field_paths import config_with_settings, parse_setting  # noqa: E402
+from robust_centroidal.config.planner import load_config  # noqa: E402
+from robust_centroidal.pipeline import plan_motion  # noqa: E402
+from robust_centroidal.stochastic.allocation import used_risk  # noqa: E402
+from robust_centroidal.stochastic.calibration import calibrate, closed_loop_model  # noqa: E402
+
+ALLOCATIONS = ("uniform", "optimized")
+
+
+def _with_allocation(config, allocation: str):
+    unc = dict(config.sections.get("uncertainty") or {})
+    unc["risk_allocation"] = allocation
+    return dataclasses.replace(config, sections={**config.sections, "uncertainty": unc})
+
+
+def backoff_sums(plan) -> dict[str, float]:
+    """Back-offs of a plan summed over its stance (knot, foot) pairs (see the module docs)."""
+    st = plan.stochastic
+    eta, active = np.asarray(st["friction_backoffs"]), plan.contact_active
+    risk = np.asarray(st["risk_per_face"])
+    sd = np.where(eta > 0, eta / -_ndtri(risk), 0.0)
+    rows = friction_rows(plan.mu, np.broadcast_to(np.eye(3), active.shape + (3, 3)))
+    margins = -np.einsum("kijb,kib->kij", rows, plan.forces)
+    most = np.argmax(used_risk(margins, sd), axis=-1)
+    k, i = np.nonzero(active)
+    return {
+        "binding": float(eta[k, i, most[k, i]].sum()),
+        "all_faces": float(eta[active].sum()),
+    }
+
+
+def _ndtri(p):
+    from scipy.special import ndtri
+
+    return ndtri(p)
+
+
+def row(gait: str, allocation: str, sets: list[str], samples: int, seed: int) -> dict:
+    name = gait if "_" in gait else f"solo12_{gait}"
+    base = config_with_settings(load_config(name), [parse_setting(t) for t in sets])
+    config = _with_allocation(base, allocation)
+    out = plan_motion(config, mode="stochastic")
+    plan = out.plan
+    cal = calibrate(closed_loop_model(plan), samples, seed)
+    feet = cal.foot_summaries()
+    worst = max(feet, key=lambda f: f.get("worst_rate", -1.0))
+    risk = float(np.max(cal.model.risk))
+    return {
+        "gait": gait,
+        "allocation": allocation,
+        "status": out.scp.status.value,
+        "iterations": out.scp.iterations,
+        "cost": plan.meta["cost"],
+        "backoff": backoff_sums(plan),
+        "risk": risk,
+        "worst_rate": worst["worst_rate"],
+        "worst_lower": worst["worst_lower"],
+        "worst_upper": worst["worst_upper"],
+        "worst_to_risk": worst["worst_rate"] / risk,
+        "exceeded": bool(cal.exceeded.any()),
+        "max_allocated": float(np.max(cal.model.allocated[plan.contact_active])),
+    }
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--gaits", nargs="+", default=["trot", "bound", "pace"])
+    parser.add_argument("--samples", type=int, default=4000)
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--set", action="append", default=[], metavar="FIELD=VALUE")
+    parser.add_argument("--json", action="store_true")
+    args = parser.parse_args()
+    rows = [row(g, a, args.set, args.samples, args.seed) for g in args.gaits for a in ALLOCATIONS]
+    if args.json:
+        print(json.dumps(rows))
+        return
+    head = (
+        f"{'gait':<6} {'allocation':<10} {'status':<10} {'it':>3} {'cost':>14} "
+        f"{'binding':>9} {'all faces':>10} {'worst':>7} {'[lower,':>8} {'upper]':>7} "
+        f"{'/risk':>6} {'max sum eps':>11}"
+    )
+    print(head)
+    print("-" * len(head))
+    for r in rows:
+        b = r["backoff"]
+        print(
+            f"{r['gait']:<6} {r['allocation']:<10} {r['status']:<10} {r['iterations']:>3} "
+            f"{r['cost']:>14.2f} {b['binding']:>9.1f} {b['all_faces']:>10.1f} "
+            f"{r['worst_rate']:>7.4f} {r['worst_lower']:>8.4f} {r['worst_upper']:>7.4f} "
+            f"{r['worst_to_risk']:>6.2f} {r['max_allocated']:>11.6f}"
+        )
+    by = {(r["gait"], r["allocation"]): r for r in rows}
+    print()
+    for gait in args.gaits:
+        u, o = by[gait, "uniform"], by[gait, "optimized"]
+        print(
+            f"{gait}: optimized / uniform: cost {o['cost'] / u['cost'] - 1:+.3%}, binding "
+            f"back-off {o['backoff']['binding'] / u['backoff']['binding'] - 1:+.1%}, all-face "
+            f"back-off {o['backoff']['all_faces'] / u['backoff']['all_faces'] - 1:+.1%}"
+        )
+
+
+if __name__ == "__main__":
+    main()
