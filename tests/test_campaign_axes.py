@@ -52,7 +52,7 @@ def test_controller_arms_parse_with_their_options():
     assert (pd.kp, pd.kd) == (4.0, 0.2)  # the trot flat scenario's gains (paper §4.1)
     keys = [c.key for c in spec.cells()]
     assert keys == [
-        ("solo12_trot", p, c, "flat", "")
+        ("solo12_trot", p, c, "flat", "", "pybullet")
         for p in ("nominal", "stochastic")
         for c in ("pd", "wbc_soft")
     ]
@@ -201,7 +201,7 @@ def test_store_migrates_older_databases_to_points_and_controller_metrics(
             "qp_failures",
         } <= cols
         assert store._trial_key() == [
-            "campaign", "gait", "planner", "controller", "scenario", "point", "trial"
+            "campaign", "gait", "planner", "controller", "scenario", "point", "engine", "trial"
         ]  # fmt: skip
         (row,) = store.trials()
         assert (row["id"], row["point"], row["slippage"]) == (9, "", 0.5)
@@ -213,8 +213,8 @@ def test_store_migrates_older_databases_to_points_and_controller_metrics(
         ]
         assert store.insert_trials(new) == 1  # the row without a point exists already
         assert store.done_trials("c") == {
-            ("g", "p", arm, "flat", "", 0),
-            ("g", "p", arm, "flat", '{"simulation.friction":0.3}', 0),
+            ("g", "p", arm, "flat", "", "pybullet", 0),
+            ("g", "p", arm, "flat", '{"simulation.friction":0.3}', "pybullet", 0),
         }
         counts = store.cell_counts("c", by_point=True)
         assert counts[("g", "p", arm, "flat", "")]["done"] == 1

@@ -37,3 +37,15 @@ def test_reproduce_is_resumable(tmp_path, capsys):
     argv = ["report", str(db), "--out", str(tmp_path / "r"), "--baseline", "stochastic"]
     assert main(argv) == 0
     assert "| gait | scenario | metric | pairs | stochastic | nominal |" in capsys.readouterr().out
+
+
+def test_reproduce_takes_settings_like_campaign(tmp_path, capsys):
+    """``--set`` changes the paper's spec (here a bad engine: one line, exit 2, before any
+    planning)."""
+    out = tmp_path / "study"
+    code = main(["reproduce", "--out", str(out), "--set", "simulation.engine=gazebo"])
+    assert code == 2
+    err = capsys.readouterr().err
+    assert "scenario.engine must be one of" in err and "gazebo" in err
+    assert len(err.strip().splitlines()) == 1
+    assert not (out / "results.sqlite").exists()

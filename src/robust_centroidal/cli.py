@@ -365,6 +365,11 @@ def _add_reproduce(sub: argparse._SubParsersAction) -> None:
         "go1_trot (the scenarios scale with each config's robot)",
     )
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    _add_set(
+        p,
+        "a field of the paper's spec, as for campaign: simulation.engine=mujoco runs the study "
+        "in MuJoCo, engines=[pybullet,mujoco] in both",
+    )
     p.set_defaults(func=_cmd_reproduce)
 
 
@@ -378,7 +383,7 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
     spec = load_campaign_spec("paper").with_gaits(args.gaits)
     if args.seed is not None:
         spec = dataclasses.replace(spec, seed=check_int("--seed", args.seed, 0))
-    spec = spec.with_trials(args.trials)
+    spec = spec.with_trials(args.trials).with_settings(_settings(args))
     check_output(args.out, "--out", folder=True)
     args.out.mkdir(parents=True, exist_ok=True)
     db = args.out / "results.sqlite"

@@ -343,12 +343,13 @@ def _register(store: CampaignStore, spec: CampaignSpec, resume: bool, version: s
 
 
 def plan_work(
-    spec: CampaignSpec, done: set[tuple[str, str, str, str, str, int]], planner: Planner
+    spec: CampaignSpec, done: set[tuple[str, str, str, str, str, str, int]], planner: Planner
 ) -> list[PlanWork]:
     """The cells with missing trials, grouped by the plan they need, in spec order.
 
     Args:
-        done: the (gait, planner, controller, scenario, point, trial) keys already stored.
+        done: the (gait, planner, controller, scenario, point, engine, trial) keys already
+            stored.
         planner: the planner function (part of the config hash).
     """
     todo: dict[tuple[str, str, str], PlanWork] = {}
@@ -466,14 +467,21 @@ def _submit_trials(run: _Run, work: PlanWork, plan: PlanInfo) -> None:
     """Submit the missing trials of the cells of a plan, in batches."""
     spec, total = run.spec, run.progress.total
     for cell, indices in work.cells:
-        scenario = spec.scenario(cell.gait, cell.scenario, cell.point)
+        scenario = spec.scenario(cell.gait, cell.scenario, cell.point, cell.engine)
         arm = cell.controller
         size = spec.batch_size or auto_batch_size(
             _estimated_trial_s(plan, scenario, arm.controller), total, run.executor.workers
         )
         run.batch_sizes.append(size)
         rel = series_relpath(
-            run.db, spec.name, *cell.key[:2], cell.scenario, 0, arm.name, cell.point.key
+            run.db,
+            spec.name,
+            *cell.key[:2],
+            cell.scenario,
+            0,
+            arm.name,
+            cell.point.key,
+            cell.engine,
         )
         series_dir = (run.db.parent / rel).parent
         for chunk in _chunks(indices, size):
@@ -512,6 +520,7 @@ def _plan_error_rows(run: _Run, work: PlanWork, plan: PlanInfo) -> list[TrialRow
                     error=plan.error,
                     controller=cell.controller.name,
                     point=cell.point.key,
+                    engine=cell.engine,
                 )
             )
     return rows
@@ -532,6 +541,7 @@ def _rows_of(run: _Run, outcome: BatchOutcome) -> list[TrialRow]:
             trial.trial,
             task.controller,
             task.point,
+            task.scenario.engine,
         )
         if trial.status != "error" and not trial.written:
             result = trial.result
@@ -554,6 +564,7 @@ def _rows_of(run: _Run, outcome: BatchOutcome) -> list[TrialRow]:
                 controller=task.controller,
                 point=task.point,
                 controller_spec=trial.controller_spec,
+                engine=task.scenario.engine,
             )
         )
         run.runtime_s += trial.runtime_s

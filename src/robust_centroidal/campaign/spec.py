@@ -15,6 +15,8 @@ starts::
       - wbc
       - {name: smpc, controller: mpc, options: {mode: stochastic}, planners: [stochastic]}
     scenarios: [flat, debris]          # paper scenarios (robust_centroidal.sim.scenario)
+    engines: [pybullet, mujoco]        # physics engines (default: the simulation section's
+                                       # engine, pybullet unless it names one)
     sweep:                             # optional: dotted field -> values (campaign.sweep), or a
       simulation.push_sigma: [0, 15]   # list of such groups; product of the lists by default
     sweep_mode: product                # product | zip
@@ -26,8 +28,8 @@ starts::
     workers: null                      # worker processes (null: os.cpu_count())
 
 Trial ``i`` gets the seed :func:`trial_seed` ``(seed, i)`` in every cell, so the nominal and the
-stochastic plan, every controller, the flat and the debris scenario of a gait and every sweep
-point meet the same push draws in trial ``i`` (common random numbers, see
+stochastic plan, every controller, the flat and the debris scenario of a gait, every sweep
+point and every engine meet the same push draws in trial ``i`` (common random numbers, see
 :mod:`robust_centroidal.sim.disturbance`).
 
 A controller arm's options are those of :func:`robust_centroidal.control.make_controller` (a bad
@@ -58,7 +60,7 @@ from ..config.field_paths import (
     parse_path,
 )
 from ..config.planner import PLANNER_MODES, PlannerConfig, load_config, plain, read_yaml
-from ..config.scenario import SCENARIO_NAMES, ScenarioConfig
+from ..config.scenario import DEFAULT_ENGINE, ENGINE_NAMES, SCENARIO_NAMES, ScenarioConfig
 from ..errors import ConfigError, RobustCentroidalError
 from ..sim.scenario import check_overrides, with_overrides
 from ..validation import (
@@ -92,6 +94,7 @@ SPEC_KEYS = (
     "planners",
     "controllers",
     "scenarios",
+    "engines",
     "sweep",
     "sweep_mode",
     "trials",
@@ -105,12 +108,13 @@ CONTROLLER_KEYS = ("name", "controller", "options", "planners")
 #: The controller of specs without a controller axis (the paper's joint PD, eq. 19).
 DEFAULT_CONTROLLER = "pd"
 #: Spec keys a ``--set KEY=VALUE`` may change directly (the others take dotted paths).
-SETTABLE_KEYS = ("name", "trials", "seed", "batch_size", "workers")
+SETTABLE_KEYS = ("name", "trials", "seed", "batch_size", "workers", "engines")
 #: What specs stored before a key existed meant by it (resume compares specs).
 FINGERPRINT_DEFAULTS: dict[str, Any] = {
     "controllers": [{"name": "pd", "controller": "pd", "options": {}}],
     "sweep": [],
     "sweep_mode": "product",
+    "engines": [DEFAULT_ENGINE],
 }
 #: Names used in file paths and database keys: letters, digits, ``_ . -``.
 _NAME_RE = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]*$")
@@ -193,24 +197,27 @@ class GaitSpec:
 @dataclass(frozen=True)
 class CampaignCell:
     """One cell of a campaign: trials ``0 .. trials-1`` of (gait, planner, controller, scenario)
-    at a sweep point (:data:`~.sweep.NO_POINT` without a sweep). ``controller`` carries the
-    point's options."""
+    at a sweep point (:data:`~.sweep.NO_POINT` without a sweep) in a physics engine.
+    ``controller`` carries the point's options."""
 
     gait: GaitSpec
     planner: PlannerSpec
     controller: ControllerArm
     scenario: str
     point: SweepPoint = NO_POINT
+    engine: str = DEFAULT_ENGINE
 
     @property
-    def key(self) -> tuple[str, str, str, str, str]:
-        """(gait, planner, controller, scenario, point key): the cell's rows in the store."""
+    def key(self) -> tuple[str, str, str, str, str, str]:
+        """(gait, planner, controller, scenario, point key, engine): the cell's rows in the
+        store."""
         return (
             self.gait.name,
             self.planner.name,
             self.controller.name,
             self.scenario,
             self.point.key,
+            self.engine,
         )
 
 
@@ -242,6 +249,32 @@ def _scenario_names(field_name: str, value: Any) -> tuple[str, ...]:
         Choice(SCENARIO_NAMES)(f"{field_name}[{i}]", name)
     _check_unique(field_name, names)
     return tuple(names)
+
+
+def _engine_names(field_name: str, value: Any) -> tuple[str, ...]:
+    names = _check_list(field_name, value)
+    for i, name in enumerate(names):
+        Choice(ENGINE_NAMES)(f"{field_name}[{i}]", name)
+    _check_unique(field_name, names)
+    return tuple(names)
+
+
+def _check_engine_overrides(simulation: Mapping[str, Any], engines: Any, sweep: Any) -> None:
+    """The engine is chosen for the whole campaign: by ``engines`` or by ``simulation.engine``
+    (not both), never per scenario or by a sweep."""
+    for name in SCENARIO_NAMES:
+        if "engine" in (simulation.get(name) or {}):
+            raise ConfigError(
+                f"campaign.simulation.{name}.engine: the engine is the campaign's, "
+                "set campaign.engines (or campaign.simulation.engine)"
+            )
+    if "engine" in simulation and engines not in (None, (simulation["engine"],)):
+        raise ConfigError(
+            "campaign.simulation.engine and campaign.engines both choose the engine: set one"
+        )
+    for group in sweep:
+        if "simulation.engine" in (p.text for p in group.fields):
+            raise ConfigError(f"{group.where}: sweep the engines with campaign.engines")
 
 
 def _named(where: str, build: Any) -> Any:
@@ -279,8 +312,18 @@ class CampaignSpec(Section):
     )
     sweep: tuple[SweepGroup, ...] = setting(rule=lambda n, v: tuple(v), factory=tuple)
     sweep_mode: str = setting("product", Choice(SWEEP_MODES))
+    engines: tuple[str, ...] | None = setting(None, OrNone(_engine_names))
+
+    @property
+    def engine_names(self) -> tuple[str, ...]:
+        """The engines the trials run in: ``engines``, else the simulation section's engine
+        (default PyBullet)."""
+        if self.engines is not None:
+            return self.engines
+        return (self.simulation.get("engine", DEFAULT_ENGINE),)
 
     def check(self) -> None:
+        _check_engine_overrides(self.simulation, self.engines, self.sweep)
         _check_unique("campaign.gaits", [g.name for g in self.gaits])
         _check_unique("campaign.planners", [p.name for p in self.planners])
         _check_unique("campaign.controllers", [c.name for c in self.controllers])
@@ -331,11 +374,19 @@ class CampaignSpec(Section):
         overrides = deep_merge(planner.overrides, point.planner_overrides(planner.mode))
         return apply_overrides(gait.config, overrides, f"planner {planner.name!r}")
 
-    def scenario(self, gait: GaitSpec, name: str, point: SweepPoint = NO_POINT) -> ScenarioConfig:
+    def scenario(
+        self,
+        gait: GaitSpec,
+        name: str,
+        point: SweepPoint = NO_POINT,
+        engine: str | None = None,
+    ) -> ScenarioConfig:
         """The paper scenario ``name`` for the gait and its robot (Solo12's numbers scaled to
         it, :func:`~robust_centroidal.sim.scenario.scenario_for`), with the spec's simulation
-        overrides and the point's scenario fields."""
+        overrides, the point's scenario fields and ``engine`` (default: the first of
+        :attr:`engine_names`)."""
         overrides = deep_merge(self.simulation, point.simulation_overrides())
+        overrides["engine"] = engine or self.engine_names[0]
         return with_overrides(
             gait.gait_type, name, overrides, "campaign.simulation", gait.config.robot
         )
@@ -349,16 +400,17 @@ class CampaignSpec(Section):
         return points_for(self.sweep, gait.name)
 
     def cells(self) -> list[CampaignCell]:
-        """Every (gait, planner, controller, scenario, point), in spec order (gait, point,
-        planner, controller, scenario)."""
+        """Every (gait, planner, controller, scenario, point, engine), in spec order (gait,
+        point, planner, controller, scenario, engine)."""
         return [
-            CampaignCell(g, p, self.controller_arm(c, pt), s, pt)
+            CampaignCell(g, p, self.controller_arm(c, pt), s, pt, e)
             for g in self.gaits
             for pt in self.points(g)
             for p in self.planners
             for c in self.controllers
             if c.pairs_with(p.name)
             for s in self.scenarios
+            for e in self.engine_names
         ]
 
     def swept_fields(self) -> list[str]:
@@ -448,6 +500,7 @@ class CampaignSpec(Section):
             "planners": [p.to_dict() for p in self.planners],
             "controllers": [c.to_dict() for c in self.controllers],
             "scenarios": list(self.scenarios),
+            "engines": list(self.engine_names),
             "sweep": [g.to_dict() for g in self.sweep],
             "sweep_mode": self.sweep_mode,
             "trials": self.trials,
@@ -570,6 +623,7 @@ def spec_from_dict(data: Any, base_dir: str | Path | None = None) -> CampaignSpe
         gaits=gaits,
         planners=_parse_planners(data["planners"]),
         scenarios=data.get("scenarios", SCENARIO_NAMES),
+        engines=data.get("engines"),
         trials=data.get("trials", 100),
         seed=data.get("seed", 0),
         simulation=data.get("simulation") or {},

@@ -5,11 +5,11 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
-from .store import DEFAULT_CONTROLLER, CampaignStore, database_errors
+from .store import DEFAULT_CONTROLLER, DEFAULT_ENGINE, CampaignStore, database_errors
 from .sweep import point_label, stored_points
 
 _STATUS_KEYS = ("ok", "fell", "error")
-_LABELS = ("gait", "planner", "controller", "scenario", "point")
+_LABELS = ("gait", "planner", "controller", "scenario", "point", "engine")
 
 
 def spec_controllers(spec: dict[str, Any], planner: str | None = None) -> list[str]:
@@ -48,12 +48,17 @@ def _cell(labels: dict[str, str], row: dict[str, Any], trials: int) -> dict[str,
     return cell
 
 
+def spec_engines(spec: dict[str, Any]) -> list[str]:
+    """The engines of a stored spec (``[pybullet]`` for specs stored before engines existed)."""
+    return list(spec.get("engines") or [DEFAULT_ENGINE])
+
+
 def _cells(store: CampaignStore, campaign: dict[str, Any]) -> list[dict[str, Any]]:
-    """One dict per (gait, point, planner, controller, scenario) of the stored spec (the
-    order of :meth:`~.spec.CampaignSpec.cells`), with counts and means."""
+    """One dict per (gait, point, planner, controller, scenario, engine) of the stored spec
+    (the order of :meth:`~.spec.CampaignSpec.cells`), with counts and means."""
     spec = campaign["spec"]
     trials = int(spec["trials"])
-    counts = store.cell_counts(campaign["name"], by_point=True)
+    counts = store.cell_counts(campaign["name"], by_point=True, by_engine=True)
     planners = [p["name"] for p in spec["planners"]]
     cells = []
     for gait in spec["gait_names"]:
@@ -61,9 +66,10 @@ def _cells(store: CampaignStore, campaign: dict[str, Any]) -> list[dict[str, Any
             for planner in planners:
                 for controller in spec_controllers(spec, planner):
                     for scenario in spec["scenarios"]:
-                        key = (gait, planner, controller, scenario, point)
-                        labels = dict(zip(_LABELS, key, strict=True))
-                        cells.append(_cell(labels, counts.get(key, {}), trials))
+                        for engine in spec_engines(spec):
+                            key = (gait, planner, controller, scenario, point, engine)
+                            labels = dict(zip(_LABELS, key, strict=True))
+                            cells.append(_cell(labels, counts.get(key, {}), trials))
     return cells
 
 
@@ -78,9 +84,10 @@ def campaign_status(db_path: str | Path) -> dict[str, Any]:
     Returns:
         ``{"db": path, "campaigns": [...], "plans": [...]}``; each campaign has ``name``,
         ``created``, ``updated``, ``version``, ``trials`` (per cell), ``controllers``,
-        ``swept`` (the swept fields), ``cells`` (one dict per gait, point, planner, controller,
-        scenario: those labels (``point``: the sweep point's key, ``''`` without a sweep) and
-        ``ok``, ``fell``, ``error``, ``done``, ``missing``, ``trials``, ``mean_slippage``,
+        ``engines``, ``swept`` (the swept fields), ``cells`` (one dict per gait, point, planner,
+        controller, scenario, engine: those labels (``point``: the sweep point's key, ``''``
+        without a sweep) and ``ok``, ``fell``, ``error``, ``done``, ``missing``, ``trials``,
+        ``mean_slippage``,
         ``mean_tracking_cost``, ``runtime_s``) and ``totals``. The database is opened read-only.
 
     Raises:
@@ -99,6 +106,7 @@ def campaign_status(db_path: str | Path) -> dict[str, Any]:
                     "version": campaign["version"],
                     "trials": int(campaign["spec"]["trials"]),
                     "controllers": spec_controllers(campaign["spec"]),
+                    "engines": spec_engines(campaign["spec"]),
                     "swept": swept_fields(campaign["spec"]),
                     "cells": cells,
                     "totals": _totals(cells),
@@ -141,6 +149,8 @@ def format_status(status: dict[str, Any]) -> str:
         labels = ["gait", "planner", *(["controller"] if with_controller else []), "scenario"]
         if campaign.get("swept"):
             labels.append("point")
+        if len(campaign.get("engines", [])) > 1:
+            labels.append("engine")
         t = campaign["totals"]
         title = (
             f"campaign {campaign['name']} ({status['db']}, version {campaign['version']}, "

@@ -4,11 +4,13 @@ Layout for a database ``results.sqlite``::
 
     results.sqlite                       the tables below
     results_plans/<config_hash>.npz      one plan per (gait, planner) config (io.save_plan format)
-    results_trials/<campaign>/<gait>/<arm>/<scenario>[/<point>]/trial_00042.npz
+    results_trials/<campaign>[/<engine>]/<gait>/<arm>/<scenario>[/<point>]/trial_00042.npz
                                          the time series of one trial (sim.save_trial format);
-                                         <arm> is the planner, or <planner>+<controller> for a
-                                         controller other than the default ``pd``; <point>
-                                         (sweeps only) names the sweep point (sweep.point_dirname)
+                                         <engine> is there for an engine other than the default
+                                         ``pybullet``; <arm> is the planner, or
+                                         <planner>+<controller> for a controller other than the
+                                         default ``pd``; <point> (sweeps only) names the sweep
+                                         point (sweep.point_dirname)
 
 Schema (paths are relative to the database's folder)::
 
@@ -25,6 +27,7 @@ Schema (paths are relative to the database's folder)::
            scenario TEXT,
            point TEXT,                             -- the sweep point: canonical JSON of the
                                                    -- swept {field: value} ('' without a sweep)
+           engine TEXT,                            -- the physics engine (pybullet | mujoco)
            trial INTEGER,                          -- index 0 .. trials-1 in its cell
            seed INTEGER,                           -- spec.trial_seed(campaign seed, trial)
            status TEXT,                            -- ok | fell | error
@@ -44,7 +47,7 @@ Schema (paths are relative to the database's folder)::
            version TEXT, config_hash TEXT,         -- package version, the plan's config hash
            series_path TEXT,                       -- the trial .npz (NULL for error rows)
            created TEXT,
-           UNIQUE(campaign, gait, planner, controller, scenario, point, trial))
+           UNIQUE(campaign, gait, planner, controller, scenario, point, engine, trial))
 
 Format changes (older databases are migrated when opened for writing, and read as migrated when
 opened read-only):
@@ -52,8 +55,9 @@ opened read-only):
 * ``slippage_outside_push``, ``demand_violation_rate``, ``qp_failures``,
   ``floor_violation_rate`` (and any later metric
   column), ``controller_spec``: added, NULL in older rows;
-* ``controller`` and ``point``: added with the values ``'pd'`` and ``''`` in older rows (the
-  table is rebuilt, since its unique key gains the columns; row ids are kept).
+* ``controller``, ``point`` and ``engine``: added with the values ``'pd'``, ``''`` and
+  ``'pybullet'`` in older rows (the table is rebuilt, since its unique key gains the columns;
+  row ids are kept).
 
 Crash safety: a trial's ``.npz`` is written to a temporary file, flushed to disk and renamed into
 place (``os.replace``) before its row is inserted; rows are inserted only by the main process, a
@@ -74,6 +78,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from ..config.scenario import DEFAULT_ENGINE  # also that of rows stored before engines existed
 from .spec import CampaignError
 
 #: Metric columns of the ``trials`` table and their SQLite types (TrialResult.metrics keys).
@@ -108,7 +113,7 @@ DEFAULT_CONTROLLER = "pd"
 #: The sweep point of rows without a sweep (and of rows written before the point column).
 NO_POINT = ""
 #: The columns of the trials table's unique key.
-TRIAL_KEY = ("campaign", "gait", "planner", "controller", "scenario", "point", "trial")
+TRIAL_KEY = ("campaign", "gait", "planner", "controller", "scenario", "point", "engine", "trial")
 #: Columns a table must have for the file to be read as a campaign database.
 _REQUIRED_COLUMNS = {
     "campaigns": ("name", "spec", "created", "updated", "version"),
@@ -159,6 +164,7 @@ CREATE TABLE IF NOT EXISTS {{table}} (
     controller TEXT NOT NULL DEFAULT 'pd',
     scenario TEXT NOT NULL,
     point TEXT NOT NULL DEFAULT '',
+    engine TEXT NOT NULL DEFAULT 'pybullet',
     trial INTEGER NOT NULL,
     seed INTEGER NOT NULL,
     status TEXT NOT NULL CHECK (status IN ('ok', 'fell', 'error')),
@@ -171,7 +177,7 @@ CREATE TABLE IF NOT EXISTS {{table}} (
     config_hash TEXT NOT NULL,
     series_path TEXT,
     created TEXT NOT NULL,
-    UNIQUE (campaign, gait, planner, controller, scenario, point, trial)
+    UNIQUE (campaign, gait, planner, controller, scenario, point, engine, trial)
 );
 """
 
@@ -182,6 +188,7 @@ _TRIAL_COLUMNS = (
     "controller",
     "scenario",
     "point",
+    "engine",
     "trial",
     "seed",
     "status",
@@ -201,8 +208,8 @@ _INSERT_TRIAL = (
 )
 
 CellKey = tuple[str, str, str, int]
-#: (gait, planner, controller, scenario, point, trial): a row of one campaign.
-TrialKey = tuple[str, str, str, str, str, int]
+#: (gait, planner, controller, scenario, point, engine, trial): a row of one campaign.
+TrialKey = tuple[str, str, str, str, str, str, int]
 
 
 def now_iso() -> str:
@@ -236,13 +243,16 @@ def series_relpath(
     trial: int,
     controller: str = DEFAULT_CONTROLLER,
     point: str = NO_POINT,
+    engine: str = DEFAULT_ENGINE,
 ) -> str:
-    """Path of a trial's ``.npz``, relative to the database's folder (POSIX separators); a sweep
-    point (its key) adds a folder level (:func:`~.sweep.point_dirname`)."""
+    """Path of a trial's ``.npz``, relative to the database's folder (POSIX separators); an
+    engine other than PyBullet and a sweep point (its key) add a folder level each
+    (:func:`~.sweep.point_dirname`)."""
     from .sweep import point_dirname
 
     arm = arm_dirname(planner, controller)
-    name = f"{Path(db_path).stem}_trials/{campaign}/{gait}/{arm}/{scenario}"
+    runs = campaign if engine == DEFAULT_ENGINE else f"{campaign}/{engine}"
+    name = f"{Path(db_path).stem}_trials/{runs}/{gait}/{arm}/{scenario}"
     if point:
         name = f"{name}/{point_dirname(point)}"
     return f"{name}/trial_{trial:05d}.npz"
@@ -319,16 +329,27 @@ class TrialRow:
     controller: str = DEFAULT_CONTROLLER
     point: str = NO_POINT
     controller_spec: dict[str, Any] | None = None
+    engine: str = DEFAULT_ENGINE
 
     @property
     def key(self) -> CellKey:
-        """(gait, planner, scenario, trial): the key among the rows of one controller and point."""
+        """(gait, planner, scenario, trial): the key among the rows of one controller, point
+        and engine."""
         return (self.gait, self.planner, self.scenario, self.trial)
 
     @property
     def trial_key(self) -> TrialKey:
-        """(gait, planner, controller, scenario, point, trial): the row's key in its campaign."""
-        return (self.gait, self.planner, self.controller, self.scenario, self.point, self.trial)
+        """(gait, planner, controller, scenario, point, engine, trial): the row's key in its
+        campaign."""
+        return (
+            self.gait,
+            self.planner,
+            self.controller,
+            self.scenario,
+            self.point,
+            self.engine,
+            self.trial,
+        )
 
     def values(self) -> tuple[Any, ...]:
         """Values in the order of the INSERT statement."""
@@ -340,6 +361,7 @@ class TrialRow:
             self.controller,
             self.scenario,
             self.point,
+            self.engine,
             int(self.trial),
             int(self.seed),
             self.status,
@@ -465,8 +487,8 @@ class CampaignStore:
         self._add_missing_metric_columns()
 
     def _rebuild_trials(self) -> None:
-        """Copy the rows into a table with the controller and point columns and key (``'pd'``
-        and ``''`` in old rows)."""
+        """Copy the rows into a table with the controller, point and engine columns and key
+        (``'pd'``, ``''`` and ``'pybullet'`` in old rows)."""
         old = self._columns("trials")
         new_table = _TRIALS_TABLE.format(table="trials_migrated")
         with self.transaction() as conn:
@@ -492,6 +514,8 @@ class CampaignStore:
             out["controller"] = DEFAULT_CONTROLLER
         if "point" not in out:
             out["point"] = NO_POINT
+        if "engine" not in out:
+            out["engine"] = DEFAULT_ENGINE
         for name in (*METRIC_NAMES, *(c for c, _ in ADDED_COLUMNS)):
             out.setdefault(name, None)
         return out
@@ -599,24 +623,30 @@ class CampaignStore:
         return int(row.fetchone()[0])
 
     def done_keys(
-        self, campaign: str, controller: str = DEFAULT_CONTROLLER, point: str = NO_POINT
+        self,
+        campaign: str,
+        controller: str = DEFAULT_CONTROLLER,
+        point: str = NO_POINT,
+        engine: str = DEFAULT_ENGINE,
     ) -> set[CellKey]:
-        """(gait, planner, scenario, trial) of every row of the campaign, controller and point."""
+        """(gait, planner, scenario, trial) of every row of the campaign, controller, point and
+        engine."""
         rows = self.conn.execute(
             "SELECT gait, planner, scenario, trial FROM trials "
-            "WHERE campaign = ? AND controller = ? AND point = ?",
-            (campaign, controller, point),
+            "WHERE campaign = ? AND controller = ? AND point = ? AND engine = ?",
+            (campaign, controller, point, engine),
         )
         return {(g, p, s, int(t)) for g, p, s, t in rows}
 
     def done_trials(self, campaign: str) -> set[TrialKey]:
-        """(gait, planner, controller, scenario, point, trial) of every row of the campaign."""
+        """(gait, planner, controller, scenario, point, engine, trial) of every row of the
+        campaign."""
         rows = self.conn.execute(
-            "SELECT gait, planner, controller, scenario, point, trial FROM trials "
+            "SELECT gait, planner, controller, scenario, point, engine, trial FROM trials "
             "WHERE campaign = ?",
             (campaign,),
         )
-        return {(g, p, c, s, pt, int(t)) for g, p, c, s, pt, t in rows}
+        return {(g, p, c, s, pt, e, int(t)) for g, p, c, s, pt, e, t in rows}
 
     def drop_rows_without_series(self, campaign: str) -> int:
         """Delete ok / fell rows whose series file is gone (so they are redone); their count."""
@@ -652,24 +682,27 @@ class CampaignStore:
             query += " WHERE campaign = ?"
             args = (campaign,)
         cols = self._columns("trials")
-        order = "".join(f"{c}, " for c in ("controller", "point") if c in cols)
+        order = "".join(f"{c}, " for c in ("controller", "point", "engine") if c in cols)
         query += f" ORDER BY campaign, gait, planner, {order}scenario, trial"
         return [self._complete(r) for r in self.conn.execute(query, args)]
 
     def cell_counts(
-        self, campaign: str, by_point: bool = False
+        self, campaign: str, by_point: bool = False, by_engine: bool = False
     ) -> dict[tuple[str, ...], dict[str, Any]]:
-        """Per (gait, planner, controller, scenario), or with ``by_point`` per (gait, planner,
-        controller, scenario, point): counts per status, mean metrics of run trials (NULLs left
-        out) and their summed run time."""
+        """Per (gait, planner, controller, scenario), with ``by_point`` and ``by_engine`` also
+        per point and engine (in that order, after the scenario): counts per status, mean
+        metrics of run trials (NULLs left out) and their summed run time."""
         if not self.has_table("trials"):
             return {}
         cols = self._columns("trials")
         controller = "controller" if "controller" in cols else f"'{DEFAULT_CONTROLLER}'"
         point = "point" if "point" in cols else f"'{NO_POINT}'"
-        group = ["gait", "planner", "controller", "scenario", *(["point"] if by_point else [])]
+        engine = "engine" if "engine" in cols else f"'{DEFAULT_ENGINE}'"
+        group = ["gait", "planner", "controller", "scenario"]
+        group += ["point"] * by_point + ["engine"] * by_engine
         rows = self.conn.execute(
             f"SELECT gait, planner, {controller} AS controller, scenario, {point} AS point, "
+            f"{engine} AS engine, "
             "SUM(status = 'ok') AS ok, SUM(status = 'fell') AS fell, "
             "SUM(status = 'error') AS error, COUNT(*) AS done, "
             "AVG(CASE WHEN status != 'error' THEN slippage END) AS mean_slippage, "

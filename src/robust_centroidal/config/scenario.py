@@ -166,6 +166,13 @@ class ScenarioConfig(Section):
         """Plain, JSON-serializable dict of the fields (tuples become lists)."""
         return {k: list(v) if isinstance(v, tuple) else v for k, v in asdict(self).items()}
 
+    def check(self) -> None:
+        if self.engine == "mujoco" and self.restitution != 0.0:
+            raise ConfigError(
+                f"scenario.restitution must be 0 with the mujoco engine (its contacts have no "
+                f"restitution coefficient), got {self.restitution!r}"
+            )
+
     def with_(self, **changes: Any) -> ScenarioConfig:
         """Copy with some fields changed (validated again)."""
         return replace(self, **changes)

@@ -4,12 +4,14 @@ the index page(s): ``index.md`` and/or the self-contained ``index.html``."""
 from __future__ import annotations
 
 import csv
+import dataclasses
 import json
 from pathlib import Path
 
 from ..errors import ConfigError, require_extra
 from .content import ReportContent, report_content
 from .data import read_campaign
+from .engines import engines_of, rows_in
 from .html import render_html
 from .markdown import render_markdown, summary_markdown
 from .tables import SUMMARY_COLUMNS, Arm, Cell, arms_of, select_arms
@@ -20,12 +22,13 @@ REPORT_FORMATS = ("md", "html", "both")
 
 
 def write_summary_csv(content: ReportContent, path: str | Path) -> Path:
-    """The comparison table as CSV (columns :data:`~.tables.SUMMARY_COLUMNS`, then one per swept
-    field: its value at the row's sweep point)."""
+    """The comparison table as CSV (columns :data:`~.tables.SUMMARY_COLUMNS`, ``engine`` when
+    the trials ran in several engines, then one per swept field: its value at the row's sweep
+    point)."""
     from .tables import summary_values
 
     path = Path(path)
-    columns = (*SUMMARY_COLUMNS, *content.swept)
+    columns = (*SUMMARY_COLUMNS, *(["engine"] if content.has_engines else []), *content.swept)
     with open(path, "w", newline="") as fh:
         w = csv.DictWriter(fh, fieldnames=columns)
         w.writeheader()
@@ -67,6 +70,8 @@ def _viewer_pair(
 ) -> TrialPair | None:
     data = read_campaign(db_path, campaign)
     chosen: tuple[Arm, Arm] = select_arms(arms_of(data.spec, data.trials), *arms)
+    first = engines_of(data.spec, data.trials)[0]  # the pair of the first engine's trials
+    data = dataclasses.replace(data, trials=rows_in(data.trials, first))
     return choose_trial_pair(data, chosen, cell=cell, trial=trial)
 
 

@@ -7,6 +7,7 @@ explain them.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 from pathlib import Path
@@ -14,6 +15,15 @@ from typing import Any
 
 from . import figures as fig
 from .data import read_campaign
+from .engines import (
+    EngineEffectRow,
+    SideBySideRow,
+    engine_effect_table,
+    engines_of,
+    rows_in,
+    side_by_side,
+    tagged,
+)
 from .tables import (
     METRICS,
     Arm,
@@ -96,6 +106,11 @@ class ReportContent:
         sensitivity: one :class:`~.tables.SensitivityRow` per sweep group x cell x point x
             metric: the comparison row there and every arm's falls (empty without a sweep).
         sensitivity_metric: the metric of the sensitivity figures.
+        engines: the engines the trials ran in, in spec order; the tables are per engine (their
+            rows name it), the sensitivity, the figures and the viewer's pair are the first
+            engine's.
+        side_by_side: with several engines, the comparison per engine, cell by cell.
+        engine_effect: with several engines, every arm against itself in the first engine.
     """
 
     db: Path
@@ -116,10 +131,18 @@ class ReportContent:
     sweep: tuple[SweepAxes, ...] = ()
     sensitivity: tuple[SensitivityRow, ...] = ()
     sensitivity_metric: str = SENSITIVITY_METRIC
+    engines: tuple[str, ...] = ("pybullet",)
+    side_by_side: tuple[SideBySideRow, ...] = ()
+    engine_effect: tuple[EngineEffectRow, ...] = ()
 
     @property
     def has_sweep(self) -> bool:
         return bool(self.swept)
+
+    @property
+    def has_engines(self) -> bool:
+        """Whether the trials ran in several engines."""
+        return len(self.engines) > 1
 
     def figure(self, key: str) -> Figure | None:
         """The figure ``key`` or None."""
@@ -147,6 +170,9 @@ class ReportContent:
                 "sweep": [g.to_dict() for g in self.sweep],
                 "sensitivity": [r.to_dict() for r in self.sensitivity],
                 "sensitivity_metric": self.sensitivity_metric,
+                "engines": list(self.engines),
+                "side_by_side": [r.to_dict() for r in self.side_by_side],
+                "engine_effect": [r.to_dict() for r in self.engine_effect],
             }
         )
 
@@ -189,6 +215,19 @@ def sweep_note(swept: tuple[str, ...], points: tuple[str, ...], metric: str) -> 
         "The sensitivity section follows the improvement of the compared arm and every arm's "
         f"falls along each swept axis (figures: `{metric}`); the per-trial slippage and "
         "tracking curves are not drawn (they would mix the points)."
+    )
+
+
+def engines_note(engines: tuple[str, ...]) -> str:
+    """What the tables of a campaign with several engines are, in words."""
+    names = ", ".join(f"`{e}`" for e in engines)
+    return (
+        f"The trials ran in the engines {names}: every table has one row per engine, trial `i` "
+        "of a cell meets the same push and debris in each. *Engines side by side* puts the "
+        "comparison of the two arms per engine next to each other; *engine effect* pairs each "
+        f"arm's trial `i` in `{engines[0]}` with its trial `i` in another engine (improvement "
+        f"> 0: lower there). The figures, the sensitivity and the 3-D pair show the "
+        f"`{engines[0]}` trials."
     )
 
 
@@ -282,6 +321,45 @@ def _draw(
     return tuple(f for f in drawn if f.files)
 
 
+def _all_figures(
+    data: Any,
+    arms: tuple[Arm, ...],
+    compared: tuple[Arm, Arm],
+    arm_rows: list[ArmRow],
+    sensitivity: tuple[SensitivityRow, ...],
+    groups: tuple[SweepAxes, ...],
+    out: Path,
+) -> tuple[Figure, ...]:
+    """Draw the figures of ``data``'s trials (one engine's) into ``out``."""
+    out.mkdir(parents=True, exist_ok=True)
+    drawn = _draw(data, arms, cells_of(data.trials), arm_rows, out, sweep=bool(groups))
+    if sensitivity:
+        metric = SENSITIVITY_METRIC
+        figures = _sensitivity_figures(sensitivity, groups, compared, metric, out)
+        drawn += tuple(f for f in figures if f.files)
+    return drawn
+
+
+def _per_engine(
+    rows: list[dict[str, Any]],
+    engines: tuple[str, ...],
+    arms: tuple[Arm, ...],
+    compared: tuple[Arm, Arm],
+    points: tuple[str, ...],
+    seed: int,
+) -> tuple[list[ComparisonRow], list[ArmRow]]:
+    """The comparison and the arm table of each engine's rows (rows tagged with the engine)."""
+    comparison: list[ComparisonRow] = []
+    arm_rows: list[ArmRow] = []
+    cells = cells_of(rows)
+    for engine in engines:
+        mine = rows_in(rows, engine)
+        table = comparison_table(mine, *compared, cells, METRICS, seed=seed, points=points)
+        comparison += tagged(table, engine)
+        arm_rows += tagged(arm_table(mine, arms, cells, METRICS, points=points), engine)
+    return comparison, arm_rows
+
+
 def report_content(
     db_path: str | Path,
     out: str | Path,
@@ -314,20 +392,15 @@ def report_content(
     points = points_of(data.spec, data.trials)
     swept = swept_of(data.spec)
     groups = sweep_axes(data.spec)
-    comparison = comparison_table(data.trials, base, comp, cells, METRICS, seed=seed, points=points)
-    arm_rows = arm_table(data.trials, arms, cells, METRICS, points=points)
-    sensitivity = tuple(sensitivity_table(comparison, arm_rows, groups))
+    engines = engines_of(data.spec, data.trials)
+    comparison, arm_rows = _per_engine(data.trials, engines, arms, (base, comp), points, seed)
+    first_arms = [r for r in arm_rows if r.engine == engines[0]]
+    first_comparison = [r for r in comparison if r.engine == engines[0]]
+    sensitivity = tuple(sensitivity_table(first_comparison, first_arms, groups))
     drawn: tuple[Figure, ...] = ()
     if figures:
-        out.mkdir(parents=True, exist_ok=True)
-        drawn = _draw(data, arms, cells, arm_rows, out, sweep=bool(swept))
-        if sensitivity:
-            metric = SENSITIVITY_METRIC
-            drawn += tuple(
-                f
-                for f in _sensitivity_figures(sensitivity, groups, (base, comp), metric, out)
-                if f.files
-            )
+        first = dataclasses.replace(data, trials=rows_in(data.trials, engines[0]))
+        drawn = _all_figures(first, arms, (base, comp), first_arms, sensitivity, groups, out)
     notes = {
         "statistics": statistics_note(base, comp),
         "metrics": METRIC_NOTE,
@@ -335,6 +408,10 @@ def report_content(
     }
     if swept:
         notes["sweep"] = sweep_note(swept, points, SENSITIVITY_METRIC)
+    effect: list[EngineEffectRow] = []
+    if len(engines) > 1:
+        notes["engines"] = engines_note(engines)
+        effect = engine_effect_table(data.trials, arms, engines, cells, METRICS, seed, points)
     return ReportContent(
         db=data.db,
         out=out,
@@ -353,4 +430,7 @@ def report_content(
         swept=swept,
         sweep=groups,
         sensitivity=sensitivity,
+        engines=engines,
+        side_by_side=tuple(side_by_side(comparison)) if len(engines) > 1 else (),
+        engine_effect=tuple(effect),
     )

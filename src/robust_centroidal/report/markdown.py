@@ -53,24 +53,98 @@ def _point_head(content: ReportContent) -> tuple[str, str]:
     return names, "---:|" * len(content.swept)
 
 
+def _engine_head(content: ReportContent) -> tuple[str, str]:
+    """`` engine |`` and its rule for a campaign with several engines, else ``''``."""
+    return (" engine |", "---|") if content.has_engines else ("", "")
+
+
+def _engine_cell(content: ReportContent, engine: str) -> str:
+    return f" {engine} |" if content.has_engines else ""
+
+
 def summary_markdown(content: ReportContent) -> str:
-    """The comparison table (one row per cell x sweep point x metric; a sweep campaign's has a
-    column per swept field)."""
+    """The comparison table (one row per cell x sweep point x metric, and engine when there
+    are several; a sweep campaign's has a column per swept field)."""
     base, comp = content.baseline.name, content.compare.name
     names, rule = _point_head(content)
+    engine, engine_rule = _engine_head(content)
     lines = [
-        f"| gait | scenario |{names} metric | pairs | {base} | {comp} | improvement % | 95 % CI "
-        "| p |",
-        f"|---|---|{rule}---|---:|---:|---:|---:|---|---:|",
+        f"| gait | scenario |{engine}{names} metric | pairs | {base} | {comp} | improvement % "
+        "| 95 % CI | p |",
+        f"|---|---|{engine_rule}{rule}---|---:|---:|---:|---:|---|---:|",
     ]
     for r in content.comparison:
         p = "—" if r.deterministic else fmt(r.p_value)
         lines.append(
-            f"| {r.gait} | {r.scenario} |{_point_cells(content, r.point)} {r.metric} | "
+            f"| {r.gait} | {r.scenario} |{_engine_cell(content, r.engine)}"
+            f"{_point_cells(content, r.point)} {r.metric} | "
             f"{_pairs(r)} | {fmt(r.baseline_mean)} | {fmt(r.compare_mean)} | "
             f"{_signed(r.improvement_pct)} | {_interval(r)} | {p} |"
         )
     return "\n".join(lines) + "\n"
+
+
+def _improvement(r: ComparisonRow | None) -> str:
+    """``+12.3 [+4.0, +20.1] (p 0.01)`` of a comparison row (``n/a`` without one)."""
+    if r is None:
+        return "n/a"
+    p = "" if r.deterministic else f" (p {fmt(r.p_value)})"
+    return f"{_signed(r.improvement_pct)} {_interval(r)}{p}"
+
+
+def side_by_side_markdown(content: ReportContent) -> str:
+    """The comparison per engine, one column each: improvement % [95 % CI] (p)."""
+    names, rule = _point_head(content)
+    engines = " | ".join(content.engines)
+    lines = [
+        f"| gait | scenario |{names} metric | {engines} |",
+        f"|---|---|{rule}---|" + "---|" * len(content.engines),
+    ]
+    for r in content.side_by_side:
+        cols = " | ".join(_improvement(r.by_engine.get(e)) for e in content.engines)
+        lines.append(
+            f"| {r.gait} | {r.scenario} |{_point_cells(content, r.point)} {r.metric} | {cols} |"
+        )
+    return "\n".join(lines) + "\n"
+
+
+def engine_effect_markdown(content: ReportContent) -> str:
+    """Each arm against itself in the first engine, paired by trial."""
+    names, rule = _point_head(content)
+    lines = [
+        f"| arm | gait | scenario |{names} metric | engine | pairs | reference | in engine "
+        "| improvement % | 95 % CI | p |",
+        f"|---|---|---|{rule}---|---|---:|---:|---:|---:|---|---:|",
+    ]
+    for e in content.engine_effect:
+        r = e.row
+        p = "—" if r.deterministic else fmt(r.p_value)
+        lines.append(
+            f"| {e.arm} | {r.gait} | {r.scenario} |{_point_cells(content, r.point)} "
+            f"{r.metric} | {e.engine} vs {e.reference} | {_pairs(r)} | {fmt(r.baseline_mean)} "
+            f"| {fmt(r.compare_mean)} | {_signed(r.improvement_pct)} | {_interval(r)} | {p} |"
+        )
+    return "\n".join(lines) + "\n"
+
+
+def engines_section(content: ReportContent) -> list[str]:
+    """The Markdown lines of the engine sections (none for one engine)."""
+    if not content.has_engines:
+        return []
+    comp, base = content.compare.name, content.baseline.name
+    return [
+        "## Engines side by side",
+        "",
+        f"Improvement of `{comp}` over `{base}` [%] with its 95 % CI and p, per engine.",
+        "",
+        side_by_side_markdown(content),
+        "## Engine effect",
+        "",
+        f"Each arm's trials in another engine against its trials in `{content.engines[0]}` "
+        "(reference), paired by trial index: the same push and debris.",
+        "",
+        engine_effect_markdown(content),
+    ]
 
 
 def _mean(row: ArmRow, metric: str) -> str:
@@ -83,14 +157,16 @@ def arms_markdown(content: ReportContent) -> str:
     """Outcomes and mean metrics of every arm in every cell."""
     metrics = " | ".join(content.metrics)
     names, rule = _point_head(content)
+    engine, engine_rule = _engine_head(content)
     lines = [
-        f"| gait | scenario |{names} arm | ok | fell | error | {metrics} |",
-        f"|---|---|{rule}---|---:|---:|---:|" + "---:|" * len(content.metrics),
+        f"| gait | scenario |{engine}{names} arm | ok | fell | error | {metrics} |",
+        f"|---|---|{engine_rule}{rule}---|---:|---:|---:|" + "---:|" * len(content.metrics),
     ]
     for r in content.arm_rows:
         means = " | ".join(_mean(r, m) for m in content.metrics)
         lines.append(
-            f"| {r.gait} | {r.scenario} |{_point_cells(content, r.point)} {r.arm} | {r.ok} | "
+            f"| {r.gait} | {r.scenario} |{_engine_cell(content, r.engine)}"
+            f"{_point_cells(content, r.point)} {r.arm} | {r.ok} | "
             f"{r.fell} | {r.error} | {means} |"
         )
     return "\n".join(lines) + "\n"
@@ -175,6 +251,7 @@ def render_markdown(content: ReportContent) -> str:
         content.notes["statistics"],
         content.notes["metrics"],
         *([content.notes["sweep"]] if "sweep" in content.notes else []),
+        *([content.notes["engines"]] if "engines" in content.notes else []),
         "",
         summary_markdown(content),
         "## Arms",
@@ -183,6 +260,7 @@ def render_markdown(content: ReportContent) -> str:
         "",
         arms_markdown(content),
     ]
+    lines += engines_section(content)
     lines += sensitivity_section(content)
     for key in ("outcomes", "force_ratio", "slip_split"):
         lines += _figure(content, key)

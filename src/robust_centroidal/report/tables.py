@@ -25,7 +25,7 @@ from typing import Any, NamedTuple
 import numpy as np
 
 from ..campaign.status import spec_controllers, swept_fields
-from ..campaign.store import DEFAULT_CONTROLLER, NO_POINT, TRIAL_STATUSES
+from ..campaign.store import DEFAULT_CONTROLLER, DEFAULT_ENGINE, NO_POINT, TRIAL_STATUSES
 from ..campaign.sweep import point_values, stored_groups
 from ..errors import ConfigError
 from ..stats import compare_paired
@@ -40,11 +40,13 @@ Cell = tuple[str, str]
 
 @dataclass(frozen=True)
 class Arm:
-    """A (planner, controller) pair and its display name."""
+    """A (planner, controller) pair and its display name; with ``engine``, its trials in that
+    engine only (None: in any)."""
 
     planner: str
     controller: str = DEFAULT_CONTROLLER
     name: str = ""
+    engine: str | None = None
 
     def __post_init__(self) -> None:
         if not self.name:
@@ -57,6 +59,8 @@ class Arm:
     def holds(self, row: Mapping[str, Any]) -> bool:
         """Whether a trial row belongs to this arm."""
         controller = row.get("controller") or DEFAULT_CONTROLLER
+        if self.engine is not None and (row.get("engine") or DEFAULT_ENGINE) != self.engine:
+            return False
         return row["planner"] == self.planner and controller == self.controller
 
 
@@ -199,6 +203,7 @@ class ComparisonRow:
     p_value: float
     deterministic: bool
     point: str = NO_POINT
+    engine: str = DEFAULT_ENGINE
 
     def to_dict(self) -> dict[str, Any]:
         return asdict(self)
@@ -299,6 +304,7 @@ class ArmRow:
     means: dict[str, float] = field(default_factory=dict)
     counts: dict[str, int] = field(default_factory=dict)
     point: str = NO_POINT
+    engine: str = DEFAULT_ENGINE
 
     @property
     def trials(self) -> int:

@@ -30,7 +30,6 @@ from .mujoco_model import (
     MujocoContact,
     add_debris,
     add_floor,
-    check_restitution,
     compile_spec,
     import_mujoco,
     robot_model_spec,
@@ -75,7 +74,6 @@ class MujocoEngine:
     def __init__(self, world: WorldSpec, contact: MujocoContact = CONTACT) -> None:
         mujoco = import_mujoco()
 
-        check_restitution(world.scenario.restitution)
         if world.gui:
             raise SimulationError("the mujoco engine has no window (gui): use pybullet")
         self._mj = mujoco

@@ -35,7 +35,7 @@ from typing import Any
 
 import numpy as np
 
-from ..errors import ConfigError, SimulationError
+from ..errors import SimulationError
 from .disturbance import DebrisPiece
 
 #: Mesh formats MuJoCo reads itself; other files are converted to STL (:func:`mujoco_mesh`).
@@ -390,11 +390,3 @@ def compile_spec(spec: Any) -> Any:
         return spec.compile()
     except ValueError as exc:
         raise SimulationError(f"MuJoCo cannot compile the model: {exc}") from None
-
-
-def check_restitution(restitution: float) -> None:
-    """MuJoCo's contacts have no restitution coefficient: only 0 (no bounce) is simulated."""
-    if restitution != 0.0:
-        raise ConfigError(
-            f"simulation.restitution must be 0 with the mujoco engine, got {restitution!r}"
-        )

@@ -117,11 +117,12 @@ class TrialResult:
         return bool(self.metrics["fell"])
 
     def summary(self) -> str:
-        """One line: scenario, seed, controller, outcome and the main metrics."""
+        """One line: scenario, seed, controller, engine, outcome and the main metrics."""
         m = self.metrics
         return (
             f"{self.scenario.name} trial, seed {self.seed}, controller "
-            f"{self.controller.get('name', '?')}: {'FELL' if m['fell'] else 'completed'}; "
+            f"{self.controller.get('name', '?')}, engine {self.engine}: "
+            f"{'FELL' if m['fell'] else 'completed'}; "
             f"slippage {m['slippage']:.4f} m, tracking cost {m['tracking_cost']:.4g}, "
             f"max |f_t|/f_z {m['max_tangential_ratio']:.3f}"
         )
