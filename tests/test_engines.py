@@ -353,3 +353,35 @@ def test_push_free_trot_completes(wb_plan, engine, controller):
     m = run_trial(wb_plan, sc, seed=0, controller=ctrl).metrics
     assert not m["fell"] and not m["non_foot_contact"]
     assert m["knots_tracked"] == m["knots_planned"]
+
+
+def test_mujoco_debris_boxes_have_pybullet_s_poses():
+    """The boxes of a debris trial stand where PyBullet puts them: same centre, same rotation
+    (PyBullet's Euler convention), on the floor."""
+    import pybullet
+
+    from robust_centroidal.sim.mujoco_model import debris_quaternion
+
+    plan = standing_plan(load_robot("solo12"), n_intervals=5)
+    sc = scenario_for("trot", "debris").with_(engine="mujoco")
+    res = run_trial(plan, sc, seed=3)
+    assert len(res.debris) > 10
+    for piece in res.debris:
+        tilt = np.radians(piece.tilt_deg)
+        x, y, z, w = pybullet.getQuaternionFromEuler([tilt[0], tilt[1], piece.yaw])
+        q = debris_quaternion(piece)
+        assert min(np.abs(q - [w, x, y, z]).max(), np.abs(q + [w, x, y, z]).max()) < 1e-12
+
+
+def test_view_draws_a_mujoco_trial(tmp_path):
+    """A MuJoCo trial file is a trial file: the viewer draws it (its title names the engine)."""
+    from robust_centroidal.sim import save_trial
+    from robust_centroidal.viewer import build_trial_scene, trial_from_result
+    from robust_centroidal.viewer.sources import load_trial
+
+    plan = standing_plan(load_robot("solo12"), n_intervals=20)
+    res = run_trial(plan, scenario_for("trot", "debris").with_(engine="mujoco"), seed=3)
+    path = save_trial(res, tmp_path / "mujoco.npz")
+    scene = build_trial_scene(load_trial(path))
+    assert scene.title.endswith(", mujoco") and scene.count("debris", 0) == len(res.debris)
+    assert build_trial_scene(trial_from_result(res)).title == scene.title

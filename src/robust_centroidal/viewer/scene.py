@@ -589,7 +589,7 @@ def build_trial_scene(
         arrows += planned_arrows
     scenario = trial.scenario.get("name", "trial")
     return Scene(
-        title=title or f"{scenario} trial, seed {trial.seed}",
+        title=title or f"{scenario} trial, seed {trial.seed}, {trial.engine}",
         times=times,
         robots=tuple(robots),
         arrows=tuple(arrows),

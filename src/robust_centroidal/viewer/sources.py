@@ -94,6 +94,11 @@ class TrialData:
         return self.meta.get("seed")
 
     @property
+    def engine(self) -> str:
+        """The physics engine that ran the trial (files written before engines: PyBullet)."""
+        return str(self.meta.get("engine", "pybullet"))
+
+    @property
     def robot(self) -> str | None:
         """The example-robot-data name the trial file records (``meta["robot"]``), None in
         files written before it did."""
