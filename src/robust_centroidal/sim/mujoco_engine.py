@@ -18,6 +18,7 @@ between the two surfaces, ``dist`` apart (negative: penetration): the point on t
 from __future__ import annotations
 
 import functools
+import math
 from collections.abc import Sequence
 from typing import Any
 
@@ -91,11 +92,10 @@ class MujocoEngine:
         self._reset(world.q0, world.v0)
         self._contacts = _NO_CONTACT
         self._fn_min = float(scenario.contact_force_min)
-        #: MuJoCo resets a state it finds non-finite (to the model's qpos0, with a warning):
-        #: such a trial has diverged, and its base height then reads NaN (a fall).
+        #: MuJoCo resets a state it finds non-finite to the model's qpos0 (time 0 again), and
+        #: zeroes non-finite controls: such a trial has diverged, as PyBullet's would, and its
+        #: base height then reads NaN (a fall).
         self.diverged = False
-        warn = mujoco.mjtWarning
-        self._bad = (warn.mjWARN_BADQPOS, warn.mjWARN_BADQVEL, warn.mjWARN_BADQACC)
 
     def _index(self, world: WorldSpec) -> None:
         """Addresses of the joints, bodies and geoms the engine reads."""
@@ -204,6 +204,8 @@ class MujocoEngine:
         return sums.contacts(non_foot, body, leg_floor)
 
     def set_torques(self, tau: np.ndarray) -> None:
+        if not math.isfinite(float(tau.sum())):
+            self.diverged = True
         self.data.ctrl[self._actuators] = tau
 
     def push(self, force: Sequence[float]) -> None:
@@ -211,11 +213,12 @@ class MujocoEngine:
 
     def step(self) -> None:
         mj, model, data = self._mj, self.model, self.data
+        time = data.time
         mj.mj_step2(model, data)
         self._contacts = self._read_contacts()
         data.xfrc_applied[self._base] = 0.0
         mj.mj_step1(model, data)
-        if any(data.warning[w].number for w in self._bad):
+        if data.time <= time:  # reset: the state was not finite
             self.diverged = True
 
     def recorder(self, path: Any, config: Any) -> Any:
