@@ -6,9 +6,10 @@ SCP, the time of the stochastic whole-body pipeline (DDP warm start, SCP, DDP tr
 trials of that whole-body plan in the robot's ``flat`` scenario (Solo12's numbers scaled to it):
 without the push on the paper's floor (mu = 0.4) and on the plan's friction (0.5), and with the
 push of seed 0. Slip is per foot, as a share of the distance the base walked; the tracking cost
-is in Solo12 units (the scenario's tracking weights are scaled to the robot). Prints a Markdown
-table and writes one picture per robot (a PyBullet render of the plan's middle knot) to
-``docs/figures/robot_<name>.png``.
+is in Solo12 units (the scenario's tracking weights are scaled to the robot). The MuJoCo
+column: whether the robot stands 2 s at ``q0`` under ``pd`` (its flat scenario's gains) and the
+push-free trial on mu = 0.4, in MuJoCo. Prints a Markdown table and writes one picture per robot
+(a PyBullet render of the plan's middle knot) to ``docs/figures/robot_<name>.png``.
 
 With ``--push-tolerance`` it prints instead how large a lateral push each robot withstands when
 it stands still under the ``pd`` law (19) with its flat scenario's gains (and with twice them):
@@ -291,51 +292,71 @@ def main() -> None:
     print(
         "| robot | mass kg | leg m | gait | nominal s | stochastic s | whole-body s | "
         "no push, mu 0.4: done / slip % / tracking | no push, mu 0.5: done / slip % | "
-        "push seed 0: done (push N) |"
+        "push seed 0: done (push N) | MuJoCo, pd: stand 2 s / no push, mu 0.4: done / slip % "
+        "/ tracking |"
     )
-    print("|---|---:|---:|---|---:|---:|---:|---|---|---|")
+    print("|---|---:|---:|---|---:|---:|---:|---|---|---|---|")
     for name in args.robots:
-        robot = load_robot(name)
         pictured = args.no_pictures
         for gait in args.gaits:
-            config = load_config(f"{name}_{gait}")
-            nominal, t_nom = _timed(config, "nominal", False)
-            stochastic, t_sto = _timed(config, "stochastic", False)
-            whole, t_wb = _timed(config, "stochastic", True)
-            if not whole.plan.has_whole_body:
-                status = {k: v.status.value for k, v in whole.stages.items()}
-                cells = f"no whole-body plan ({whole.scp.status.value}, {status}) | | |"
-            else:
-                plan = whole.plan
-                with _bullet_to_stderr():
-                    low = _trial(plan, name, push_sigma=0.0)
-                    high = _trial(plan, name, push_sigma=0.0, friction=plan.mu)
-                    pushed = _trial(plan, name)
-
-                def done(t: dict) -> str:
-                    return "yes" if t["ok"] else ("fell" if t["fell"] else "touched")
-
-                cells = (
-                    f"{done(low)} / {low['slip']:.2f} / {low['tracking']:.3g} | "
-                    f"{done(high)} / {high['slip']:.2f} | {done(pushed)} ({pushed['push']:.0f})"
-                )
-                if not pictured:
-                    with _bullet_to_stderr():
-                        picture(plan, name, FIGURES / f"robot_{name}.png")
-                    pictured = True
-            flags = ", ".join(
-                f"{label} {o.scp.status.value}"
-                for label, o in (("nominal", nominal), ("stochastic", stochastic), ("wb", whole))
-                if not o.converged
-            )
-            flags = f" ({flags})" if flags else ""
-            print(
-                f"| {name} | {robot.mass:.1f} | {robot.leg_length:.3f} | {gait}{flags} | "
-                f"{t_nom:.2f} | {t_sto:.2f} | {t_wb:.1f} | {cells} |",
-                flush=True,
-            )
+            line, pictured = _gallery_row(name, gait, pictured)
+            print(line, flush=True)
     if not args.no_pictures:
         print(f"\npictures: {FIGURES}/robot_<name>.png")
+
+
+def _done(t: dict) -> str:
+    return "yes" if t["ok"] else ("fell" if t["fell"] else "touched")
+
+
+def _stands(name: str, engine: str, duration: float = 2.0) -> str:
+    """Whether ``name`` stands ``duration`` s at ``q0`` under ``pd`` (its flat scenario's gains,
+    no push) in ``engine``: ``yes``, ``fell`` or ``touched``."""
+    robot = load_robot(name)
+    plan = standing_plan(robot, n_intervals=round(duration / 0.01))
+    scenario = scenario_for("stand", "flat", name).with_(push_sigma=0.0, engine=engine)
+    m = run_trial(plan, scenario, seed=0).metrics
+    return _done({"ok": not m["fell"] and not m["non_foot_contact"], "fell": m["fell"]})
+
+
+def _gallery_row(name: str, gait: str, pictured: bool) -> tuple[str, bool]:
+    """One row of the gallery table (and the robot's picture, once); whether it is pictured."""
+    robot = load_robot(name)
+    config = load_config(f"{name}_{gait}")
+    nominal, t_nom = _timed(config, "nominal", False)
+    stochastic, t_sto = _timed(config, "stochastic", False)
+    whole, t_wb = _timed(config, "stochastic", True)
+    if not whole.plan.has_whole_body:
+        status = {k: v.status.value for k, v in whole.stages.items()}
+        cells = f"no whole-body plan ({whole.scp.status.value}, {status}) | | | |"
+    else:
+        plan = whole.plan
+        with _bullet_to_stderr():
+            low = _trial(plan, name, push_sigma=0.0)
+            high = _trial(plan, name, push_sigma=0.0, friction=plan.mu)
+            pushed = _trial(plan, name)
+        mujoco = _trial(plan, name, push_sigma=0.0, engine="mujoco")
+        cells = (
+            f"{_done(low)} / {low['slip']:.2f} / {low['tracking']:.3g} | "
+            f"{_done(high)} / {high['slip']:.2f} | {_done(pushed)} ({pushed['push']:.0f}) | "
+            f"{_stands(name, 'mujoco')} / {_done(mujoco)} / {mujoco['slip']:.2f} / "
+            f"{mujoco['tracking']:.3g}"
+        )
+        if not pictured:
+            with _bullet_to_stderr():
+                picture(plan, name, FIGURES / f"robot_{name}.png")
+            pictured = True
+    flags = ", ".join(
+        f"{label} {o.scp.status.value}"
+        for label, o in (("nominal", nominal), ("stochastic", stochastic), ("wb", whole))
+        if not o.converged
+    )
+    flags = f" ({flags})" if flags else ""
+    line = (
+        f"| {name} | {robot.mass:.1f} | {robot.leg_length:.3f} | {gait}{flags} | "
+        f"{t_nom:.2f} | {t_sto:.2f} | {t_wb:.1f} | {cells} |"
+    )
+    return line, pictured
 
 
 if __name__ == "__main__":
