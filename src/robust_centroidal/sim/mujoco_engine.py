@@ -108,6 +108,8 @@ class MujocoEngine:
             raise SimulationError(f"the MuJoCo model lacks {exc}") from None
         self._qpos = np.array([j.qposadr[0] for j in joints])
         self._qvel = np.array([j.dofadr[0] for j in joints])
+        self._q_order = np.concatenate([[0, 1, 2, 4, 5, 6, 3], self._qpos])
+        self._v_order = np.concatenate([np.arange(6), self._qvel])
         self._actuators = np.array(
             [mj.mj_name2id(model, mj.mjtObj.mjOBJ_ACTUATOR, f"{n}_motor") for n in world.joints]
         )
@@ -141,10 +143,9 @@ class MujocoEngine:
     def state(self) -> MeasuredState:
         mj, model, data, base = self._mj, self.model, self.data, self._base
         qpos, qvel = data.qpos, data.qvel
-        w, x, y, z = qpos[3:7]
-        rot = data.xmat[base].reshape(3, 3)
-        q = np.concatenate([qpos[0:3], (x, y, z, w), qpos[self._qpos]])
-        v = np.concatenate([rot.T @ qvel[0:3], qvel[3:6], qvel[self._qvel]])
+        q = qpos[self._q_order]  # Pinocchio's order: quaternion (x, y, z, w), its joints
+        v = qvel[self._v_order]
+        v[0:3] = data.xmat[base].reshape(3, 3).T @ qvel[0:3]  # world -> local
         vel = self._velocities  # (angular, linear at the CoM) of the base, then of the feet
         for row, body in zip(vel, self._body_list, strict=True):
             mj.mj_objectVelocity(model, data, self._obj_body, body, row, 0)
@@ -154,7 +155,7 @@ class MujocoEngine:
             q=q,
             v=v,
             base_pos=base_pos,
-            base_orn=(x, y, z, w),
+            base_orn=q[3:7],
             base_lin=vel[0, 3:6].copy(),
             base_ang=vel[0, 0:3].copy(),
             feet=data.xpos[self._feet],

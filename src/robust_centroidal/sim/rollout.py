@@ -212,11 +212,13 @@ class _Log:
 
     def record_contacts(self, row: int, contacts: StepContacts) -> None:
         """Row ``row`` of the contact series (the step from ``row`` to ``row + 1``)."""
-        for slot, foot in contacts.feet.items():
-            self.force[row, slot] = foot.force
-            self.normal[row, slot] = foot.normal
-            self.fn[row, slot] = foot.normal_force
-            self.point[row, slot] = foot.point
+        feet = contacts.feet
+        if feet:
+            slots, values = list(feet), list(feet.values())
+            self.force[row, slots] = [f.force for f in values]
+            self.normal[row, slots] = [f.normal for f in values]
+            self.fn[row, slots] = [f.normal_force for f in values]
+            self.point[row, slots] = [f.point for f in values]
         self.non_foot[row] = contacts.non_foot
         self.base_touch[row] = contacts.body
         self.leg_floor[row] = contacts.leg_floor
