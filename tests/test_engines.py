@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -440,3 +441,31 @@ def test_mujoco_s_reset_of_a_bad_state_is_reported_as_divergence():
     sim.data.qvel[0] = float("inf")
     sim.step()
     assert sim.diverged and math.isnan(sim.state().base_pos[2])
+
+
+def test_meshes_mujoco_cannot_read_are_converted_once(tmp_path, monkeypatch):
+    """A COLLADA mesh (ANYmal's visuals) becomes an STL in the cache, with the same vertices;
+    asked again, the cached file is reused; STL and OBJ files are used as they are."""
+    import trimesh
+
+    from robust_centroidal.sim.mujoco_model import _resolve, mujoco_mesh
+
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path))
+    urdf = load_robot("anymal").urdf_path
+    dae = _resolve(
+        "package://example-robot-data/robots/anymal_b_simple_description/meshes/base/"
+        "anymal_base.dae",
+        Path(urdf),
+    )
+    stl = mujoco_mesh(dae)
+    assert stl.suffix == ".stl" and tmp_path in stl.parents
+    source, converted = trimesh.load(str(dae), force="mesh"), trimesh.load(str(stl), force="mesh")
+    np.testing.assert_allclose(converted.bounds, source.bounds, atol=1e-6)
+    written = stl.stat().st_mtime_ns
+    assert mujoco_mesh(dae) == stl and stl.stat().st_mtime_ns == written
+    solo = load_robot("solo12").urdf_path
+    foot = _resolve(
+        "package://example-robot-data/robots/solo_description/meshes/stl/with_foot/solo_foot.stl",
+        Path(solo),
+    )
+    assert mujoco_mesh(foot) == foot.resolve()

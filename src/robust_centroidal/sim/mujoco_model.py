@@ -26,7 +26,6 @@ The contact settings live in :class:`MujocoContact`, with the reasons for each.
 from __future__ import annotations
 
 import functools
-import hashlib
 import os
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass
@@ -36,6 +35,7 @@ from typing import Any
 import numpy as np
 
 from ..errors import SimulationError
+from ..robot.asset_cache import derived_file
 from .disturbance import DebrisPiece
 
 #: Mesh formats MuJoCo reads itself; other files are converted to STL (:func:`mujoco_mesh`).
@@ -89,13 +89,11 @@ class RobotSpec:
         urdf: URDF text with absolute mesh paths and sphere feet.
         feet: foot link names (the plan's foot order).
         joints: actuated joint names in Pinocchio's velocity order.
-        foot_spheres: per foot, (centre [3] in the foot link frame, radius [m]).
     """
 
     urdf: str
     feet: tuple[str, ...]
     joints: tuple[str, ...]
-    foot_spheres: tuple[tuple[tuple[float, float, float], float], ...]
 
 
 def import_mujoco() -> Any:
@@ -105,11 +103,6 @@ def import_mujoco() -> Any:
     import mujoco
 
     return mujoco
-
-
-def _cache_dir() -> Path:
-    root = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache")
-    return root / "robust_centroidal" / "mujoco_meshes"
 
 
 def mujoco_mesh(path: str | Path) -> Path:
@@ -123,10 +116,7 @@ def mujoco_mesh(path: str | Path) -> Path:
     path = Path(path).resolve()
     if path.suffix.lower() in MUJOCO_MESH_SUFFIXES:
         return path
-    stat = path.stat()
-    key = f"{MESH_CACHE_VERSION}|{path}|{stat.st_mtime_ns}|{stat.st_size}"
-    name = f"{path.stem}-{hashlib.sha256(key.encode()).hexdigest()[:24]}.stl"
-    cache = _cache_dir() / name
+    cache = derived_file("mujoco_meshes", path, ".stl", MESH_CACHE_VERSION)
     if cache.is_file():
         return cache
     try:
@@ -140,7 +130,7 @@ def mujoco_mesh(path: str | Path) -> Path:
         partial.replace(cache)
         return cache
     except OSError:
-        fallback = Path(tempfile.gettempdir()) / name
+        fallback = Path(tempfile.gettempdir()) / cache.name
         mesh.export(str(fallback))
         return fallback
 
@@ -245,7 +235,6 @@ def robot_spec(
     missing = [f for f in feet if f not in links]
     if missing:
         raise SimulationError(f"URDF {urdf} lacks foot links named {missing}")
-    spheres = []
     for name in feet:
         link = links[name]
         centre, radius = foot_sphere(link, urdf)
@@ -254,7 +243,6 @@ def robot_spec(
         collision = ET.SubElement(link, "collision", name=f"{name}_sphere")
         ET.SubElement(collision, "origin", xyz=_fmt(centre), rpy="0 0 0")
         ET.SubElement(ET.SubElement(collision, "geometry"), "sphere", radius=repr(radius))
-        spheres.append((tuple(float(c) for c in centre), radius))
     for mesh in root.iter("mesh"):
         mesh.set("filename", str(mujoco_mesh(_resolve(mesh.get("filename", ""), urdf))))
     for inertia in root.iter("inertia"):
@@ -266,7 +254,6 @@ def robot_spec(
         urdf=ET.tostring(root, encoding="unicode"),
         feet=tuple(feet),
         joints=tuple(joints),
-        foot_spheres=tuple(spheres),
     )
 
 

@@ -16,7 +16,6 @@ memory and on disk, in ``$XDG_CACHE_HOME/robust_centroidal/meshes`` (default ``~
 
 from __future__ import annotations
 
-import hashlib
 import os
 from dataclasses import dataclass
 from functools import lru_cache
@@ -25,6 +24,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import ConfigError
+from ..robot.asset_cache import derived_file
 
 #: Default face budget of one visual mesh (Go1's trunk has 351k faces;
 #: docs/decisions/viewer_page_size.md).
@@ -178,11 +178,7 @@ CACHE_VERSION = 1
 
 
 def _cache_file(path: Path, max_faces: int) -> Path:
-    stat = path.stat()
-    key = f"{CACHE_VERSION}|{path}|{stat.st_mtime_ns}|{stat.st_size}|{max_faces}"
-    root = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache")
-    digest = hashlib.sha256(key.encode()).hexdigest()[:24]
-    return root / "robust_centroidal" / "meshes" / f"{path.stem}-{digest}.npz"
+    return derived_file("meshes", path, ".npz", CACHE_VERSION, max_faces)
 
 
 def _freeze(mesh: VisualMesh) -> VisualMesh:
