@@ -431,9 +431,10 @@ def test_a_diverged_simulation_is_a_fall(engine):
     assert res.fell and res.metrics["fall_time"] == pytest.approx(0.101)
 
 
-def test_mujoco_s_reset_of_a_bad_state_is_reported_as_divergence():
+def test_mujoco_s_reset_of_a_bad_state_is_reported_as_divergence(tmp_path, monkeypatch):
     """MuJoCo silently restarts a simulation whose state it finds non-finite: the engine says
     so (a NaN base height, which the fall rule reads as a fall)."""
+    monkeypatch.chdir(tmp_path)  # MuJoCo logs its warning to MUJOCO_LOG.TXT in the folder
     robot = load_robot("solo12")
     sim = open_engine("mujoco", _world(robot, "mujoco"))
     sim.step()

@@ -206,7 +206,8 @@ class MujocoEngine:
 
     def set_torques(self, tau: np.ndarray) -> None:
         if not math.isfinite(float(tau.sum())):
-            self.diverged = True
+            self.diverged = True  # (MuJoCo would zero them with a warning and go on)
+            tau = np.zeros_like(tau)
         self.data.ctrl[self._actuators] = tau
 
     def push(self, force: Sequence[float]) -> None:
