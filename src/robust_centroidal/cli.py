@@ -367,8 +367,9 @@ def _add_reproduce(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     _add_set(
         p,
-        "a field of the paper's spec, as for campaign: simulation.engine=mujoco runs the study "
-        "in MuJoCo, engines=[pybullet,mujoco] in both",
+        "a field of the paper's spec, as for campaign (engines=[pybullet,mujoco] runs the study "
+        "in both engines)",
+        "simulation.engine=mujoco",
     )
     p.set_defaults(func=_cmd_reproduce)
 
