@@ -140,7 +140,9 @@ def test_plan_and_simulate_as_the_readme_shows(wb_plan):
     ref = run_trial(wb_plan, scenario_for("trot", "flat"), 1)
     assert trial.metrics == ref.metrics
     assert np.isfinite(trial.metrics["slippage"]) and trial.metrics["slippage"] > 0
-    assert repr(trial).startswith("TrialResult(flat trial, seed 1, controller pd, engine pybullet: ")
+    assert repr(trial).startswith(
+        "TrialResult(flat trial, seed 1, controller pd, engine pybullet: "
+    )
     calm = rc.simulate(plan, scenario="flat", seed=1, push_sigma=0.0, controller="wbc")
     assert not np.any(calm.push.force)
     assert calm.controller["name"] == "wbc"
