@@ -1,14 +1,24 @@
-"""Print the README's closed-loop tables of a campaign database: outcomes per arm, MPC solve times.
+"""Print the closed-loop tables of a campaign database: outcomes per arm, MPC solve times, and
+the "Done when" checks of the robust closed loop (issue 22) on a ``robust_loop`` database.
 
-    python benchmarks/arms.py fb.sqlite            # falls, slippage, tracking, demand violation
+    python benchmarks/arms.py fb.sqlite            # falls, slippage, tracking, violation rates
     python benchmarks/arms.py cl.sqlite --mpc      # and the MPC solve-time statistics per arm
+    python benchmarks/arms.py rl.sqlite            # a robust_loop database: also the checks
 
 Outcomes per (gait, scenario, planner, controller): falls with a Wilson 95 % CI
-(``scipy.stats.binomtest``), mean slippage and tracking cost of the completed trials, and the
-mean demand violation rate over the trials that record it with a bootstrap 95 % CI
-(``scipy.stats.bootstrap``). Solve times (``--mpc``): per trial ``meta.metrics.mpc`` holds the
-median, p95 and max solve time and the counts; the table gives the median over the trials of
-the per-trial medians and p95s, the largest max and the summed counts.
+(``scipy.stats.binomtest``), mean slippage (total and outside the push window) and tracking cost
+of the completed trials, and the mean demand and floor violation rates over the trials that
+record them with a bootstrap 95 % CI (``scipy.stats.bootstrap``). Solve times (``--mpc``): per
+trial ``meta.metrics.mpc`` holds the median, p95 and max solve time and the counts; the table
+gives the median over the trials of the per-trial medians and p95s, the largest max and the
+summed counts.
+
+Checks (printed when the database holds the arms of the ``robust_loop`` spec, or with
+``--checks``): paired comparisons by :func:`robust_centroidal.stats.compare_paired` over the
+trial pairs that both completed (same trial index: same push and debris), improvement in % of
+the baseline's mean with the sign-flip test's 95 % interval; the "best robust arm" is the robust
+arm (``stochastic+wbc_robust`` or ``stochastic+smpc_robust``) with the fewest falls summed over
+the cells (ties: the lower summed mean slippage outside the push).
 """
 
 from __future__ import annotations
@@ -16,11 +26,29 @@ from __future__ import annotations
 import argparse
 import json
 from collections import defaultdict
+from collections.abc import Sequence
 
 import numpy as np
 from scipy import stats
 
 from robust_centroidal.report.data import read_trials
+from robust_centroidal.report.tables import Arm, paired_values
+from robust_centroidal.stats import compare_paired
+
+#: The arms of the robust_loop spec (planner+controller) and its robust ones.
+ROBUST_LOOP_ARMS = (
+    "nominal+pd",
+    "stochastic+pd",
+    "nominal+wbc",
+    "nominal+wbc_margin",
+    "stochastic+wbc_robust",
+    "nominal+mpc",
+    "stochastic+smpc_robust",
+)
+ROBUST_ARMS = ("stochastic+wbc_robust", "stochastic+smpc_robust")
+#: The issue's fall goals per gait (falls per 100 trials of the best robust arm, every cell).
+FALL_GOALS = {"solo12_trot": 2, "solo12_bound": 5}
+OUTSIDE = "slippage_outside_push"
 
 
 def _float(value) -> float:
@@ -44,26 +72,39 @@ def mean_ci(values: list[float]) -> str:
     return f"{x.mean():.3f} [{ci.low:.3f}, {ci.high:.3f}]"
 
 
-def outcome_table(rows: list[dict]) -> list[str]:
+def _arm_name(r: dict) -> str:
+    return f"{r['planner']}+{r['controller']}"
+
+
+def _cells(rows: list[dict]) -> dict[tuple, list[dict]]:
     cells: dict[tuple, list[dict]] = defaultdict(list)
     for r in rows:
         cells[(r["gait"], r["scenario"], r["planner"], r["controller"])].append(r)
+    return cells
+
+
+def outcome_table(rows: list[dict]) -> list[str]:
     out = [
         "| gait | scenario | planner | controller | falls | falls 95 % CI | slippage (completed) "
-        "| tracking (completed) | demand violation rate [95 % CI] |",
-        "|---|---|---|---|---:|---|---:|---:|---|",
+        "| outside push (completed) | tracking (completed) | demand violation rate [95 % CI] "
+        "| floor violation rate [95 % CI] |",
+        "|---|---|---|---|---:|---|---:|---:|---:|---|---|",
     ]
-    for (gait, scenario, planner, controller), mine in sorted(cells.items()):
+    for (gait, scenario, planner, controller), mine in sorted(_cells(rows).items()):
         done = [r for r in mine if r["status"] in ("ok", "fell")]
         fell = sum(r["status"] == "fell" for r in done)
         lo, hi = wilson(fell, len(done))
         ok = [r for r in done if r["status"] == "ok"]
-        slip = np.mean([_float(r["slippage"]) for r in ok]) if ok else float("nan")
-        track = np.mean([_float(r["tracking_cost"]) for r in ok]) if ok else float("nan")
+
+        def mean(key: str, ok=ok) -> float:
+            return float(np.mean([_float(r[key]) for r in ok])) if ok else float("nan")
+
         dvr = mean_ci([_float(r["demand_violation_rate"]) for r in done])
+        fvr = mean_ci([_float(r.get("floor_violation_rate")) for r in done])
         out.append(
             f"| {gait} | {scenario} | {planner} | {controller} | {fell} / {len(done)} | "
-            f"[{lo:.0f}, {hi:.0f}] % | {slip:.3f} | {track:.1f} | {dvr} |"
+            f"[{lo:.0f}, {hi:.0f}] % | {mean('slippage'):.3f} | {mean(OUTSIDE):.4f} | "
+            f"{mean('tracking_cost'):.1f} | {dvr} | {fvr} |"
         )
     return out
 
@@ -92,17 +133,196 @@ def mpc_table(rows: list[dict]) -> list[str]:
     return out
 
 
+# ------------------------------------------------------------------------------------------
+# the checks of issue 22
+# ------------------------------------------------------------------------------------------
+
+
+def _arm(name: str) -> Arm:
+    planner, controller = name.split("+", 1)
+    return Arm(planner, controller, name)
+
+
+def _cell_keys(rows: list[dict]) -> list[tuple[str, str]]:
+    return sorted({(r["gait"], r["scenario"]) for r in rows})
+
+
+def _falls(rows: list[dict], arm: str, gait: str, scenario: str) -> tuple[int, int]:
+    mine = [
+        r
+        for r in rows
+        if _arm_name(r) == arm
+        and (r["gait"], r["scenario"]) == (gait, scenario)
+        and r["status"] in ("ok", "fell")
+    ]
+    return sum(r["status"] == "fell" for r in mine), len(mine)
+
+
+def _mean_ok(rows: list[dict], arm: str, gait: str, scenario: str, metric: str) -> float:
+    vals = [
+        _float(r[metric])
+        for r in rows
+        if _arm_name(r) == arm and (r["gait"], r["scenario"]) == (gait, scenario)
+        and r["status"] == "ok"
+    ]  # fmt: skip
+    return float(np.mean(vals)) if vals else float("nan")
+
+
+def _compare(rows, base: str, comp: str, gait: str, scenario: str, metric: str = OUTSIDE):
+    pairs = paired_values(rows, gait, scenario, metric, _arm(base), _arm(comp))
+    return compare_paired(pairs.baseline, pairs.compare)
+
+
+def _fmt(c) -> str:
+    return (
+        f"{c.improvement_pct:+.1f} % [{c.ci_low:+.1f}, {c.ci_high:+.1f}], p = {c.p_value:.3g}, "
+        f"{c.n} pairs"
+    )
+
+
+def best_robust_arm(rows: list[dict]) -> str | None:
+    """The robust arm with the fewest falls over the cells (ties: lower summed mean slip
+    outside the push); None if the database has none."""
+    present = {_arm_name(r) for r in rows}
+    cands = [a for a in ROBUST_ARMS if a in present]
+    if not cands:
+        return None
+
+    def key(arm: str) -> tuple[int, float]:
+        cells = _cell_keys(rows)
+        falls = sum(_falls(rows, arm, g, s)[0] for g, s in cells)
+        return falls, sum(_mean_ok(rows, arm, g, s, OUTSIDE) for g, s in cells)
+
+    return min(cands, key=key)
+
+
+def _check_best_vs_pd(rows: list[dict], best: str, cells) -> list[str]:
+    out = [f"1. best robust arm: {best}"]
+    ok_out = ok_total = True
+    for g, s in cells:
+        c = _compare(rows, "stochastic+pd", best, g, s)
+        pd_total = _mean_ok(rows, "stochastic+pd", g, s, "slippage")
+        ratio = _mean_ok(rows, best, g, s, "slippage") / pd_total
+        no_more = c.compare_mean <= c.baseline_mean
+        ok_out &= no_more
+        ok_total &= ratio <= 1.5
+        out.append(
+            f"   {g} {s}: outside push {c.compare_mean:.4f} vs stochastic+pd {c.baseline_mean:.4f}"
+            f" ({_fmt(c)}) {'ok' if no_more else 'MORE'}; total slip {ratio:.2f} x pd's"
+        )
+    out.append(
+        f"   -> slips no more than stochastic+pd outside the push in all cells: "
+        f"{'PASS' if ok_out else 'FAIL'}; total slip <= 1.5 x pd's in all cells: "
+        f"{'PASS' if ok_total else 'FAIL'}"
+    )
+    return out
+
+
+def _check_robust_vs(rows: list[dict], comp: str, bases: Sequence[str], cells) -> list[str]:
+    out = []
+    for base in bases:
+        wins = 0
+        lines = []
+        for g, s in cells:
+            c = _compare(rows, base, comp, g, s)
+            win = c.ci_low > 0.0
+            wins += win
+            lines.append(f"   {g} {s}: {_fmt(c)}{'  (CI > 0)' if win else ''}")
+        verdict = "PASS" if wins >= 3 else "FAIL"
+        out.append(f"   {comp} vs {base}, outside push: CI > 0 in {wins} / 4 cells -> {verdict}")
+        out += lines
+    return out
+
+
+def _check_falls(rows: list[dict], best: str, cells) -> list[str]:
+    out, ok = [], True
+    for g, s in cells:
+        k, n = _falls(rows, best, g, s)
+        goal = FALL_GOALS.get(g, 0)
+        good = k * 100 <= goal * n
+        ok &= good
+        lo, hi = wilson(k, n) if n else (float("nan"),) * 2
+        out.append(f"   {g} {s}: {k} / {n} [{lo:.0f}, {hi:.0f}] % (goal <= {goal} / 100)")
+    return [f"3. falls of {best}: {'PASS' if ok else 'FAIL'}", *out]
+
+
+def _check_floor(rows: list[dict], risk: float, cells) -> list[str]:
+    arm = "stochastic+wbc_robust"
+    out, ok = [], True
+    for g, s in cells:
+        vals = [
+            _float(r.get("floor_violation_rate"))
+            for r in rows
+            if _arm_name(r) == arm and (r["gait"], r["scenario"]) == (g, s)
+            and r["status"] in ("ok", "fell")
+        ]  # fmt: skip
+        if not vals:
+            continue
+        m = float(np.nanmean(vals))
+        ok &= m <= risk
+        out.append(f"   {g} {s}: {mean_ci(vals)}")
+    return [f"4. floor_violation_rate of {arm} <= friction_risk {risk}: "
+            f"{'PASS' if ok else 'FAIL'}", *out]  # fmt: skip
+
+
+def checks(rows: list[dict], risk: float = 0.1) -> list[str]:
+    """The issue's "Done when" checks that the database can answer (module docstring)."""
+    cells = _cell_keys(rows)
+    best = best_robust_arm(rows)
+    if best is None:
+        return ["no robust arm (stochastic+wbc_robust, stochastic+smpc_robust) in the database"]
+    out = _check_best_vs_pd(rows, best, cells)
+    out.append("2. robust arms against their nominal counterparts (slip outside the push):")
+    present = {_arm_name(r) for r in rows}
+    pairs = (
+        ("stochastic+wbc_robust", ("nominal+wbc", "nominal+wbc_margin")),
+        ("stochastic+smpc_robust", ("nominal+mpc",)),
+    )
+    for comp, bases in pairs:
+        bases = tuple(b for b in bases if b in present)
+        if comp in present and bases:
+            out += _check_robust_vs(rows, comp, bases, cells)
+    out += _check_falls(rows, best, cells)
+    if "stochastic+wbc_robust" in present:
+        out += _check_floor(rows, risk, cells)
+    return out
+
+
+def _friction_risk(db: str, campaign: str | None) -> float:
+    """The largest ``uncertainty.friction_risk`` of the campaign's stochastic plans (their
+    gait configs with the planner's overrides)."""
+    from robust_centroidal.config.field_paths import apply_planner_overrides
+    from robust_centroidal.config.planner import load_config
+    from robust_centroidal.report.data import read_campaign
+
+    spec = read_campaign(db, campaign).spec or {}
+    risks = []
+    for planner in spec.get("planners") or []:
+        entry = planner if isinstance(planner, dict) else {"name": planner, "mode": planner}
+        if entry.get("mode", entry.get("name")) != "stochastic":
+            continue
+        for gait in spec.get("gaits") or []:
+            config = apply_planner_overrides(load_config(gait), entry.get("overrides") or {})
+            risks.append(config.uncertainty.friction_risk)
+    return max(risks, default=0.1)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("db", help="campaign database")
     ap.add_argument("--campaign", help="campaign name (default: the database's only one)")
     ap.add_argument("--mpc", action="store_true", help="also the MPC solve-time table")
+    ap.add_argument("--checks", action="store_true", help="the issue-22 checks in any case")
     args = ap.parse_args()
     rows = read_trials(args.db, args.campaign)
     print("\n".join(outcome_table(rows)))
     if args.mpc:
         print()
         print("\n".join(mpc_table(rows)))
+    present = {_arm_name(r) for r in rows}
+    if args.checks or set(ROBUST_LOOP_ARMS) <= present:
+        print()
+        print("\n".join(checks(rows, _friction_risk(args.db, args.campaign))))
 
 
 if __name__ == "__main__":
