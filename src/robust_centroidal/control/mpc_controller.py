@@ -180,14 +180,16 @@ class MpcController:
         self.wbc.track_policy(self._policy)
 
     def _policy(self, step: int) -> PolicyAt:
-        """The latest solution's ``(s, v, K, foot_shift)`` at ``step`` (for the wbc)."""
+        """The latest solution's ``(s, v, K, foot_shift, backoffs)`` at ``step`` (for the
+        wbc; ``backoffs``: the solution's friction back-offs of the interval, the pyramid of
+        a tracking QP with ``cone: backed_off``)."""
         sol = self.solution
         assert sol is not None
         t = step * self.sim_dt
         s, u, K = sol.policy(t)
+        k = sol.interval(t)
         shift = None
         if self.adapt:
-            k = sol.interval(t)
             plan_k = min(sol.knot + k, self.plan_positions.shape[0] - 1)
             shift = sol.positions[k, :, :2] - self.plan_positions[plan_k, :, :2]
-        return s, u, K, shift
+        return s, u, K, shift, sol.friction_backoffs[k]

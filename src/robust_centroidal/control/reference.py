@@ -152,6 +152,9 @@ class FeedbackReference:
         config: the plan's whole planner config (``meta["config"]``, a mapping), or None
             (an MPC re-plans with its cost weights and constraints).
         gravity: [3] the plan's gravity, or None (the robot model's).
+        friction_backoffs: [N, n_f, 5] the stochastic plan's friction back-offs eta (12b;
+            its backed-off pyramid ``G v <= -eta``), or None (a nominal plan).
+        state_covariance: [N+1, 9, 9] the stochastic plan's state covariances (11b), or None.
     """
 
     dt: float
@@ -170,6 +173,8 @@ class FeedbackReference:
     uncertainty: Mapping[str, Any] | None = None
     config: Mapping[str, Any] | None = None
     gravity: np.ndarray | None = None
+    friction_backoffs: np.ndarray | None = None
+    state_covariance: np.ndarray | None = None
 
     @property
     def n_intervals(self) -> int:
@@ -235,6 +240,8 @@ class FeedbackReference:
             uncertainty=config.get("uncertainty"),
             config=dict(config) or None,
             gravity=_array(plan, "gravity"),
+            friction_backoffs=_array(plan, "friction_backoffs"),
+            state_covariance=_array(plan, "state_covariance"),
         )
         ref.check()
         return ref
@@ -253,6 +260,8 @@ class FeedbackReference:
             ("contact_active", (n, n_f)),
             ("contact_positions", (n, n_f, 3)),
             ("K", (n, 3 * n_f, 9)),
+            ("friction_backoffs", (n, n_f, 5)),
+            ("state_covariance", (n + 1, 9, 9)),
         ):
             arr = getattr(self, key)
             if arr is not None and arr.shape != shape:

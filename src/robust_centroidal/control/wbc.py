@@ -8,7 +8,7 @@ the stance feet; the torques are eliminated through the actuated rows)
     s.t. M_u a + h_u = J_u' f                    (the 6 unactuated rows of M a + h = S'tau + J'f)
          J_C a + dJ_C v = -k_c J_C v              (stance feet do not accelerate; Baumgarte k_c;
                                                   rank-deficient J_C: its row basis, least squares)
-         G f_i <= (0, 0, 0, 0, -f_min)            (the plan's friction pyramid, f_z >= f_min)
+         G f_i <= (0, 0, 0, 0, -f_min)            (the friction pyramid, f_z >= f_min; ``cone``)
          -tau_max <= M_a a + h_a - J_a' f <= tau_max    (torque limits, actuated rows)
 
 gives the joint torques ``tau = M_a a + h_a - J_a' f`` (``_u``/``_a``: the unactuated/actuated
@@ -32,6 +32,13 @@ Tasks (weights and gains in :class:`WbcSettings`):
 * base orientation: ``omega_dot -> alpha_ref + kp log3(R_ref R') + kd (omega_ref - omega)``;
 * posture: joint accelerations toward a PD on the plan's joint trajectory (low weight).
 
+The pyramid (``cone``): ``plan``, the plan's mu (times ``friction_scale``); ``margin``, that
+pyramid with every lateral face tightened by ``cone_margin`` (a fraction of f_z, i.e. a smaller
+mu, or a fixed force in N); ``backed_off``, the stochastic plan's backed-off pyramid at the
+current time, ``G f <= -eta_k`` (12b; ``friction_backoffs`` held over each interval like the
+gains, :class:`~.wbc_qp.BackedOffPyramid`), or the tracked MPC solution's. On the commanded
+force ``f``, so the feedback ``K (x - s)`` is held to the robust set too, not only ``v``.
+
 A foot the plan puts in stance joins the stance set when its contact sensor reports contact
 (``contact_sensing``; e.g. an early touch-down on a debris box above the planned contact point)
 or when it is within ``contact_height`` of its planned contact point (without sensors); a late
@@ -41,8 +48,12 @@ a low-gain joint impedance on the plan's joint trajectory added (``joint_impedan
 Per step the controller records ``demanded_forces`` (``f_des`` of every foot, 0 out of the
 plan's stance), ``commanded_forces`` (the QP's forces, 0 out of the stance set), ``stance`` (the
 plan's), ``contact`` (the QP's stance set), ``qp_status`` (:data:`QP_SOLVED`, or
-:data:`QP_FAILED`: no solution, the previous torques are applied) and ``qp_iterations``. Trial
-metrics: :func:`demand_violation_rate` and :func:`qp_failures`.
+:data:`QP_FAILED`: no solution, the previous torques are applied), ``qp_iterations`` and
+``slipping`` (the stance feet whose material contact point slides faster than ``slip_speed``:
+the foot frame's velocity plus ``omega x (-r e_z)``, ``r`` the foot radius, tangential part;
+the definition of the slip metrics, :mod:`robust_centroidal.metrics`, on the measured state).
+Trial metrics: :func:`demand_violation_rate`, :func:`qp_failures` and ``slipping_rate`` (the
+share of the QP's stance foot-steps that slipped).
 """
 
 from __future__ import annotations
@@ -55,12 +66,14 @@ from typing import Any
 
 import numpy as np
 
+from ..errors import ConfigError, PlanFileError
 from ..qp import DENSE_BACKENDS, QpSettings, QpStatus
 from ..robot.kinematics import normalized, quat_to_matrix
 from ..robot.model import RobotModel
 from ..validation import Choice, Integer, Number, OrNone, Section, setting
 from .reference import FeedbackReference, hold_intervals, interval_index, lerp_knots, steps_per_knot
 from .wbc_qp import (
+    BackedOffPyramid,
     BaseOrientationTask,
     Constraint,
     FloatingBaseDynamics,
@@ -79,7 +92,10 @@ from .wbc_qp import (
 #: ``qp_status`` values of the step log: solved, failed (the previous torques were applied).
 QP_SOLVED, QP_FAILED = 0, 1
 #: What a tracked policy gives at one step (see :meth:`WbcController.track_policy`).
-PolicyAt = tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray | None]
+PolicyAt = tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray | None, np.ndarray | None]
+#: The QP's friction pyramid (``WbcSettings.cone``) and the units of a ``margin``.
+CONES = ("plan", "backed_off", "margin")
+CONE_MARGIN_UNITS = ("fz", "N")
 
 
 _NONNEG = Number(0.0)
@@ -129,6 +145,14 @@ class WbcSettings(Section):
             contact, wherever it is (a foot on a box higher than the planned contact point).
         min_normal_force: smallest normal force of a stance foot [N].
         friction_scale: the QP's pyramid has ``friction_scale * mu`` (1: the plan's pyramid).
+        cone: the QP's pyramid (module docstring): ``plan``, ``margin`` or ``backed_off``
+            (a stochastic plan's back-offs, or the tracked MPC solution's).
+        cone_margin: the tightening of every lateral face with ``cone: margin``, in the unit
+            ``cone_margin_unit``: ``fz``, a fraction of the normal force (the pyramid of
+            ``friction_scale * mu - cone_margin``), or ``N``. The default was tuned on held-out
+            seeds (docs/decisions/closed_loop_robustness.md).
+        slip_speed: a stance foot whose material contact point slides faster than this counts
+            as slipping in the step log [m/s] (the scenario's ``slip_speed`` by default).
         torque_limit: joint torque bound [Nm]; None: the robot model's ``torque_limits``
             (its URDF ``effort``; Solo12's says 1000 Nm, i.e. no effective bound).
         eps_abs: absolute tolerance of the QP (the unactuated rows hold to about this).
@@ -163,6 +187,10 @@ class WbcSettings(Section):
     contact_sensing: bool = setting(True, Choice((True, False)))
     min_normal_force: float = setting(0.5, _NONNEG)
     friction_scale: float = setting(1.0, Number(0.0, 1.0, lo_open=True))
+    cone: str = setting("plan", Choice(CONES))
+    cone_margin: float = setting(0.15, Number(0.0, 100.0))
+    cone_margin_unit: str = setting("fz", Choice(CONE_MARGIN_UNITS))
+    slip_speed: float = setting(0.02, Number(0.0, 10.0, lo_open=True, unit="m/s"))
     torque_limit: float | None = setting(None, OrNone(Number(0.0, lo_open=True)))
     eps_abs: float = setting(1e-9, Number(0.0, 1.0, lo_open=True))
     max_iter: int = setting(1000, Integer(1))
@@ -190,6 +218,13 @@ class Wbc:
     def setup(
         self, reference: FeedbackReference, robot: RobotModel, sim_dt: float, n_steps: int
     ) -> WbcController:
+        """The controller of one trial; PlanFileError: ``cone: backed_off`` on a plan
+        without friction back-offs (a nominal plan)."""
+        if self.settings.cone == "backed_off" and reference.friction_backoffs is None:
+            raise PlanFileError(
+                "wbc.cone: backed_off needs the plan's friction_backoffs (a stochastic plan); "
+                "this plan has none"
+            )
         impedance = (
             self.settings.joint_impedance * self.kp,
             self.settings.joint_impedance * self.kd,
@@ -366,13 +401,34 @@ def default_tasks(tracks: _Tracks, s: WbcSettings, mass: float, g: float) -> lis
     ]
 
 
+def cone_mu(mu: float, s: WbcSettings) -> float:
+    """The friction coefficient of the QP's pyramid: ``friction_scale * mu``, less
+    ``cone_margin`` for a margin in units of f_z. ConfigError if it is not positive."""
+    out = s.friction_scale * mu
+    if s.cone == "margin" and s.cone_margin_unit == "fz":
+        out -= s.cone_margin
+    if not out > 0.0:
+        raise ConfigError(
+            f"wbc.cone_margin must be < friction_scale * mu = {s.friction_scale * mu:g} (a "
+            f"fraction of f_z), got {s.cone_margin}"
+        )
+    return out
+
+
+def _backed_off(s: WbcSettings) -> bool:
+    """Whether the QP's pyramid takes per-step back-offs (``BackedOffPyramid``)."""
+    return s.cone == "backed_off" or (s.cone == "margin" and s.cone_margin_unit == "N")
+
+
 def default_constraints(mu: float, s: WbcSettings, tau_max: np.ndarray | None) -> list[Constraint]:
     """The constraints of the module docstring: unactuated dynamics, stance contacts, the
-    pyramid of ``friction_scale * mu`` with ``f_z >= min_normal_force``, torque limits (if any)."""
+    pyramid of ``cone`` (:func:`cone_mu`) with ``f_z >= min_normal_force``, torque limits (if
+    any)."""
+    kind = BackedOffPyramid if _backed_off(s) else FrictionPyramid
     out: list[Constraint] = [
         FloatingBaseDynamics(),
         StanceContact(),
-        FrictionPyramid(s.friction_scale * mu, s.min_normal_force),
+        kind(cone_mu(mu, s), s.min_normal_force),
     ]
     if tau_max is not None:
         out.append(TorqueLimits(tau_max))
@@ -435,15 +491,20 @@ class WbcController:
         self.profile = False
         self.times = np.zeros((n_steps, 3))
         self.policy: Callable[[int], PolicyAt] | None = None
+        self.foot_radius = float(robot.foot_radius)
+        self.slipping = np.zeros((n_steps, self.n_f), dtype=bool)
+        self._plan_backoffs = self._backoff_tracks(ref, sim_dt, n_steps)
 
     def track_policy(self, policy: Callable[[int], PolicyAt] | None) -> None:
         """Track another policy than the plan's (e.g. a receding-horizon MPC's).
 
         ``policy(s)`` gives at control step ``s`` the tuple ``(s_ref [9], v [3 n_f], K [3 n_f,
-        9], foot_shift)`` of the force demand ``v + K (x_hat - s_ref)``; ``foot_shift`` [n_f, 2]
-        moves the swing feet's targets horizontally (adapted footholds; blended in as the swing
-        proceeds) in place of the capture-point step adaptation, or is None to keep it. The
-        contact schedule stays the plan's. ``None``: the plan's policy again.
+        9], foot_shift, backoffs)`` of the force demand ``v + K (x_hat - s_ref)``;
+        ``foot_shift`` [n_f, 2] moves the swing feet's targets horizontally (adapted footholds;
+        blended in as the swing proceeds) in place of the capture-point step adaptation, or is
+        None to keep it; ``backoffs`` [n_f, 5] are the policy's friction back-offs (the QP's
+        pyramid with ``cone: backed_off``), or None. The contact schedule stays the plan's.
+        ``None``: the plan's policy again.
         """
         self.policy = policy
 
@@ -478,15 +539,18 @@ class WbcController:
             "contact": self.contacts[:n].copy(),
             "qp_status": self.status[:n].copy(),
             "qp_iterations": self.iterations[:n].copy(),
+            "slipping": self.slipping[:n].copy(),
         }
 
     def trial_metrics(self) -> dict[str, Any]:
         n = self.steps
+        on = int(self.contacts[:n].sum())
         return {
             "demand_violation_rate": demand_violation_rate(
                 self.demanded[:n], self.tracks.stance[:n], self.reference.mu
             ),
             "qp_failures": qp_failures(self.status[:n]),
+            "slipping_rate": float(self.slipping[:n].sum() / on) if on else float("nan"),
         }
 
     def meta(self) -> dict[str, Any]:
@@ -547,6 +611,46 @@ class WbcController:
         x[3:6] = data.hg.linear
         x[6:] = data.hg.angular
 
+    def _backoff_tracks(
+        self, ref: FeedbackReference, sim_dt: float, n_steps: int
+    ) -> np.ndarray | None:
+        """The pyramid's back-offs at every step [S, n_f, 5] (``cone``), or None: the plan's
+        ``friction_backoffs`` held over each interval (``backed_off``), or the fixed margin
+        on the lateral faces (``margin`` in N)."""
+        st = self.settings
+        if st.cone == "margin" and st.cone_margin_unit == "N":
+            eta = np.zeros((n_steps, self.n_f, 5))
+            eta[..., :4] = st.cone_margin
+            return eta
+        if st.cone != "backed_off" or ref.friction_backoffs is None:
+            return None
+        ratio = steps_per_knot(ref.dt, sim_dt)
+        extra = max(n_steps - ref.n_intervals * ratio, 0)
+        return hold_intervals(ref.friction_backoffs, ratio, extra)[:n_steps]
+
+    def _step_backoffs(self, s: int, policy_backoffs: np.ndarray | None) -> np.ndarray | None:
+        """The back-offs of step ``s`` [n_f, 5] for a :class:`~.wbc_qp.BackedOffPyramid`:
+        the tracked policy's (``backed_off``), else the plan's or the margin's; zeros before a
+        tracked policy has any."""
+        if not _backed_off(self.settings):
+            return None
+        if self.settings.cone == "backed_off" and self.policy is not None:
+            if policy_backoffs is not None:
+                return policy_backoffs
+        if self._plan_backoffs is not None:
+            return self._plan_backoffs[s]
+        return np.zeros((self.n_f, 5))
+
+    def _slipping(self, s: int, stance: np.ndarray) -> None:
+        """Record the stance feet whose material contact point (``r`` below the foot frame,
+        flat ground) slides faster than ``slip_speed`` (module docstring)."""
+        pin, lwa = self._pin, self._pin.LOCAL_WORLD_ALIGNED
+        lever = np.array([0.0, 0.0, -self.foot_radius])
+        for i in np.flatnonzero(stance):
+            twist = pin.getFrameVelocity(self.model, self.data, self.fids[i], lwa)
+            vel = twist.linear + np.cross(twist.angular, lever)
+            self.slipping[s, i] = np.hypot(vel[0], vel[1]) > self.settings.slip_speed
+
     def _stance(self, s: int, contacts: np.ndarray | None) -> np.ndarray:
         """Latch planned-stance feet that are down or sensed; the stance set [n_f] bool."""
         planned = self.tracks.stance[s]
@@ -584,12 +688,14 @@ class WbcController:
         tr, nv = self.tracks, self.nv
         self._model_terms(q, v)
         if self.policy is None:
-            state, force, K, foot_shift = tr.state[s], tr.forces[s], self.K[tr.interval[s]], None
+            state, force, K = tr.state[s], tr.forces[s], self.K[tr.interval[s]]
+            foot_shift = policy_backoffs = None
         else:
-            state, force, K, foot_shift = self.policy(s)
+            state, force, K, foot_shift, policy_backoffs = self.policy(s)
         f_des = force + K @ (self._x - state)
         self.demanded[s] = f_des.reshape(self.n_f, 3) * tr.stance[s][:, None]
         stance = self._stance(s, contacts)
+        self._slipping(s, stance)
         if self.profile:
             t1 = time.perf_counter()
             self.times[s, 0] = t1 - t0
@@ -598,7 +704,7 @@ class WbcController:
         M, h = self.data.M, self.data.nle
         terms = StepTerms(
             s, q, v, M, h, self._J, self._drift, self._pos, self._x, self.data.oMi[1].rotation,
-            f_des, foot_shift, Jc, rows, rhs,
+            f_des, foot_shift, Jc, rows, rhs, self._step_backoffs(s, policy_backoffs),
         )  # fmt: skip
         p.assemble(terms, self.settings.regularization)
         res = p.solve()

@@ -36,7 +36,8 @@ class StepTerms:
     foot Jacobians, ``dJ v`` and positions (LOCAL_WORLD_ALIGNED); ``x_hat`` [9]: measured
     centroidal state; ``rot`` [3, 3]: base rotation; ``f_des`` [3 n_f]: the force demand;
     ``foot_shift`` [n_f, 2] or None (see ``WbcController.track_policy``); ``Jc`` [3 n_c, nv]: the
-    stance Jacobian; ``contact_rows`` [r, nv] and ``contact_rhs`` [r]: the stance-foot rows.
+    stance Jacobian; ``contact_rows`` [r, nv] and ``contact_rhs`` [r]: the stance-foot rows;
+    ``backoffs`` [n_f, 5]: the step's friction back-offs (:class:`BackedOffPyramid`), or None.
     """
 
     s: int
@@ -54,6 +55,7 @@ class StepTerms:
     Jc: np.ndarray
     contact_rows: np.ndarray
     contact_rhs: np.ndarray
+    backoffs: np.ndarray | None = None
 
 
 @dataclass(eq=False, slots=True)
@@ -374,6 +376,37 @@ class FrictionPyramid:
             rows[5 * j : 5 * j + 5, ws.nv + 3 * j : ws.nv + 3 * j + 3] = self.faces
         hi[:] = 0.0
         hi[4::5] = -self.min_normal_force
+
+
+@dataclass(frozen=True)
+class BackedOffPyramid:
+    """The friction pyramid tightened by the step's back-offs ``eta = t.backoffs`` [n_f, 5]:
+    ``G f_i <= -eta_i`` for the lateral faces and ``f_z >= max(f_min, eta_i5)`` (the robust
+    set of a stochastic plan, 12b: ``g v <= -eta``, here on the commanded force itself, so
+    that the policy's feedback ``K (x - s)`` stays in it too; or a fixed margin in N). Faces of
+    :func:`~robust_centroidal.centroidal.problem.friction_faces` at ``mu`` (world frame, flat
+    ground)."""
+
+    mu: float
+    min_normal_force: float
+    name: str = "backed_off_friction_pyramid"
+    equality: bool = False
+
+    def __post_init__(self) -> None:
+        from ..centroidal.problem import friction_faces
+
+        object.__setattr__(self, "faces", friction_faces(self.mu))  # [5, 3]
+
+    def n_rows(self, ws: QpWorkspace) -> int:
+        return 5 * ws.nc
+
+    def fill(self, rows, lo, hi, t: StepTerms, ws: QpWorkspace) -> None:
+        for j in range(ws.nc):  # constant rows: the same values at every step
+            rows[5 * j : 5 * j + 5, ws.nv + 3 * j : ws.nv + 3 * j + 3] = self.faces
+        eta = np.asarray(t.backoffs)[ws.stance_index]  # [n_c, 5]
+        bounds = -eta
+        bounds[:, 4] = -np.maximum(self.min_normal_force, eta[:, 4])
+        hi[:] = bounds.ravel()
 
 
 @dataclass(frozen=True, eq=False)
