@@ -155,6 +155,28 @@ def test_shipped_closed_loop_spec():
     assert spec.trials == 100 and len(spec.cells()) == 2 * 6 * 2
 
 
+def test_shipped_robust_loop_spec():
+    """The seven arms of the robust closed loop, their cones and the MPC's sigma0; the seed
+    is not the tuning seed (77) of the spec's comment."""
+    spec = load_campaign_spec("robust_loop")
+    arms = {f"{c.planner.name}+{c.controller.name}" for c in spec.cells()}
+    assert arms == {
+        "nominal+pd", "stochastic+pd", "nominal+wbc", "nominal+wbc_margin",
+        "stochastic+wbc_robust", "nominal+mpc", "stochastic+smpc_robust",
+    }  # fmt: skip
+    built = {
+        c.name: c.build(spec.scenario(spec.gaits[0], "flat")).to_dict() for c in spec.controllers
+    }
+    assert built["wbc"]["cone"] == "plan" and built["wbc_robust"]["cone"] == "backed_off"
+    assert (built["wbc_margin"]["cone"], built["wbc_margin"]["cone_margin"]) == ("margin", 0.15)
+    smpc = built["smpc_robust"]
+    assert (smpc["mode"], smpc["sigma0"]) == ("stochastic", "plan")
+    assert smpc["wbc"]["cone"] == "backed_off"
+    stochastic = next(p for p in spec.planners if p.name == "stochastic")
+    assert stochastic.overrides["uncertainty"]["mu_sigma"] == 0.05
+    assert spec.trials == 100 and spec.seed != 77 and len(spec.cells()) == 2 * 7 * 2
+
+
 # ------------------------------------------------------------------------------------------
 # store
 # ------------------------------------------------------------------------------------------

@@ -19,8 +19,14 @@ intervals of the plan's ``dt``) from the measured centroidal state ``x_hat = (c,
   and says so (``MpcSolution.soft_violation``, statistics ``soft_violation_max``);
   ``reachability: fallback`` solves the hard QP and the softened one only where the hard one
   is infeasible (``MpcSolution.fallback``, statistics ``fallback_solves``);
-* ``stochastic`` mode: the covariance is propagated from ``Sigma_0 = 0`` at the measured state
-  over the horizon (11b) and the friction pyramids and reachability boxes are backed off (12);
+* ``stochastic`` mode: the covariance is propagated from ``Sigma_0`` at the measured state over
+  the horizon (11b) and the friction pyramids and reachability boxes are backed off (12);
+  ``sigma0``: ``zero`` (the state is known: the first knots, those executed before the next
+  solve, carry (almost) no back-off), ``plan`` (the offline plan's state covariance at the
+  window's start) or ``stationary`` (the covariance that the window's first closed loop
+  ``A_0 + B_0 K_0`` keeps under the step noise, :func:`~robust_centroidal.stochastic.
+  stationary_covariance`; where that loop is not stable the plan's, counted as
+  ``sigma0_fallbacks``), computed at the warm start and held within a solve;
   ``backoff_gradient: frozen`` re-evaluates the back-offs at every accepted iterate (constant
   within a QP; the first ones at the warm start, i.e. the previous solution), ``exact``
   linearizes them exactly (16e-16f, 18): by default in adjoint form (the frozen QP, its cost
@@ -69,6 +75,8 @@ if TYPE_CHECKING:
     from ..robot.model import RobotModel
 
 BACKOFF_GRADIENTS = ("frozen", "exact")
+#: The initial covariance of the stochastic MPC's horizon (``MpcSettings.sigma0``).
+SIGMA0_MODES = ("zero", "plan", "stationary")
 FOOTHOLDS = ("fixed", "adapt")
 REACHABILITY = ("hard", "soft", "fallback")
 #: SCP tolerances of one MPC solve (the offline planner's are tighter): nonlinear defect of the
@@ -113,6 +121,9 @@ class MpcSettings(Section):
             backed off like the pyramid's unilateral face in stochastic mode), in (0, 100];
             None: no bound (the offline planners never have one). It bounds the planned forces
             ``v_k``, not the feedback ``K (x - s)`` on top.
+        sigma0: the covariance the stochastic horizon starts from (module docstring):
+            ``zero``, ``plan`` (needs a stochastic plan's ``state_covariance``) or
+            ``stationary``.
 
     The defaults and the measurements behind them: docs/decisions/mpc_options.md.
     """
@@ -129,6 +140,7 @@ class MpcSettings(Section):
     foothold_limit: float = setting(0.1, Number(0.0, 0.5, unit="m"))
     reachability: str = setting("hard", Choice(REACHABILITY))
     max_normal_force: float | None = setting(None, OrNone(Number(0.0, 100.0, lo_open=True)))
+    sigma0: str = setting("zero", Choice(SIGMA0_MODES))
 
     def check(self) -> None:
         check_range("mpc.period", self.period, 0.0, self.horizon, lo_open=True, unit="s")
@@ -320,6 +332,12 @@ class CentroidalMpc:
             self.max_normal_force = opts.max_normal_force * weight
         self._build_layouts()
         self._fallbacks: list[bool] = []
+        self._sigma0_fallbacks = 0
+        if self.stochastic and opts.sigma0 == "plan" and reference.state_covariance is None:
+            raise ConfigError(
+                "mpc.sigma0: plan needs the plan's state_covariance (a stochastic plan); this "
+                "plan has none"
+            )
         self._last: MpcSolution | None = None
         self._duals: np.ndarray | None = None  # the last QP's multipliers (adjoint exact form)
         self._landing: dict[int, tuple[np.ndarray, int]] = {}  # foot -> (offset, lift-off knot)
@@ -462,20 +480,27 @@ class CentroidalMpc:
             return None
         return self._layout.shift_duals(self._duals, self.shift)
 
-    def _solve(self, ocp: CentroidalOCP, window: Window, shifted: Trajectory) -> MpcSolution:
+    def _linearizer(
+        self, ocp: CentroidalOCP, window: Window, guess: Trajectory
+    ) -> tuple[Any, np.ndarray | None]:
+        """The SCP's linearizer of this solve and the frozen gains (stochastic mode: at the
+        warm start ``guess``, with the horizon's ``Sigma_0``; nominal: None)."""
         from ..stochastic import StochasticLinearizer
 
+        if not self.stochastic:
+            return linearize_nominal, None
+        K0 = self._gains(ocp, window, guess.X, guess.U)
+        S0 = self._initial_covariance(ocp, window, guess, K0)
+        linearizer = StochasticLinearizer(
+            ocp, self.params, exact=self.exact, gains=K0, lifted=self.lifted, sigma0=S0
+        )
+        return linearizer, K0
+
+    def _solve(self, ocp: CentroidalOCP, window: Window, shifted: Trajectory) -> MpcSolution:
         # the iterate starts at the measured state: its mismatch with the prediction is a
         # defect of the first interval, which the SCP's merit function sees
         guess = Trajectory(X=np.vstack([ocp.x_init, shifted.X[1:]]), U=shifted.U)
-        K0 = None
-        if self.stochastic:
-            K0 = self._gains(ocp, window, guess.X, guess.U)
-            linearizer = StochasticLinearizer(
-                ocp, self.params, exact=self.exact, gains=K0, lifted=self.lifted
-            )
-        else:
-            linearizer = linearize_nominal
+        linearizer, K0 = self._linearizer(ocp, window, guess)
         duals = self._shifted_duals()
 
         def scp(layout, backend):
@@ -542,6 +567,31 @@ class CentroidalMpc:
             soft_violation=excess,
             fallback=fallback,
         )
+
+    def _initial_covariance(
+        self, ocp: CentroidalOCP, window: Window, guess: Trajectory, K: np.ndarray
+    ) -> np.ndarray | None:
+        """``Sigma_0`` [9, 9] of the horizon (``sigma0``; None for zero): the plan's at the
+        window's start, or the stationary covariance of the first interval's closed loop at
+        the warm start ``guess`` with the gains ``K`` (the plan's where it is not stable)."""
+        mode = self.settings.sigma0
+        if mode == "zero":
+            return None
+        plan_cov = self.reference.state_covariance
+        planned = None if plan_cov is None else plan_cov[min(window.k0, len(plan_cov) - 1)]
+        if mode == "plan":
+            return planned
+        from ..stochastic import stationary_covariance, step_noise
+
+        A, B, C = dynamics.jacobians(
+            guess.X[:1], guess.U[:1], ocp.positions[:1], ocp.mass, ocp.dt
+        )  # fmt: skip
+        W = step_noise(C, self.params.sigma_w, self.params.sigma_theta_stacked(ocp.n_feet))
+        try:
+            return stationary_covariance(A[0] + B[0] @ K[0], W[0])
+        except np.linalg.LinAlgError:
+            self._sigma0_fallbacks += 1
+            return planned
 
     def _gains(
         self,
@@ -665,8 +715,9 @@ class CentroidalMpc:
 
     # -- statistics -------------------------------------------------------------------------
     def statistics(self) -> dict[str, Any]:
-        """Solve-time statistics of every solve so far (:func:`solve_time_statistics`)."""
-        return solve_time_statistics(
+        """Solve-time statistics of every solve so far (:func:`solve_time_statistics`), and
+        ``sigma0_fallbacks`` (``sigma0: stationary`` solves that took the plan's covariance)."""
+        stats = solve_time_statistics(
             self._times,
             self._statuses,
             self.settings.period,
@@ -674,6 +725,8 @@ class CentroidalMpc:
             self._soft,
             self._fallbacks,
         )
+        stats["sigma0_fallbacks"] = self._sigma0_fallbacks
+        return stats
 
 
 def soft_excess(ocp: CentroidalOCP, X: np.ndarray, eta_r: np.ndarray) -> float:

@@ -101,6 +101,7 @@ class _PlanView:
         self.gravity = getattr(ref, "gravity", None)
         self.feet = ref.feet or None
         self.uncertainty = ref.uncertainty
+        self.state_covariance = ref.state_covariance
         self.meta = {"config": dict(ref.config)} if ref.config else {}
 
 

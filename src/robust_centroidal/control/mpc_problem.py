@@ -14,8 +14,9 @@ an offset to a window's contact positions.
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -39,6 +40,8 @@ class MpcReference:
         X: [Np+1, 9] planned states; U: [Np, 3 n_f] planned forces.
         active: [Np, n_f] bool; positions: [Np, n_f, 3]; orientations: [Np, n_f, 3, 3].
         hold_forces: [3 n_f] static forces of the final stance at the final state (set up).
+        state_covariance: [Np+1, 9, 9] the stochastic plan's state covariances, or None (the
+            stochastic MPC's ``sigma0: plan``).
     """
 
     dt: float
@@ -55,6 +58,7 @@ class MpcReference:
     positions: np.ndarray
     orientations: np.ndarray
     hold_forces: np.ndarray | None = None
+    state_covariance: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         Np, n_f = self.active.shape
@@ -70,6 +74,10 @@ class MpcReference:
                 raise PlanFileError(f"MPC reference {key} must be {list(shape)}, got {got}")
         if not self.active[-1].any():
             raise PlanFileError("MPC reference: no foot in contact at the plan's end")
+        cov = self.state_covariance
+        if cov is not None and list(np.shape(cov)) != [Np + 1, 9, 9]:
+            want, got = [Np + 1, 9, 9], list(np.shape(cov))
+            raise PlanFileError(f"MPC reference state_covariance must be {want}, got {got}")
         if self.hold_forces is None:
             f = static_forces(
                 self.X[-1, :3], self.positions[-1], self.active[-1], self.mass, self.gravity
@@ -141,7 +149,17 @@ class MpcReference:
             active=np.asarray(plan.contact_active, dtype=bool),
             positions=np.asarray(plan.contact_positions, dtype=float),
             orientations=np.broadcast_to(np.eye(3), (Np, n_f, 3, 3)).copy(),
+            state_covariance=_plan_covariance(plan),
         )
+
+
+def _plan_covariance(plan: Any) -> np.ndarray | None:
+    """A plan's ``state_covariance`` (an attribute, or a key of its ``stochastic`` part)."""
+    cov = getattr(plan, "state_covariance", None)
+    if cov is None:
+        part = getattr(plan, "stochastic", None)
+        cov = part.get("state_covariance") if isinstance(part, Mapping) else None
+    return None if cov is None else np.asarray(cov, dtype=float)
 
 
 @dataclass(frozen=True, eq=False)

@@ -32,7 +32,9 @@ from .covariance import (
     final_stance_weight,
     lqr_gains,
     propagate_covariance,
+    stationary_covariance,
     stationary_terminal_weight,
+    step_noise,
 )
 from .policy import lqr_terminal_weight, policy_gains, policy_gains_for_plan
 
@@ -60,8 +62,10 @@ __all__ = [
     "policy_gains",
     "policy_gains_for_plan",
     "propagate_covariance",
+    "stationary_covariance",
     "solve_stochastic",
     "state_backoffs",
+    "step_noise",
     "stationary_terminal_weight",
     "symvec",
     "unsymvec",

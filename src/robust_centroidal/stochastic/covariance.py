@@ -7,6 +7,8 @@ The stochastic centroidal dynamics (6b) are linearized about the current mean tr
 
     Sigma_0 = 0,   Sigma_{k+1} = Acl_k Sigma_k Acl_k^T + C_k Sigma_theta C_k^T + Sigma_w,
 
+(a receding horizon may start from a given ``Sigma_0``, see :func:`propagate_covariance`),
+
 with ``Acl_k = A_k + B_k K_k``. The back-offs of the chance constraints (12) depend on ``Sigma_k``,
 which depends on the trajectory through ``A, B, C``; :func:`covariance_tangent` gives the exact
 linear recursion of that dependence (18), with the gains held fixed:
@@ -164,6 +166,11 @@ def closed_loop(A: np.ndarray, B: np.ndarray, K: np.ndarray) -> np.ndarray:
     return A + B @ K
 
 
+def step_noise(C: np.ndarray, sigma_w: np.ndarray, sigma_theta_stacked: np.ndarray) -> np.ndarray:
+    """Covariance ``C_k Sigma_theta C_k' + Sigma_w`` [N, 9, 9] added per step by (11b)."""
+    return C @ sigma_theta_stacked @ np.swapaxes(C, 1, 2) + sigma_w
+
+
 def propagate_covariance(
     A: np.ndarray,
     B: np.ndarray,
@@ -171,24 +178,47 @@ def propagate_covariance(
     C: np.ndarray,
     sigma_w: np.ndarray,
     sigma_theta_stacked: np.ndarray,
+    sigma0: np.ndarray | None = None,
 ) -> np.ndarray:
-    """State covariances [N+1, 9, 9] along the horizon by (11b), ``Sigma_0 = 0``.
+    """State covariances [N+1, 9, 9] along the horizon by (11b) from ``Sigma_0 = sigma0``
+    (default 0, the planner's: the plan starts at a known state).
 
     Args:
         A: [N, 9, 9], B: [N, 9, 3 n_f], C: [N, 9, 3 n_f] Jacobians; K: [N, 3 n_f, 9] gains.
         sigma_w: [9, 9] additive noise covariance per step.
         sigma_theta_stacked: [3 n_f, 3 n_f] contact-position covariance (block diagonal).
+        sigma0: [9, 9] covariance of the initial state (held fixed: the tangent (18) keeps
+            ``dSigma_0 = 0``), or None.
     """
     N = A.shape[0]
     Acl = closed_loop(A, B, K)
-    W = C @ sigma_theta_stacked @ np.swapaxes(C, 1, 2) + sigma_w
+    W = step_noise(C, sigma_w, sigma_theta_stacked)
     Sigma = np.empty((N + 1, NX, NX))
-    Sigma[0] = 0.0
+    Sigma[0] = 0.0 if sigma0 is None else sigma0
     S = Sigma[0]
     for k in range(N):
         S = Acl[k] @ S @ Acl[k].T + W[k]
         Sigma[k + 1] = S
     return 0.5 * (Sigma + np.swapaxes(Sigma, 1, 2))
+
+
+def stationary_covariance(Acl: np.ndarray, W: np.ndarray) -> np.ndarray:
+    """The covariance [9, 9] that the closed loop ``x+ = Acl x + w``, ``cov(w) = W``, keeps
+    (``Sigma = Acl Sigma Acl' + W``, the discrete Lyapunov equation).
+
+    Raises:
+        numpy.linalg.LinAlgError: ``Acl`` is not stable (spectral radius >= 1): no stationary
+            covariance.
+    """
+    from scipy.linalg import solve_discrete_lyapunov  # lazy: keeps the package import light
+
+    radius = float(np.max(np.abs(np.linalg.eigvals(Acl))))
+    if not radius < 1.0:
+        raise np.linalg.LinAlgError(
+            f"no stationary covariance: the closed loop's spectral radius is {radius:.6g}"
+        )
+    S = solve_discrete_lyapunov(Acl, W)
+    return 0.5 * (S + S.T)
 
 
 # --------------------------------------------------------------------------------------------

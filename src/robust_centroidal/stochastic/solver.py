@@ -73,13 +73,15 @@ class StochasticLinearizer:
         gains: np.ndarray | None = None,
         lifted: bool | None = None,
         allocate: bool = False,
+        sigma0: np.ndarray | None = None,
     ):
         """``lifted`` (exact only): T, D, E for the lifted QP instead of the adjoint product;
         default from ``params.exact_method``. ``allocate``: the friction back-offs of the
         optimized risk allocation (:mod:`.allocation`), faces designated at the first call and
         then at accepted iterates; :func:`solve_stochastic` sets it from
         ``params.risk_allocation`` for its second phase (a receding horizon keeps the uniform
-        split)."""
+        split). ``sigma0`` [9, 9]: the covariance of the initial state (a receding horizon's;
+        held fixed), None for 0."""
         self.params = params
         self.exact = exact
         self.lifted = exact and (params.exact_method == "lifted" if lifted is None else lifted)
@@ -93,6 +95,7 @@ class StochasticLinearizer:
         #: solve iterates: it is needed at the end only, :func:`solve_stochastic`)
         self.record = True
         self._used: dict[int, np.ndarray] = {}  # the faces' used risks by solution (designation)
+        self.sigma0 = sigma0
         self.accepted = 0
         self._ocp = ocp
         self._terminal: dict[bytes, np.ndarray | None] = {}  # terminal weights by final contacts
@@ -140,7 +143,7 @@ class StochasticLinearizer:
         Xk = traj.X[:-1]
         A, B, C = dynamics.jacobians(Xk, traj.U, problem.positions, problem.mass, problem.dt)
         K = self.K if self.K is not None else self._gains(A, B, problem.active)
-        Sigma = propagate_covariance(A, B, K, C, p.sigma_w, self.St)
+        Sigma = propagate_covariance(A, B, K, C, p.sigma_w, self.St, self.sigma0)
         form = friction_backoff_form(
             K, Sigma, problem.orientations, problem.active, problem.mu, p.friction_risk,
             forces=traj.forces, mu_sigma=p.mu_sigma,
