@@ -24,8 +24,11 @@ scenario's push (61 % of the weight for every robot).
 With ``--fall-rates`` it prints how often the stochastic whole-body trot of each robot falls in
 its ``flat`` scenario (with the push) over seeds ``0 .. seeds-1``, per controller: ``pd`` with the
 scenario's gains, the same law with the gains times 2 and 3 (a diagnostic: do stiffer joints
-help?), ``wbc`` (the plan's feedback policy) and ``mpc`` (nominal centroidal MPC), with Wilson 95 %
-intervals, and whether seed 0 completes.
+help?), ``wbc`` (the plan's feedback policy), ``mpc`` (nominal centroidal MPC), and the robust
+closed loop of the robust_loop spec, ``wbc_robust`` (the plan's backed-off pyramid) and
+``smpc_robust`` (stochastic MPC, ``sigma0: plan``, backed-off tracking QP), with Wilson 95 %
+intervals, and whether seed 0 completes. ``--mu-sigma`` plans with that
+``uncertainty.mu_sigma`` (robust_loop's stochastic planner: 0.05).
 """
 
 from __future__ import annotations
@@ -124,33 +127,36 @@ def push_tolerance(
     return lo, hi
 
 
-#: Arms of ``--fall-rates``: (label, controller, gain factor of the scenario's kp and kd).
+_BACKED_OFF = {"cone": "backed_off"}
+#: Arms of ``--fall-rates``: (label, controller, options, gain factor of the scenario's kp, kd).
 FALL_ARMS = (
-    ("pd", "pd", 1.0),
-    ("pd, gains x 2", "pd", 2.0),
-    ("pd, gains x 3", "pd", 3.0),
-    ("wbc", "wbc", 1.0),
-    ("mpc", "mpc", 1.0),
+    ("pd", "pd", None, 1.0),
+    ("pd, gains x 2", "pd", None, 2.0),
+    ("pd, gains x 3", "pd", None, 3.0),
+    ("wbc", "wbc", None, 1.0),
+    ("mpc", "mpc", None, 1.0),
+    ("wbc_robust", "wbc", _BACKED_OFF, 1.0),
+    ("smpc_robust", "mpc", {"mode": "stochastic", "sigma0": "plan", "wbc": _BACKED_OFF}, 1.0),
 )
 
 
-def _fall_trial(job: tuple[str, str, str, float, int]) -> tuple[str, str, int, bool]:
+def _fall_trial(job: tuple) -> tuple[str, str, int, bool]:
     """One flat trial (push on) of the plan file ``path``: (robot, arm label, seed, fell)."""
     from robust_centroidal.control import make_controller
     from robust_centroidal.plan.file_format import load_plan
 
-    path, label, controller, gain, seed = job
+    path, label, controller, options, gain, seed = job
     plan = load_plan(path, whole_body=True)
     scenario = scenario_for(plan.gait_type, "flat", plan.robot)
     scenario = scenario.with_(kp=gain * scenario.kp, kd=gain * scenario.kd)
-    spec = make_controller(controller, None, kp=scenario.kp, kd=scenario.kd)
+    spec = make_controller(controller, options, kp=scenario.kp, kd=scenario.kd)
     with _bullet_to_stderr():
         fell = bool(run_trial(plan, scenario, seed, controller=spec).metrics["fell"])
     return plan.robot, label, seed, fell
 
 
 def _print_fall_rates(
-    names: list[str], seeds: int, workers: int, arms: list[str] | None = None
+    names: list[str], seeds: int, workers: int, arms: list[str] | None = None, mu_sigma: float = 0.0
 ) -> None:
     import multiprocessing
     import tempfile
@@ -159,28 +165,34 @@ def _print_fall_rates(
     from tqdm import tqdm
 
     from arms import wilson
+    from robust_centroidal.config.field_paths import apply_planner_overrides
     from robust_centroidal.plan.file_format import save_plan
 
     chosen = [arm for arm in FALL_ARMS if arms is None or arm[0] in arms]
+    overrides = {"uncertainty": {"mu_sigma": mu_sigma}} if mu_sigma else {}
     with tempfile.TemporaryDirectory() as tmp:
         jobs = []
         for name in names:
-            outcome = plan_motion(load_config(f"{name}_trot"), mode="stochastic", whole_body=True)
+            config = apply_planner_overrides(load_config(f"{name}_trot"), overrides)
+            outcome = plan_motion(config, mode="stochastic", whole_body=True)
             if not outcome.plan.has_whole_body:
                 print(f"{name}: no whole-body plan ({outcome.scp.status.value})", file=sys.stderr)
                 continue
             path = str(save_plan(outcome.plan, Path(tmp) / f"{name}.npz"))
-            jobs += [(path, a, c, g, s) for a, c, g in chosen for s in range(seeds)]
+            jobs += [(path, a, c, o, g, s) for a, c, o, g in chosen for s in range(seeds)]
         context = multiprocessing.get_context("spawn")
         with ProcessPoolExecutor(workers, mp_context=context) as pool:
             results = list(tqdm(pool.map(_fall_trial, jobs), total=len(jobs), file=sys.stderr))
     fell = {(r, a, s): f for r, a, s, f in results}
-    print(f"Falls of the stochastic whole-body trot, flat with the push, seeds 0-{seeds - 1}:")
-    print("| robot | " + " | ".join(a for a, _, _ in chosen) + " |")
+    print(
+        f"Falls of the stochastic whole-body trot (mu_sigma {mu_sigma:g}), flat with the push, "
+        f"seeds 0-{seeds - 1}:"
+    )
+    print("| robot | " + " | ".join(a for a, _, _, _ in chosen) + " |")
     print("|---|" + "---|" * len(chosen))
     for name in dict.fromkeys(r for r, _, _, _ in results):
         cells = []
-        for arm, _, _ in chosen:
+        for arm, _, _, _ in chosen:
             k = sum(fell[(name, arm, s)] for s in range(seeds))
             lo, hi = wilson(k, seeds)
             seed0 = "fell" if fell[(name, arm, 0)] else "done"
@@ -274,9 +286,12 @@ def main() -> None:
     parser.add_argument("--seeds", type=int, default=40, help="--fall-rates: seeds per arm")
     parser.add_argument("--workers", type=int, default=2, help="--fall-rates: processes")
     parser.add_argument(
+        "--mu-sigma", type=float, default=0.0, help="--fall-rates: uncertainty.mu_sigma"
+    )
+    parser.add_argument(
         "--arms",
         nargs="+",
-        choices=[a for a, _, _ in FALL_ARMS],
+        choices=[a for a, _, _, _ in FALL_ARMS],
         help="--fall-rates: only these arms (default: all)",
     )
     args = parser.parse_args()
@@ -284,7 +299,7 @@ def main() -> None:
         _print_push_tolerance(args.robots)
         return
     if args.fall_rates:
-        _print_fall_rates(args.robots, args.seeds, args.workers, args.arms)
+        _print_fall_rates(args.robots, args.seeds, args.workers, args.arms, args.mu_sigma)
         return
 
     load_robot("solo12")
