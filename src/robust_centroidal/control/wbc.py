@@ -59,6 +59,7 @@ share of the QP's stance foot-steps that slipped).
 from __future__ import annotations
 
 import dataclasses
+import math
 import time
 from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
@@ -645,11 +646,12 @@ class WbcController:
         """Record the stance feet whose material contact point (``r`` below the foot frame,
         flat ground) slides faster than ``slip_speed`` (module docstring)."""
         pin, lwa = self._pin, self._pin.LOCAL_WORLD_ALIGNED
-        lever = np.array([0.0, 0.0, -self.foot_radius])
+        r, limit = self.foot_radius, self.settings.slip_speed
         for i in np.flatnonzero(stance):
             twist = pin.getFrameVelocity(self.model, self.data, self.fids[i], lwa)
-            vel = twist.linear + np.cross(twist.angular, lever)
-            self.slipping[s, i] = np.hypot(vel[0], vel[1]) > self.settings.slip_speed
+            (vx, vy, _), (wx, wy, _) = twist.linear, twist.angular
+            # omega x (0, 0, -r) = (-r w_y, r w_x, 0): scalars (np.cross costs ~15 us a call)
+            self.slipping[s, i] = math.hypot(vx - r * wy, vy + r * wx) > limit
 
     def _stance(self, s: int, contacts: np.ndarray | None) -> np.ndarray:
         """Latch planned-stance feet that are down or sensed; the stance set [n_f] bool."""
