@@ -203,11 +203,11 @@ def _check_best_vs_pd(rows: list[dict], best: str, cells) -> list[str]:
         c = _compare(rows, "stochastic+pd", best, g, s)
         pd_total = _mean_ok(rows, "stochastic+pd", g, s, "slippage")
         ratio = _mean_ok(rows, best, g, s, "slippage") / pd_total
-        no_more = c.compare_mean <= c.baseline_mean
+        no_more = c.compare <= c.baseline
         ok_out &= no_more
         ok_total &= ratio <= 1.5
         out.append(
-            f"   {g} {s}: outside push {c.compare_mean:.4f} vs stochastic+pd {c.baseline_mean:.4f}"
+            f"   {g} {s}: outside push {c.compare:.4f} vs stochastic+pd {c.baseline:.4f}"
             f" ({_fmt(c)}) {'ok' if no_more else 'MORE'}; total slip {ratio:.2f} x pd's"
         )
     out.append(

@@ -1,0 +1,74 @@
+"""benchmarks/arms.py: the issue-22 checks on a synthetic robust_loop table whose answers are
+known (which arm is best, which cells pass, the paired comparisons' direction)."""
+
+from __future__ import annotations
+
+import importlib.util
+from pathlib import Path
+
+import numpy as np
+
+ARMS_PY = Path(__file__).resolve().parents[1] / "benchmarks" / "arms.py"
+CELLS = [(g, s) for g in ("solo12_trot", "solo12_bound") for s in ("flat", "debris")]
+
+
+def _arms():
+    spec = importlib.util.spec_from_file_location("arms_benchmark", ARMS_PY)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def _rows(outside: dict[str, float], falls: dict[str, int], n: int = 12) -> list[dict]:
+    """n trials per cell and arm; slip outside the push ``outside[arm]`` times a per-trial
+    factor shared by the arms (paired), total slip twice that, the first ``falls[arm]`` trials
+    fell."""
+    rng = np.random.default_rng(3)
+    factor = 1.0 + 0.2 * rng.random(n)
+    rows = []
+    for g, s in CELLS:
+        for arm, level in outside.items():
+            planner, controller = arm.split("+")
+            for i in range(n):
+                fell = i < falls.get(arm, 0)
+                rows.append({
+                    "gait": g, "scenario": s, "planner": planner, "controller": controller,
+                    "trial": i, "status": "fell" if fell else "ok",
+                    "slippage_outside_push": level * factor[i], "slippage": 2 * level * factor[i],
+                    "floor_violation_rate": 0.05 if controller == "wbc_robust" else 0.2,
+                })  # fmt: skip
+    return rows
+
+
+def test_checks_name_the_best_arm_and_grade_each_goal():
+    arms = _arms()
+    outside = {
+        "nominal+pd": 0.11, "stochastic+pd": 0.10, "nominal+wbc": 0.30,
+        "nominal+wbc_margin": 0.20, "stochastic+wbc_robust": 0.09, "nominal+mpc": 0.25,
+        "stochastic+smpc_robust": 0.26,
+    }  # fmt: skip
+    rows = _rows(outside, {"stochastic+smpc_robust": 3, "nominal+pd": 2})
+    text = "\n".join(arms.checks(rows, risk=0.1))
+    assert "1. best robust arm: stochastic+wbc_robust" in text  # no falls against 3 per cell
+    assert "outside the push in all cells: PASS" in text  # 0.09 <= 0.10 in every pair
+    assert "total slip <= 1.5 x pd's in all cells: PASS" in text
+    assert (
+        "stochastic+wbc_robust vs nominal+wbc, outside push: CI > 0 in 4 / 4 cells -> PASS" in text
+    )
+    # the smpc slips more than its nominal counterpart: no interval above 0
+    assert (
+        "stochastic+smpc_robust vs nominal+mpc, outside push: CI > 0 in 0 / 4 cells -> FAIL" in text
+    )
+    assert "3. falls of stochastic+wbc_robust: PASS" in text
+    assert "4. floor_violation_rate of stochastic+wbc_robust <= friction_risk 0.1: PASS" in text
+
+
+def test_checks_fail_where_the_robust_arm_slips_more_than_pd():
+    arms = _arms()
+    outside = {"stochastic+pd": 0.10, "nominal+wbc": 0.30, "stochastic+wbc_robust": 0.12}
+    text = "\n".join(arms.checks(_rows(outside, {"stochastic+wbc_robust": 1}), risk=0.01))
+    assert "outside the push in all cells: FAIL" in text
+    assert "MORE" in text
+    assert "total slip <= 1.5 x pd's in all cells: PASS" in text  # 1.2 x
+    assert "3. falls of stochastic+wbc_robust: FAIL" in text  # 1 / 12 > 2 / 100 on the trot
+    assert "<= friction_risk 0.01: FAIL" in text
