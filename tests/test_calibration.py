@@ -262,14 +262,15 @@ def test_cli_check_without_noise_is_strict_json_and_an_unusable_lqr_is_a_user_er
 ):
     plan = _standing_plan()
     quiet = {"sigma_w": [0.0] * 9, "sigma_theta": [0.0] * 3, "lqr_terminal": "stage"}
-    plan.meta["config"] = {"uncertainty": quiet}
+    plan = dataclasses.replace(plan, meta={**plan.meta, "config": {"uncertainty": quiet}})
     path = str(save_plan(plan, tmp_path / "quiet.npz"))
     assert main(["check", path, "--samples", "100", "--json"]) == 0
     out = _json_strict(capsys.readouterr().out)
     assert out["feet"][0]["worst_rate"] == 0.0  # deterministic and inside its pyramid
     assert out["covariance"]["blocks"]["com"]["max_error"] is None  # no covariance to compare
     # one foot cannot hold the yaw momentum: the stationary LQR terminal weight does not exist
-    plan.meta["config"] = {"uncertainty": {**quiet, "lqr_terminal": "stationary"}}
+    stationary = {"uncertainty": {**quiet, "lqr_terminal": "stationary"}}
+    plan = dataclasses.replace(plan, meta={**plan.meta, "config": stationary})
     path = str(save_plan(plan, tmp_path / "stationary.npz"))
     assert main(["check", path, "--samples", "100"]) == 2
     assert capsys.readouterr().err.startswith("error: uncertainty.lqr_terminal: stationary")

@@ -139,22 +139,25 @@ def _plan_whole_body(
     best = alternation.best
     plan = motion_plan_from(config, mode, best.ocp, best.scp)
     stages: dict[str, WholeBodyResult] = {"warm_start": warm}
-    plan.meta["wholebody"] = {
+    wholebody_meta = {
         "warm_start": warm.summary(),
         "rounds": [r.record() for r in alternation.rounds],
         "consensus": best.consensus,
         "scp_reference": opts.scp_reference,
         "weights": dataclasses.asdict(opts.weights),
     }
+    arrays = {}
     track = best.tracking
     if track is not None:
         stages["tracking"] = track
-        plan.meta["wholebody"]["tracking"] = track.summary()
-        plan.wholebody = {
+        wholebody_meta["tracking"] = track.summary()
+        arrays = {
             "q": track.q,
             "v": track.v,
             "tau": track.tau,
             "wholebody_forces": track.forces,
             "wholebody_centroidal": track.X,
         }
+    meta = {**plan.meta, "wholebody": wholebody_meta}
+    plan = dataclasses.replace(plan, meta=meta).with_whole_body(**arrays)
     return PlanningOutcome(plan=plan, scp=best.scp, ocp=best.ocp, stages=stages)

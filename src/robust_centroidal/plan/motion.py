@@ -12,12 +12,15 @@ from typing import Any
 import numpy as np
 
 from ..errors import PlanFileError
+from .frozen import freeze_arrays, freeze_record, readonly_array
 
 #: Arrays of the whole-body part of a plan (``MotionPlan.wholebody``), as in the plan file.
 WHOLEBODY_KEYS = ("q", "v", "tau", "wholebody_forces", "wholebody_centroidal")
+#: The array fields of :class:`MotionPlan`.
+_ARRAY_FIELDS = ("gravity", "X", "forces", "contact_active", "contact_positions")
 
 
-@dataclass(eq=False)
+@dataclass(frozen=True, eq=False)
 class MotionPlan:
     """A planned motion, SI units, world frame, time-major (``N`` intervals, ``n_f`` feet).
 
@@ -28,6 +31,10 @@ class MotionPlan:
     in the LOCAL base frame, joint velocities), ``tau`` [N, nv-6] (feed-forward torques),
     ``wholebody_forces`` [N, n_f, 3] and ``wholebody_centroidal`` [N+1, 9]. ``meta`` is
     JSON-serializable (``meta["config"]`` is the planner config; its ``robot`` names the robot).
+
+    A plan is immutable: its arrays are read-only copies, ``meta``, ``stochastic`` and
+    ``wholebody`` read-only records (:mod:`.frozen`); derive a changed plan with
+    :meth:`with_whole_body` or ``dataclasses.replace``.
     """
 
     dt: float
@@ -42,6 +49,18 @@ class MotionPlan:
     meta: dict[str, Any] = field(default_factory=dict)
     stochastic: dict[str, np.ndarray] = field(default_factory=dict)
     wholebody: dict[str, np.ndarray] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        for name in _ARRAY_FIELDS:
+            object.__setattr__(self, name, readonly_array(getattr(self, name)))
+        object.__setattr__(self, "feet", tuple(self.feet))
+        object.__setattr__(self, "meta", freeze_record(self.meta))
+        object.__setattr__(self, "stochastic", freeze_arrays(self.stochastic))
+        object.__setattr__(self, "wholebody", freeze_arrays(self.wholebody))
+
+    def __reduce__(self) -> tuple[type, tuple[Any, ...]]:
+        # through __init__, so that an unpickled or deep-copied plan is read-only too
+        return (type(self), tuple(getattr(self, f.name) for f in dataclasses.fields(self)))
 
     @property
     def n_knots(self) -> int:
