@@ -14,4 +14,4 @@ fi
 .venv/bin/python -m pip install --quiet --no-deps "cffconvert==2.0.0"
 .venv/bin/ruff check src tests benchmarks examples scripts
 .venv/bin/ruff format --check src tests benchmarks examples scripts
-.venv/bin/python -m pytest "$@"
+.venv/bin/python -m pytest --durations=25 "$@"

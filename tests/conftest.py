@@ -1,11 +1,37 @@
-"""Shared fixtures: the robot model and solved plans are expensive, build them once."""
+"""Shared fixtures: robot models, plans, trials and the browser are expensive, build them once.
+
+Session fixtures are shared by every module that asks for them: plans are immutable
+(:class:`~robust_centroidal.plan.motion.MotionPlan`), the shared trial's series are made
+read-only here, and the other shared objects (planning outcomes) are read, never written.
+
+Tiers: a test that plans a whole-body motion through the pipeline (``plan_motion(...,
+whole_body=True)``, a campaign or the CLI with the real planner, or a fixture that does), that
+simulates more than a few seconds, that starts a browser or worker processes, or that takes
+more than about two seconds of CPU is marked ``slow``. ``bash scripts/test.sh -m "not slow"``
+runs the fast tier; ``bash scripts/test.sh`` runs everything.
+"""
 
 from __future__ import annotations
+
+import os
+import shutil
 
 import pytest
 
 from robust_centroidal.config.planner import load_config
 from robust_centroidal.robot.model import load_robot
+
+#: Flags for Chromium in a container without GPU or display (software WebGL).
+CHROMIUM_FLAGS = [
+    "--no-sandbox",
+    "--use-gl=swiftshader",
+    "--enable-unsafe-swiftshader",
+    "--disable-gpu",
+    "--disable-background-networking",
+    "--disable-component-update",
+    "--disable-sync",
+    "--no-first-run",
+]
 
 
 @pytest.fixture(scope="session")
@@ -26,17 +52,75 @@ def trot_config():
     return load_config("solo12_trot")
 
 
-@pytest.fixture(scope="module")
-def wb_plan(trot_config):
-    """Stochastic whole-body trot plan (1.65 s, 165 intervals)."""
+@pytest.fixture(scope="session")
+def whole_body():
+    """``whole_body(config_name, mode)``: the PlanningOutcome of the whole-body pipeline (paper
+    Fig. 1) for a shipped config, planned once per session (read it, never write it)."""
     from robust_centroidal.pipeline import plan_motion
 
-    return plan_motion(trot_config, mode="stochastic", whole_body=True).plan
+    outcomes = {}
+
+    def outcome(name: str, mode: str):
+        if (name, mode) not in outcomes:
+            outcomes[name, mode] = plan_motion(load_config(name), mode=mode, whole_body=True)
+        return outcomes[name, mode]
+
+    return outcome
 
 
-@pytest.fixture(scope="module")
+@pytest.fixture(scope="session")
+def wb_plan_file(tmp_path_factory):
+    """``plan --config solo12_trot --mode stochastic --whole-body``: (exit code, plan file)."""
+    from robust_centroidal.cli import main
+
+    path = tmp_path_factory.mktemp("wb") / "wb.npz"
+    argv = ["plan", "--config", "solo12_trot", "--mode", "stochastic", "--whole-body"]
+    return main([*argv, "--out", str(path)]), path
+
+
+@pytest.fixture(scope="session")
+def wb_plan(wb_plan_file):
+    """Stochastic whole-body trot plan (1.65 s, 165 intervals), read from ``wb_plan_file``."""
+    from robust_centroidal.plan.file_format import load_plan
+
+    code, path = wb_plan_file
+    assert code == 0
+    return load_plan(path, whole_body=True)
+
+
+@pytest.fixture(scope="session")
+def nominal_wb_trot(whole_body):
+    """The nominal whole-body 1.65 s trot (no feedback gains: controllers design TV-LQR ones)."""
+    outcome = whole_body("solo12_trot", "nominal")
+    assert outcome.converged
+    return outcome.plan
+
+
+@pytest.fixture(scope="session")
 def trial_result(wb_plan):
-    """Trial of ``wb_plan`` in the debris scenario, seed 3."""
+    """Trial of ``wb_plan`` in the debris scenario, seed 3 (its series read-only)."""
     from robust_centroidal.sim import run_trial, scenario_for
 
-    return run_trial(wb_plan, scenario_for(wb_plan.gait_type, "debris"), seed=3)
+    result = run_trial(wb_plan, scenario_for(wb_plan.gait_type, "debris"), seed=3)
+    for series in result.series.values():
+        series.setflags(write=False)
+    return result
+
+
+@pytest.fixture(scope="session")
+def browser():
+    """A headless Chromium (Debian's ``chromium``) driven by Playwright, one per session.
+
+    Without Chromium the browser tests are skipped, except in CI (``CI=true``), where they fail.
+    """
+    executable = shutil.which("chromium") or shutil.which("chromium-browser")
+    if executable is None:
+        if os.environ.get("CI") == "true":
+            pytest.fail("chromium is missing in CI (.ci/run installs it: apt-get install chromium)")
+        pytest.skip("chromium not found; install it: apt-get update && apt-get install -y chromium")
+    from playwright.sync_api import sync_playwright
+
+    with sync_playwright() as p:
+        b = p.chromium.launch(executable_path=executable, headless=True, args=CHROMIUM_FLAGS)
+        yield b
+        b.close()

@@ -50,6 +50,7 @@ def test_zero_noise_gives_the_plan_back(outcomes):
     assert np.abs(residual).max() < 1e-9
 
 
+@pytest.mark.slow
 def test_noise_enters_as_the_model_says(outcomes):
     """Residuals of (5b) with the nominal footholds: w_k (sigma_w) plus the lever-arm torque of
     the contact noise, dt (theta_i - p_i) x f_i, on angular momentum only."""

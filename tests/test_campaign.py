@@ -240,6 +240,7 @@ def _group_exits(pgid: int, timeout_s: float) -> bool:
     return False
 
 
+@pytest.mark.slow
 def test_sigkill_mid_campaign_then_resume(tmp_path):
     spec = tiny_spec("killed", trials=8, batch_size=1)
     db = tmp_path / "results.sqlite"
@@ -276,6 +277,7 @@ def test_sigkill_mid_campaign_then_resume(tmp_path):
     assert_complete(db, {**spec, "trials": 9})
 
 
+@pytest.mark.slow
 def test_executors_give_the_same_metrics(tmp_path):
     """Serial, local pool and Ray runs of one spec, as three campaigns of one store."""
     db = tmp_path / "same.sqlite"

@@ -290,6 +290,7 @@ def test_a_campaign_stored_before_the_axes_resumes(tmp_path):
 # ------------------------------------------------------------------------------------------
 
 
+@pytest.mark.slow
 def test_controller_campaign_runs_resumes_and_records_each_controller(tmp_path):
     """pd and a wbc arm with an option on synthetic standing plans: one plan per planner, the
     rows name the arm and store the controller's settings; wbc rows carry its metrics, pd rows

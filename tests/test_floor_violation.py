@@ -14,6 +14,7 @@ from robust_centroidal.sim.synthetic import standing_plan
 pytestmark = pytest.mark.integration
 
 
+@pytest.mark.slow
 def test_a_wbc_trial_reports_its_commands_against_the_floor_and_pd_reports_none():
     """Standing on a 0.4 floor with a plan of mu 0.5, pushed (seed 0, 17 N): the QP keeps its
     commands in the plan's pyramid, some of them outside the floor's; the rate recomputed face

@@ -4,7 +4,7 @@ import pytest
 from robust_centroidal.robot.model import load_robot
 
 
-@pytest.mark.parametrize("name", ["anymal", "go1", "a1"])
+@pytest.mark.parametrize("name", ["anymal", pytest.param("go1", marks=pytest.mark.slow), "a1"])
 def test_foot_radius_is_the_collision_sphere_bullet_simulates(name):
     """Go1's and A1's foot links have a visual sphere of 1 cm before the collision sphere of
     2 cm that PyBullet (and the floor placement) uses."""

@@ -176,6 +176,7 @@ def test_explicit_zero_mu_sigma_is_todays_model_to_the_bit(trot_config, tmp_path
     assert float(base.stochastic["mu_sigma"]) == 0.0
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("gait", ["trot", "bound"])
 def test_check_of_a_plan_with_mu_sigma_against_the_sampled_floor(gait):
     """Acceptance: a plan with mu_sigma > 0 keeps its worst per-foot rate <= risk against the

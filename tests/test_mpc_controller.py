@@ -33,13 +33,9 @@ def robot():
 
 
 @pytest.fixture(scope="module")
-def trot():
+def trot(nominal_wb_trot):
     """The nominal whole-body 1.65 s trot of the paper."""
-    from robust_centroidal.pipeline import plan_motion
-
-    outcome = plan_motion(load_config("solo12_trot"), "nominal", whole_body=True)
-    assert outcome.converged
-    return outcome.plan
+    return nominal_wb_trot
 
 
 @pytest.fixture(scope="module")
@@ -94,6 +90,7 @@ def test_mpc_is_a_controller_with_validated_options():
         assert "\n" not in str(info.value)
 
 
+@pytest.mark.slow
 def test_the_wbc_demands_the_latest_solutions_policy_at_the_measured_state(robot, short_trot):
     """At a solve step and between solves, the wbc's force demand is the MPC solution's
     ``v + K (x_hat - s(t))`` at the measured state, on the plan's stance feet."""
@@ -117,6 +114,7 @@ def test_the_wbc_demands_the_latest_solutions_policy_at_the_measured_state(robot
     assert ctrl.trial_metrics()["mpc"]["solves"] == 2
 
 
+@pytest.mark.slow
 def test_a_failed_solve_is_counted_not_raised(robot, short_trot):
     sc = scenario_for("trot", "flat")
     ctrl = _mpc(sc).setup(FeedbackReference.from_plan(short_trot), robot, sc.sim_dt, 100)
@@ -135,6 +133,7 @@ def test_a_failed_solve_is_counted_not_raised(robot, short_trot):
 # ------------------------------------------------------------------------------------------
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("mode", ["nominal", "stochastic"])
 def test_trial_records_the_solve_statistics(short_trot, mode):
     sc = scenario_for("trot", "flat").with_(push_sigma=0.0)
@@ -154,6 +153,7 @@ def test_trial_records_the_solve_statistics(short_trot, mode):
     assert 0.0 <= res.metrics["demand_violation_rate"] <= 1.0
 
 
+@pytest.mark.slow
 def test_same_seed_same_trial(short_trot):
     """Nothing but the recorded solve wall times depends on the machine (time stops while the
     MPC solves): two runs of a pushed debris trial agree bitwise."""
@@ -172,6 +172,7 @@ def test_same_seed_same_trial(short_trot):
         assert np.array_equal(a.series[key], b.series[key]), key
 
 
+@pytest.mark.slow
 def test_nominal_mpc_tracks_the_planned_com_about_as_well_as_wbc(short_trot):
     """No push, flat ground: the re-planned trajectory stays on the offline plan."""
     sc = scenario_for("trot", "flat").with_(push_sigma=0.0)
@@ -182,6 +183,7 @@ def test_nominal_mpc_tracks_the_planned_com_about_as_well_as_wbc(short_trot):
     assert _com_rms(mpc) < 1.5 * _com_rms(wbc)
 
 
+@pytest.mark.slow
 def test_a_push_that_fells_pd_is_survived_by_mpc(trot):
     sc = scenario_for("trot", "flat")
     pd = run_trial(trot, sc, seed=PD_FALL_SEED)
@@ -194,6 +196,7 @@ def test_a_push_that_fells_pd_is_survived_by_mpc(trot):
         assert stats["solves"] == math.ceil(1650 / 20) and stats["errors"] == 0, mode
 
 
+@pytest.mark.slow
 def test_simulate_cli_runs_the_mpc_and_writes_its_statistics(short_trot, tmp_path, capsys):
     import json
 
@@ -221,6 +224,7 @@ def test_simulate_cli_runs_the_mpc_and_writes_its_statistics(short_trot, tmp_pat
         assert not out.exists()
 
 
+@pytest.mark.slow
 def test_adapted_footholds_reach_the_swing_targets(robot, short_trot):
     """With ``footholds: adapt`` the wbc's swing feet aim at the MPC's moved touch-downs: the
     shift it gets is the solution's contact positions minus the plan's, the capture-point

@@ -6,30 +6,18 @@ import numpy as np
 import pytest
 
 from robust_centroidal.centroidal.problem import Trajectory, build_ocp, simple_guess
-from robust_centroidal.cli import main
 from robust_centroidal.config.planner import config_from_dict, load_config
 from robust_centroidal.errors import ConfigError
 from robust_centroidal.pipeline import plan_motion
 
 
 @pytest.fixture(scope="module")
-def trot_wb(tmp_path_factory):
-    path = tmp_path_factory.mktemp("wb") / "wb.npz"
-    rc = main(
-        [
-            "plan",
-            "--config",
-            "solo12_trot",
-            "--mode",
-            "stochastic",
-            "--whole-body",
-            "--out",
-            str(path),
-        ]
-    )
-    return rc, path
+def trot_wb(wb_plan_file):
+    """(exit code, file) of ``plan --config solo12_trot --mode stochastic --whole-body``."""
+    return wb_plan_file
 
 
+@pytest.mark.slow
 def test_whole_body_plan_file(trot_wb, solo12):
     rc, path = trot_wb
     assert rc == 0
@@ -48,6 +36,7 @@ def test_whole_body_plan_file(trot_wb, solo12):
     assert wb["consensus"]["com_rms"] <= 5e-3  # CoM consensus between whole body and SCP
 
 
+@pytest.mark.slow
 def test_momentum_of_q_v_matches_plan(trot_wb, solo12):
     """Centroidal momentum recomputed with Pinocchio's centroidal map from q, v."""
     import pinocchio as pin
@@ -75,6 +64,7 @@ def test_momentum_of_q_v_matches_plan(trot_wb, solo12):
     assert np.linalg.norm(rms[6:]) <= 1e-2
 
 
+@pytest.mark.slow
 def test_feet_of_whole_body_motion(trot_wb, solo12):
     """Swing feet clear the ground; stance feet stay on their contact points."""
     import pinocchio as pin
@@ -100,6 +90,7 @@ def test_feet_of_whole_body_motion(trot_wb, solo12):
     assert min(swing_apex) >= 0.05  # half the 0.1 m step height
 
 
+@pytest.mark.slow
 def test_warm_start_improves_starting_defect(solo12):
     from robust_centroidal.wholebody import solve_warm_start
 
@@ -112,6 +103,7 @@ def test_warm_start_improves_starting_defect(solo12):
     assert np.abs(ocp.defects(guess)).max() < np.abs(ocp.defects(simple)).max()
 
 
+@pytest.mark.slow
 def test_scp_reference_option():
     """With the gait's reference the SCP is decoupled from the DDP motion (and says so)."""
     config = config_from_dict(
@@ -136,12 +128,14 @@ def test_wholebody_section_validation():
         config_from_dict({"wholebody": {"weight": {}}})
 
 
-def test_bound_whole_body_converges():
-    outcome = plan_motion(load_config("solo12_bound"), "stochastic", whole_body=True)
+@pytest.mark.slow
+def test_bound_whole_body_converges(whole_body):
+    outcome = whole_body("solo12_bound", "stochastic")
     assert outcome.converged
     assert outcome.plan.meta["wholebody"]["tracking"]["status"] == "converged"
 
 
+@pytest.mark.slow
 def test_simulated_trot_completes_without_push(trot_wb):
     """The whole-body trot tracked in PyBullet (no push) walks its distance without falling."""
     from robust_centroidal.plan.file_format import load_plan
@@ -156,8 +150,9 @@ def test_simulated_trot_completes_without_push(trot_wb):
     assert result.metrics["slippage"] < 0.05
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("mode", ["nominal", "stochastic"])
-def test_bound_whole_body_follows_the_scp(mode, solo12):
+def test_bound_whole_body_follows_the_scp(mode, solo12, whole_body):
     """The bound's tracking solve reproduces the SCP: the CoM recomputed with Pinocchio from the
     returned q is within 5 mm RMS of the SCP's CoM, and the whole-body contact forces are inside
     the plan's friction pyramids (5c-5d) to 1e-3 N."""
@@ -165,7 +160,7 @@ def test_bound_whole_body_follows_the_scp(mode, solo12):
 
     from robust_centroidal.centroidal.problem import friction_rows
 
-    out = plan_motion(load_config("solo12_bound"), mode=mode, whole_body=True)
+    out = whole_body("solo12_bound", mode)
     track = out.stages["tracking"]
     assert out.scp.converged and track.converged
     data = solo12.model.createData()

@@ -68,6 +68,7 @@ def _task_maker(tmp_path: Path):
     return task
 
 
+@pytest.mark.slow
 def test_lost_batches_are_rerun_once_and_twice_dead_batches_are_errors(tmp_path):
     task = _task_maker(tmp_path)
     pool = LocalExecutor(2, batch=dying_batch)
@@ -108,6 +109,7 @@ def _kill_one_worker_once_rows_exist(db: Path, killed: list[int], timeout_s: flo
         time.sleep(0.05)
 
 
+@pytest.mark.slow
 def test_campaign_survives_a_killed_worker(tmp_path, capsys):
     """The command line run of a campaign whose pool worker gets SIGKILL: exit 0, every trial
     stored, the restart reported."""
@@ -129,6 +131,7 @@ def test_campaign_survives_a_killed_worker(tmp_path, capsys):
     assert_complete(db, spec)
 
 
+@pytest.mark.slow
 def test_a_task_submitted_to_a_broken_pool_runs_on_its_replacement(tmp_path):
     """A worker dies before the runner collects: submitting the next task restarts the pool
     instead of raising BrokenProcessPool, and both tasks give outcomes (the lost one re-run)."""

@@ -10,7 +10,7 @@ import sqlite3
 import numpy as np
 import pytest
 
-from helpers import query
+from helpers import query, short_planners
 from robust_centroidal.campaign import CampaignStore, run_campaign
 from robust_centroidal.campaign.store import TrialRow
 from robust_centroidal.cli import main
@@ -23,13 +23,16 @@ from robust_centroidal.report import (
     report_content,
 )
 
+#: The small real campaign: the whole-body pipeline's plans of the 0.55 s trot (as in
+#: test_report_html.py), pushed early, so that its trials are a third of the paper's 1.65 s.
 SPEC = {
     "name": "report_test",
     "gaits": ["solo12_trot"],
-    "planners": ["nominal", "stochastic"],
+    "planners": short_planners(),
     "scenarios": ["flat", "debris"],
     "trials": 4,
     "seed": 11,
+    "simulation": {"push_start_min": 0.05, "push_duration": 0.1, "push_sigma": 8.0},
 }
 
 
@@ -43,6 +46,7 @@ def report(tmp_path_factory):
     return db, out, index
 
 
+@pytest.mark.slow
 def test_report_files(report):
     _, out, index = report
     assert index.is_file()
@@ -66,6 +70,7 @@ def _sign_flip_p(d):
     return np.mean(np.abs((flips * d).mean(axis=1)) >= abs(d.mean()) * (1 - 1e-12))
 
 
+@pytest.mark.slow
 def test_table_equals_independent_recomputation(report):
     db, out, _ = report
     rows = query(
@@ -386,6 +391,7 @@ CREATE TABLE trials (
 """
 
 
+@pytest.mark.slow
 def test_report_cli_and_missing_db(report, tmp_path, capsys):
     db, _, _ = report
     assert main(["report", str(db), "--out", str(tmp_path / "r")]) == 0
@@ -394,6 +400,7 @@ def test_report_cli_and_missing_db(report, tmp_path, capsys):
     assert "none.sqlite does not exist" in capsys.readouterr().err
 
 
+@pytest.mark.slow
 def test_damaged_trial_or_plan_file_is_one_line_error(report, tmp_path, capsys):
     import shutil
 

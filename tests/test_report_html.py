@@ -34,7 +34,6 @@ from robust_centroidal.report import (
 )
 from robust_centroidal.report.html import inline_svg
 from robust_centroidal.report.markdown import fmt
-from test_viewer_browser import browser  # noqa: F401 (the browser fixture)
 
 SPEC = {
     "name": "html_test",
@@ -131,6 +130,7 @@ def markdown_rows(text: str, header_start: str) -> list[list[str]]:
     return rows
 
 
+@pytest.mark.slow
 def test_summary_and_arm_tables_equal_the_markdown_and_the_content(study, tmp_path):
     db, out, index = study
     page = parse(index.read_text())
@@ -163,6 +163,7 @@ def test_summary_and_arm_tables_equal_the_markdown_and_the_content(study, tmp_pa
             assert float(text.split()[0]) == pytest.approx(row.means[metric], rel=5e-3, abs=5e-5)
 
 
+@pytest.mark.slow
 def test_outcomes_of_every_arm_are_counted_from_the_database(study):
     db, _, index = study
     counts = query(
@@ -179,6 +180,7 @@ def test_outcomes_of_every_arm_are_counted_from_the_database(study):
     assert got == expected and len(got) == 4
 
 
+@pytest.mark.slow
 def test_every_figure_is_inlined_as_svg_and_its_files_stay_beside(study, tmp_path):
     db, out, index = study
     text = index.read_text()
@@ -213,6 +215,7 @@ def test_inline_svg_prefixes_ids_and_references():
     assert 'id="m1"' not in out and "url(#p2)" not in out
 
 
+@pytest.mark.slow
 def test_nothing_comes_from_the_network(study):
     _, _, index = study
     text = index.read_text()
@@ -235,6 +238,7 @@ def test_nothing_comes_from_the_network(study):
     assert "@import" not in text and not re.search(r"url\((?![\"']?(#|data:))", text)
 
 
+@pytest.mark.slow
 def test_the_viewer_shows_the_median_pair_of_the_first_cell(study):
     db, _, index = study
     rows = query(
@@ -274,6 +278,7 @@ def test_the_viewer_shows_the_median_pair_of_the_first_cell(study):
     assert other.cell == ("solo12_trot", "flat") and other.trial == 0
 
 
+@pytest.mark.slow
 def test_report_cli_formats_viewer_options_and_errors(study, tmp_path, capsys):
     db, _, _ = study
     out = tmp_path / "both"
@@ -338,9 +343,10 @@ def test_text_is_escaped(tmp_path):
     assert "No trial pair of the two arms has both trial files" in text  # no trial files here
 
 
+@pytest.mark.slow
 @pytest.mark.browser
 @pytest.mark.integration
-def test_report_page_in_chromium(browser, tmp_path):  # noqa: F811
+def test_report_page_in_chromium(browser, tmp_path):
     """The README screenshot: a real (planned) trot study, loaded offline from file://."""
     from io import BytesIO
 
@@ -409,6 +415,7 @@ def test_report_page_in_chromium(browser, tmp_path):  # noqa: F811
         context.close()
 
 
+@pytest.mark.slow
 def test_figures_read_only_the_series_they_draw(study):
     """read_npz(keys=...) returns those arrays (as a full read does) and skips missing keys."""
     from robust_centroidal.file_checks import read_npz

@@ -2,9 +2,12 @@
 
 import sqlite3
 
+import pytest
+
 from robust_centroidal.cli import main
 
 
+@pytest.mark.slow
 def test_reproduce_is_resumable(tmp_path, capsys):
     out = tmp_path / "study"
     assert main(["reproduce", "--out", str(out), "--trials", "1", "--no-progress"]) == 0

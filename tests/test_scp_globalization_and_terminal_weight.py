@@ -105,7 +105,7 @@ def _a1_behind_warm_start(n_steps: int, **uncertainty):
 
 
 @pytest.mark.integration
-@pytest.mark.parametrize("n_steps", [1, 2, 4])
+@pytest.mark.parametrize("n_steps", [1, pytest.param(2, marks=pytest.mark.slow), 4])
 def test_a1_trot_behind_the_whole_body_warm_start_converges_to_the_lifted_kkt_point(n_steps):
     """The A1 trot behind its whole-body warm start (4 cycles: as shipped): the first exact
     steps are full steps that the merit rejects for their second-order dynamics defect (penalty
@@ -217,6 +217,7 @@ def test_the_shipped_solo12_pace_plans_stochastic(tmp_path):
     assert np.all(g + plan.stochastic["friction_backoffs"][k, i] <= 1e-6)
 
 
+@pytest.mark.slow
 def test_adjoint_and_lifted_agree_on_the_shipped_pace():
     """Two cycles of the shipped pace (stationary terminal weight): the adjoint form and the
     lifted reference reach the same KKT point (cost, forces, states, strongly active rows).

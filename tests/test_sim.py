@@ -223,6 +223,7 @@ def trot_plan(tmp_path_factory):
     return load_plan(path, whole_body=True)
 
 
+@pytest.mark.slow
 @pytest.mark.integration
 def test_trot_without_push_on_high_friction_hardly_slips(trot_plan):
     """The foot frames of a trot travel ~0.1 m in contact by rolling; the material slip is small."""

@@ -295,14 +295,14 @@ def _strongly_active(result, layout_rows, rel=1e-3):
     "name, n_steps, uncertainty",
     [
         ("solo12_trot", 4, {}),
-        ("solo12_bound", 2, {}),
+        pytest.param("solo12_bound", 2, {}, marks=pytest.mark.slow),
         # the stage terminal weight here; the shipped (stationary) pace: test_solver_followups
-        ("solo12_pace", 2, {"lqr_terminal": "stage"}),
+        pytest.param("solo12_pace", 2, {"lqr_terminal": "stage"}, marks=pytest.mark.slow),
         # the floor's friction uncertainty: back-offs that depend on the forces directly
         ("solo12_trot", 4, {"mu_sigma": 0.05}),
-        ("solo12_bound", 2, {"mu_sigma": 0.05}),
+        pytest.param("solo12_bound", 2, {"mu_sigma": 0.05}, marks=pytest.mark.slow),
         # the optimized risk allocation: the designated faces' back-offs (12b')
-        ("solo12_bound", 2, {"risk_allocation": "optimized"}),
+        pytest.param("solo12_bound", 2, {"risk_allocation": "optimized"}, marks=pytest.mark.slow),
     ],
 )
 def test_adjoint_and_lifted_exact_gradients_reach_the_same_kkt_point(name, n_steps, uncertainty):

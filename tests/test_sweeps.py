@@ -256,8 +256,15 @@ def test_grid_product_zip_groups_and_gait_restriction():
 # ------------------------------------------------------------------------------------------
 
 
+#: Knots of the sweep's synthetic standing plans (0.2 s): the sweep's bookkeeping (plans,
+#: cells, seeds, resumption, sensitivity rows) does not depend on the trial length, and a
+#: trial costs its PyBullet set-up and 200 control steps instead of 550.
+SWEEP_KNOTS = 20
+
+
 class CountingPlanner:
-    """The synthetic planner, recording (mode, step length, friction risk) of every call."""
+    """The synthetic planner (``SWEEP_KNOTS`` knots), recording (mode, step length, friction
+    risk) of every call."""
 
     __qualname__ = "CountingPlanner"
 
@@ -270,7 +277,7 @@ class CountingPlanner:
 
         risk = UncertaintyParams.from_dict(config.uncertainty).friction_risk
         self.calls.append((mode, config.gait.step_length, risk))
-        return synthetic_planner(config, mode)
+        return synthetic_planner(config, mode, n_intervals=SWEEP_KNOTS)
 
 
 class Interrupt(Exception):
@@ -314,6 +321,7 @@ def _meta(db, row):
         return json.loads(str(data["meta"]))
 
 
+@pytest.mark.slow
 def test_sweep_plans_once_per_distinct_planner_config(swept):
     """7 configs: nominal at step 0.12 (every point of group 0: friction_risk is not the nominal
     planner's), 0.05 and 0.1; stochastic at friction_risk 0.05 and 0.1 (step 0.12) and at
@@ -335,6 +343,7 @@ def test_sweep_plans_once_per_distinct_planner_config(swept):
     assert len(hashes) == 7
 
 
+@pytest.mark.slow
 def test_sweep_resumes_to_every_cell_once(swept):
     from robust_centroidal.campaign import load_campaign_spec
 
@@ -354,6 +363,7 @@ def test_sweep_resumes_to_every_cell_once(swept):
     assert len(set(paths)) == total and all((swept["db"].parent / p).is_file() for p in paths)
 
 
+@pytest.mark.slow
 def test_sweep_common_random_numbers_across_arms_and_points(swept):
     """Trial i meets the same push start, the same unit push direction and the same debris in
     every cell; the force is the point's push_sigma times the same normal draws."""
@@ -390,6 +400,7 @@ def json_point(key):
     return point_values(key)
 
 
+@pytest.mark.slow
 def test_sweep_status_lists_every_point(swept):
     from robust_centroidal.campaign import campaign_status, format_status
 
@@ -409,6 +420,7 @@ def test_sweep_status_lists_every_point(swept):
     assert "gait.step_length=0.05" in table
 
 
+@pytest.mark.slow
 def test_sensitivity_rows_are_the_comparison_rows_of_each_point(swept, tmp_path):
     """Every sensitivity number is the paired comparison of that cell at that point, computed
     here from the rows; falls are counted from the rows; the files carry them."""
@@ -561,6 +573,7 @@ def test_set_on_simulate(tmp_path, capsys):
     assert not bad.exists()
 
 
+@pytest.mark.slow
 def test_set_on_campaign(tmp_path, capsys):
     """--set edits the spec before it is validated and stored (and before any work)."""
     import yaml

@@ -40,14 +40,12 @@ def _visual_meshes(page: str) -> list[str]:
 
 
 def _n_visuals(name: str) -> int:
-    """Number of visual geometries of a robot's URDF (Pinocchio's own reader)."""
-    import pinocchio as pin
+    """Number of ``<visual>`` elements of a robot's URDF (read with ElementTree, independently
+    of the viewer and of Pinocchio's geometry reader)."""
+    import xml.etree.ElementTree as ET
 
-    robot = load_robot(name)
-    urdf = Path(robot.urdf_path).resolve()
-    dirs = [str(p) for p in urdf.parents]  # package://example-robot-data/... for some robots
-    geom = pin.buildGeomFromUrdf(robot.model, str(urdf), pin.GeometryType.VISUAL, package_dirs=dirs)
-    return len(geom.geometryObjects)
+    urdf = Path(load_robot(name).urdf_path).resolve()
+    return len(ET.parse(urdf).getroot().findall("link/visual"))
 
 
 @pytest.fixture(scope="module")

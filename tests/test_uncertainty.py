@@ -269,7 +269,9 @@ def test_propagation_matches_monte_carlo_on_a_random_linear_system() -> None:
     _assert_matches_samples(Sigma, Shat, 20_000, n_sigma=5.5)
 
 
-@pytest.mark.parametrize(("gait", "n_knots"), [("stand", 60), ("trot", None)])
+@pytest.mark.parametrize(
+    ("gait", "n_knots"), [("stand", 60), pytest.param("trot", None, marks=pytest.mark.slow)]
+)
 def test_propagation_matches_monte_carlo_on_centroidal_jacobians(gait: str, n_knots) -> None:
     case = make_case(gait, seed=5, n_knots=n_knots)
     rng = np.random.default_rng(6)
@@ -332,6 +334,7 @@ def test_covariance_jvp_against_central_differences(seed: int) -> None:
     assert np.all(jvp[0] == 0.0)
 
 
+@pytest.mark.slow
 def test_covariance_jvp_against_jax() -> None:
     """An independent JAX implementation (Jacobians by jacfwd of the Euler step, jax.jvp)."""
     jax = pytest.importorskip("jax")

@@ -124,6 +124,7 @@ def test_configs_and_wholebody_settings_load_without_crocoddyl():
     assert "crocoddyl" not in modules and "pybullet" not in modules
 
 
+@pytest.mark.slow
 def test_no_library_module_imports_jax():
     """jax is a development dependency (one test compares with it), not a runtime one."""
     modules = _imported_modules(

@@ -182,6 +182,7 @@ def test_scene_options_are_validated():
 # --- plan scenes ------------------------------------------------------------------------------
 
 
+@pytest.mark.slow
 def test_plan_scene_counts_per_frame(wb_plan, plan_scene):
     N = wb_plan.n_knots
     assert plan_scene.n_frames == N + 1
@@ -201,6 +202,7 @@ def test_plan_scene_counts_per_frame(wb_plan, plan_scene):
     assert plan_scene.count("com", N) == 1
 
 
+@pytest.mark.slow
 def test_plan_scene_arrows_are_the_scaled_plan_forces(wb_plan, plan_scene):
     scale = plan_scene.info["force_scale"]
     for i, foot in enumerate(wb_plan.feet):
@@ -209,6 +211,7 @@ def test_plan_scene_arrows_are_the_scaled_plan_forces(wb_plan, plan_scene):
         np.testing.assert_allclose(arrow.origin[:-1], wb_plan.contact_positions[:, i])
 
 
+@pytest.mark.slow
 def test_backoff_pyramids_hold_the_planned_forces(wb_plan, plan_scene):
     """Each knot's backed-off pyramid is the plan's tightened friction set (12b)."""
     scale, height = plan_scene.info["force_scale"], plan_scene.info["pyramid_height"]
@@ -234,6 +237,7 @@ def test_backoff_pyramids_hold_the_planned_forces(wb_plan, plan_scene):
         assert f[2] <= height
 
 
+@pytest.mark.slow
 def test_friction_pyramid_contains_the_forces_and_backoff(wb_plan, plan_scene):
     scale = plan_scene.info["force_scale"]
     G = friction_faces(wb_plan.mu)
@@ -244,6 +248,7 @@ def test_friction_pyramid_contains_the_forces_and_backoff(wb_plan, plan_scene):
     assert plan_scene.info["mu"] == wb_plan.mu
 
 
+@pytest.mark.slow
 def test_plan_scene_ellipsoids_are_two_sigma_of_the_com_covariance(wb_plan, plan_scene):
     sigma = wb_plan.stochastic["state_covariance"]
     ellipsoids = plan_scene.ellipsoids
@@ -268,6 +273,7 @@ def test_nominal_plan_has_no_stochastic_objects(trot_config):
 # --- trial scenes -----------------------------------------------------------------------------
 
 
+@pytest.mark.slow
 def test_trial_scene_frames_summarize_the_1khz_series(trial, trial_result):
     scene = build_trial_scene(trial)
     s = trial_result.series
@@ -412,6 +418,7 @@ def test_trial_file_lacking_series_is_named(solo12):
         trial_from_mapping(series, trial.meta)
 
 
+@pytest.mark.slow
 def test_trial_debris_boxes_match_pybullet_poses(trial, trial_result):
     import pybullet
 
@@ -426,6 +433,7 @@ def test_trial_debris_boxes_match_pybullet_poses(trial, trial_result):
         assert box.center[2] - 0.5 * box.size[2] == pytest.approx(trial_result.ground_height)
 
 
+@pytest.mark.slow
 def test_trial_overlaid_on_its_plan(trial, wb_plan):
     scene = build_trial_scene(trial, plan=wb_plan)
     kinds = sorted(r.kind for r in scene.robots)
@@ -442,6 +450,7 @@ def test_trial_overlaid_on_its_plan(trial, wb_plan):
         assert lean.count("planned_force", k) == scene.count("planned_force", k)
 
 
+@pytest.mark.slow
 def test_trial_file_round_trip(tmp_path, trial_result, wb_plan):
     path = save_trial(trial_result, tmp_path / "t.npz")
     loaded = load_viewable(path)
@@ -455,6 +464,7 @@ def test_trial_file_round_trip(tmp_path, trial_result, wb_plan):
     assert load_trial(path).seed == 3
 
 
+@pytest.mark.slow
 def test_combined_scenes_sit_side_by_side(trial, wb_plan):
     one = build_trial_scene(trial)
     both = combine_scenes({"nominal": one, "stochastic": one}, spacing=0.8)
@@ -476,6 +486,7 @@ def test_combined_scenes_sit_side_by_side(trial, wb_plan):
 # --- rendering --------------------------------------------------------------------------------
 
 
+@pytest.mark.slow
 def test_html_page_is_self_contained_and_reuses_meshes(plan_scene):
     page = scene_html(plan_scene)
     assert len(page.encode()) <= 15e6
@@ -498,6 +509,7 @@ def test_html_page_is_self_contained_and_reuses_meshes(plan_scene):
     assert len([p for p in clips if "/plan/backoff/" in p]) == n_backoff
 
 
+@pytest.mark.slow
 def test_scene_commands_draw_every_object_once(trial, wb_plan):
     scene = build_trial_scene(trial, plan=wb_plan)
     commands = [c.lower() for c in scene_commands(scene)]
@@ -510,6 +522,7 @@ def test_scene_commands_draw_every_object_once(trial, wb_plan):
     assert sum("/visuals/" in p for p in paths) == 2 * 17  # measured robot and its plan
 
 
+@pytest.mark.slow
 def test_cli_view_writes_pages(tmp_path, wb_plan, trial_result, capsys):
     plan_path = save_plan(wb_plan, tmp_path / "wb.npz")
     trial_path = save_trial(trial_result, tmp_path / "t.npz")
@@ -527,6 +540,7 @@ def test_cli_view_writes_pages(tmp_path, wb_plan, trial_result, capsys):
     assert main(["view", str(tmp_path / "other.npz")]) == 2
 
 
+@pytest.mark.slow
 def test_serve_sends_the_scene_to_a_live_meshcat_server(trial):
     """--open's path: a real meshcat server gets the scene (its own static page shows it)."""
     from robust_centroidal.viewer import serve

@@ -4,14 +4,14 @@ Checks that a page renders (no JavaScript error, a canvas that is not blank, eac
 scene visibly drawn), that its animation shows the scene's objects frame by frame, and saves
 the README screenshots. Needs Debian's ``chromium`` (``apt-get update && apt-get install -y
 chromium``; ``.ci/run`` installs it): without it these tests are skipped, except in CI
-(``CI=true``) where they fail. Set ``ROBUST_CENTROIDAL_FIGURES=docs/figures`` to write the
-screenshots there (default: a temporary folder).
+(``CI=true``) where they fail (the session's ``browser`` fixture, ``conftest.py``). Set
+``ROBUST_CENTROIDAL_FIGURES=docs/figures`` to write the screenshots there (default: a temporary
+folder).
 """
 
 from __future__ import annotations
 
 import os
-import shutil
 from pathlib import Path
 
 import numpy as np
@@ -26,39 +26,9 @@ from robust_centroidal.viewer import (
 
 pytestmark = [pytest.mark.browser, pytest.mark.integration]
 
-#: Flags for Chromium in a container without GPU or display (software WebGL).
-CHROMIUM_FLAGS = [
-    "--no-sandbox",
-    "--use-gl=swiftshader",
-    "--enable-unsafe-swiftshader",
-    "--disable-gpu",
-    "--disable-background-networking",
-    "--disable-component-update",
-    "--disable-sync",
-    "--no-first-run",
-]
 VIEWPORT = {"width": 1280, "height": 800}
 #: Pixels that must change when one layer of the scene is hidden (the layer is drawn).
 MIN_LAYER_PIXELS = 300
-
-
-def _chromium() -> str | None:
-    return shutil.which("chromium") or shutil.which("chromium-browser")
-
-
-@pytest.fixture(scope="module")
-def browser():
-    executable = _chromium()
-    if executable is None:
-        if os.environ.get("CI") == "true":
-            pytest.fail("chromium is missing in CI (.ci/run installs it: apt-get install chromium)")
-        pytest.skip("chromium not found; install it: apt-get update && apt-get install -y chromium")
-    from playwright.sync_api import sync_playwright
-
-    with sync_playwright() as p:
-        b = p.chromium.launch(executable_path=executable, headless=True, args=CHROMIUM_FLAGS)
-        yield b
-        b.close()
 
 
 @pytest.fixture(scope="module")
@@ -163,6 +133,7 @@ def _frame_time(scene, k: int) -> float:
     return (k + 0.5) * scene.frame_dt
 
 
+@pytest.mark.slow
 def test_plan_page_renders_offline_and_animates(browser, tmp_path, figures, wb_plan):
     import pinocchio as pin
 
@@ -215,6 +186,7 @@ def test_plan_page_renders_offline_and_animates(browser, tmp_path, figures, wb_p
         page.close()
 
 
+@pytest.mark.slow
 def test_trial_page_renders_offline_and_animates(browser, tmp_path, figures, wb_plan, trial_result):
     scene = build_trial_scene(trial_from_result(trial_result), plan=wb_plan)
     path = export_html(scene, tmp_path / "trial.html")

@@ -19,7 +19,7 @@ from robust_centroidal.viewer.meshes import DEFAULT_MAX_FACES, check_max_faces, 
 from robust_centroidal.viewer.render import _visual_model
 from robust_centroidal.viewer.scene import RobotTrack
 from test_viewer import _unpack_page
-from test_viewer_browser import Page, _check_rendered, browser  # noqa: F401  (fixture)
+from test_viewer_browser import Page, _check_rendered
 
 #: Largest move of a face of the bounding box by decimation, in mesh diagonals.
 BBOX_TOLERANCE = 0.02
@@ -48,7 +48,11 @@ def _coal_vertices(obj) -> np.ndarray:
 
 @pytest.mark.parametrize(
     ("robot", "name", "max_faces"),
-    [("go1", "trunk_0", DEFAULT_MAX_FACES), ("go1", "FL_calf_0", 2000), ("a1", "trunk_0", 500)],
+    [
+        pytest.param("go1", "trunk_0", DEFAULT_MAX_FACES, marks=pytest.mark.slow),
+        ("go1", "FL_calf_0", 2000),
+        pytest.param("a1", "trunk_0", 500, marks=pytest.mark.slow),
+    ],
 )
 def test_decimated_mesh_keeps_bounding_box_within_budget(robot, name, max_faces):
     obj = _geometry(robot, name)
@@ -65,9 +69,12 @@ def test_decimated_mesh_keeps_bounding_box_within_budget(robot, name, max_faces)
 
 
 def test_disk_cache_gives_the_decimated_mesh_again(tmp_path, monkeypatch):
-    """A second process (memory cache cleared) reads the disk cache: the same arrays."""
+    """A second process (memory cache cleared) reads the disk cache: the same arrays (A1's hip,
+    9014 faces decimated to 500: a cheap decimation)."""
     monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path))
-    path = _geometry("a1", "trunk_0").meshPath
+    obj = _geometry("a1", "FR_hip_0")
+    assert obj.geometry.num_tris > 500
+    path = obj.meshPath
     meshes._load.cache_clear()
     first = load_visual_mesh(path, 500)
     (cached,) = (tmp_path / "robust_centroidal" / "meshes").glob("*.npz")
@@ -149,6 +156,7 @@ def go1_page() -> str:
     return scene_html(_go1_scene())
 
 
+@pytest.mark.slow
 def test_go1_page_is_small_and_has_every_visual(go1_page):
     assert len(go1_page.encode()) < PAGE_BUDGET
     _, visual = _visual_model("go1")
@@ -166,6 +174,7 @@ def test_go1_page_is_small_and_has_every_visual(go1_page):
         scene_html(_go1_scene(), max_faces=10)
 
 
+@pytest.mark.slow
 def test_go1_ghost_takes_its_colour(go1_page):
     commands = _unpack_page(go1_page)
     trunk = next(c for c in commands if c["path"] == "/meshcat/trial/planned_robot/visuals/trunk_0")
@@ -175,9 +184,10 @@ def test_go1_ghost_takes_its_colour(go1_page):
     assert not material.get("vertexColors")
 
 
+@pytest.mark.slow
 @pytest.mark.browser
 @pytest.mark.integration
-def test_go1_page_renders(browser, tmp_path):  # noqa: F811
+def test_go1_page_renders(browser, tmp_path):
     path = export_html(_go1_scene(), tmp_path / "go1.html")
     page = Page(browser, path)
     try:

@@ -27,14 +27,9 @@ def robot():
 
 
 @pytest.fixture(scope="module")
-def trot_plan():
+def trot_plan(nominal_wb_trot):
     """The nominal whole-body trot (no feedback gains: the controller designs TV-LQR ones)."""
-    from robust_centroidal.config.planner import load_config
-    from robust_centroidal.pipeline import plan_motion
-
-    outcome = plan_motion(load_config("solo12_trot"), "nominal", whole_body=True)
-    assert outcome.converged
-    return outcome.plan
+    return nominal_wb_trot
 
 
 def _independent_terms(robot, q, v, feet):
@@ -88,6 +83,7 @@ def _assert_kkt(qp) -> None:
     assert np.abs(lower[finite] * (cx - qp.l)[finite]).max(initial=0.0) < 1e-6
 
 
+@pytest.mark.slow
 def test_qp_solution_is_a_certified_optimum(robot, trot_plan):
     """At perturbed states of all contact patterns: the unactuated rows of the dynamics and the
     stance-foot accelerations hold to 1e-8 (model terms recomputed independently), the forces lie
@@ -121,6 +117,7 @@ def test_qp_solution_is_a_certified_optimum(robot, trot_plan):
     assert len(patterns) >= 3  # four feet and both diagonals
 
 
+@pytest.mark.slow
 def test_torque_limits_hold_in_the_qp(robot, trot_plan):
     N = trot_plan.n_knots
     ref = FeedbackReference.from_plan(trot_plan)
@@ -138,6 +135,7 @@ def test_torque_limits_hold_in_the_qp(robot, trot_plan):
     assert saturated > 0  # the bound was active somewhere
 
 
+@pytest.mark.slow
 def test_a_failed_step_keeps_the_previous_torques(robot, trot_plan):
     ref = FeedbackReference.from_plan(trot_plan)
     ctrl = Wbc().setup(ref, robot, 1e-3, 20)
@@ -150,6 +148,7 @@ def test_a_failed_step_keeps_the_previous_torques(robot, trot_plan):
     assert ctrl.trial_metrics()["qp_failures"] == 1
 
 
+@pytest.mark.slow
 def test_standing_still_keeps_feet_and_base_within_a_millimetre(robot):
     """2 s standing under wbc, no push: base within 1 mm of its start, feet still."""
     plan = standing_plan(robot, n_intervals=200)
@@ -171,6 +170,7 @@ def _com_rms(res) -> float:
     return float(np.sqrt((err**2).sum(axis=1).mean()))
 
 
+@pytest.mark.slow
 def test_trot_tracks_the_planned_com_better_than_pd(trot_plan):
     sc = scenario_for("trot", "flat").with_(push_sigma=0.0)
     pd = run_trial(trot_plan, sc, seed=0)
@@ -186,6 +186,7 @@ def test_trot_tracks_the_planned_com_better_than_pd(trot_plan):
     assert wbc.metrics["qp_failures"] == 0
 
 
+@pytest.mark.slow
 def test_a_push_that_fells_pd_is_survived_by_wbc(trot_plan):
     sc = scenario_for("trot", "flat")
     pd = run_trial(trot_plan, sc, seed=PD_FALL_SEED)
@@ -220,14 +221,12 @@ def test_a_sensed_foot_above_its_planned_contact_point_joins_the_stance_set(robo
     assert blind.step_log()["contact"].tolist() == [[False] * 4, [True] * 4]
 
 
-def test_bound_on_debris_without_a_push_needs_the_contact_sensors():
+@pytest.mark.slow
+def test_bound_on_debris_without_a_push_needs_the_contact_sensors(whole_body):
     """The paper's debris field (seed 2), no push: a bound whose feet land early on the boxes
     falls when the stance feet join the QP only at the planned contact height, and completes
     when the contact sensors latch them (the defect behind wbc's debris falls)."""
-    from robust_centroidal.config.planner import load_config
-    from robust_centroidal.pipeline import plan_motion
-
-    outcome = plan_motion(load_config("solo12_bound"), "nominal", whole_body=True)
+    outcome = whole_body("solo12_bound", "nominal")
     assert outcome.converged
     sc = scenario_for("bound", "debris").with_(push_sigma=0.0)
     trials = {
@@ -244,6 +243,7 @@ def test_bound_on_debris_without_a_push_needs_the_contact_sensors():
     assert trials[True].metrics["qp_failures"] == 0
 
 
+@pytest.mark.slow
 def test_same_seed_same_trial(trot_plan):
     sc = scenario_for("trot", "debris")
     spec = make_controller("wbc", kp=sc.kp, kd=sc.kd)
@@ -265,6 +265,7 @@ def solo8_trot_plan():
     return outcome.plan
 
 
+@pytest.mark.slow
 def test_two_joint_legs_four_stance_feet_keep_the_least_squares_contact_rows(solo8_trot_plan):
     """Solo8 with four stance feet: the stacked stance Jacobian [12, 14] is rank-deficient (the
     lateral rows of sagittal legs), so the QP keeps a row basis of it. At perturbed states (whose
@@ -303,6 +304,7 @@ def test_two_joint_legs_four_stance_feet_keep_the_least_squares_contact_rows(sol
         _assert_kkt(qp)
 
 
+@pytest.mark.slow
 def test_solo8_trot_without_push_has_no_qp_failures(solo8_trot_plan):
     """The flat Solo8 trot, no push: every QP is solved and only the feet touch the ground
     (with the full stance rows the four-foot QPs were infeasible: 137 failures, a body touch)."""

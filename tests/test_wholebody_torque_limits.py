@@ -57,6 +57,7 @@ def anymal_outcome():
     return _anymal_bound_one_step()
 
 
+@pytest.mark.slow
 def test_anymal_bound_torques_within_the_urdf_limits(anymal, anymal_outcome) -> None:
     limits = _urdf_limits(anymal)
     assert np.all(limits == 80.0)  # ANYmal's URDF: 80 Nm on every joint

@@ -17,6 +17,7 @@ real time: the clip runs at ``1 / frame_dt`` frames per second.
 from __future__ import annotations
 
 import base64
+import functools
 import html
 import json
 from collections.abc import Iterable
@@ -115,8 +116,10 @@ class _Animation:
         self.track(vis, "visible", "boolean", np.asarray(visible, dtype=bool))
 
 
+@functools.lru_cache(maxsize=8)
 def _visual_model(robot_name: str) -> tuple[Any, Any]:
-    """Pinocchio model and VISUAL geometry model of an example-robot-data robot."""
+    """Pinocchio model and VISUAL geometry model of an example-robot-data robot (read-only:
+    cached, reading the meshes takes seconds)."""
     import pinocchio as pin
 
     from ..robot.model import load_robot
