@@ -76,6 +76,7 @@ nav:
       - studies/calibration.md
       - studies/robots.md
       - studies/performance.md
+      - studies/risk_allocation.md
   - Decisions:
       - decisions/index.md
   - Writing the docs: contributing.md
