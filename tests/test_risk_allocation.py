@@ -233,3 +233,25 @@ def test_shipped_risk_allocation_spec():
         ora, sto = configs["stochastic_ora"].uncertainty, configs["stochastic"].uncertainty
         assert ora.risk_allocation == "optimized" and sto.risk_allocation == "uniform"
         assert {**ora.to_dict(), "risk_allocation": "uniform"} == sto.to_dict()
+
+
+def test_shipped_risk_allocation_loop_spec():
+    """nominal+wbc, stochastic+wbc_robust and stochastic_ora+wbc_robust x trot, bound x flat,
+    debris; both stochastic planners model the floor's friction, the allocation is their only
+    difference."""
+    from robust_centroidal.campaign.spec import load_campaign_spec
+
+    spec = load_campaign_spec("risk_allocation_loop")
+    arms = sorted({(c.planner.name, c.controller.name) for c in spec.cells()})
+    assert arms == [
+        ("nominal", "wbc"),
+        ("stochastic", "wbc_robust"),
+        ("stochastic_ora", "wbc_robust"),
+    ]
+    assert len(spec.cells()) == 2 * 3 * 2 and spec.seed == 5150
+    for gait in spec.gaits:
+        configs = {p.name: spec.planner_config(gait, p) for p in spec.planners}
+        ora, sto = configs["stochastic_ora"].uncertainty, configs["stochastic"].uncertainty
+        assert ora.risk_allocation == "optimized" and sto.risk_allocation == "uniform"
+        assert sto.mu_sigma == 0.05
+        assert {**ora.to_dict(), "risk_allocation": "uniform"} == sto.to_dict()
