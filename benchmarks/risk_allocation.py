@@ -13,9 +13,15 @@ Back-offs, summed over the stance (knot, foot) pairs:
 * ``all faces``: every face's recorded back-off. An optimized allocation takes the risk of the
   faces far from their bound (their back-off then rises up to their margin, at no cost), so this
   sum grows where the budget binds.
+* ``at budget``: the stance pairs whose faces use at least 99 % of the risk (linearized Boole,
+  ``sum_j Phi(-m_j / sigma_j)``), and ``median use``: the median share of its risk a pair uses.
+
+``--plans FILE ...`` prints the same back-off columns for plan files (a campaign's plans)
+instead of planning.
 
     python benchmarks/risk_allocation.py [--gaits trot bound pace] [--samples 4000] [--seed 0]
         [--set uncertainty.mu_sigma=0.05] [--json]
+    python benchmarks/risk_allocation.py --plans ora_plans/*.npz
 
 A gait is a shipped config name (``a1_trot``) or a Solo12 gait (``trot`` = ``solo12_trot``).
 """
@@ -36,10 +42,13 @@ from robust_centroidal.centroidal.problem import friction_rows  # noqa: E402
 from robust_centroidal.config.field_paths import config_with_settings, parse_setting  # noqa: E402
 from robust_centroidal.config.planner import load_config  # noqa: E402
 from robust_centroidal.pipeline import plan_motion  # noqa: E402
+from robust_centroidal.plan.file_format import load_plan  # noqa: E402
 from robust_centroidal.stochastic.allocation import used_risk  # noqa: E402
 from robust_centroidal.stochastic.calibration import calibrate, closed_loop_model  # noqa: E402
 
 ALLOCATIONS = ("uniform", "optimized")
+#: a stance pair is at its budget when its faces use this share of its risk (linearized Boole)
+BUDGET_SHARE = 0.99
 
 
 def _with_allocation(config, allocation: str):
@@ -56,11 +65,15 @@ def backoff_sums(plan) -> dict[str, float]:
     sd = np.where(eta > 0, eta / -_ndtri(risk), 0.0)
     rows = friction_rows(plan.mu, np.broadcast_to(np.eye(3), active.shape + (3, 3)))
     margins = -np.einsum("kijb,kib->kij", rows, plan.forces)
-    most = np.argmax(used_risk(margins, sd), axis=-1)
+    used = used_risk(margins, sd)
+    most = np.argmax(used, axis=-1)
     k, i = np.nonzero(active)
+    share = used.sum(axis=-1)[active] / np.asarray(st["risk_per_foot"])[i]
     return {
         "binding": float(eta[k, i, most[k, i]].sum()),
         "all_faces": float(eta[active].sum()),
+        "pairs_at_budget": int(np.sum(share >= BUDGET_SHARE)),
+        "median_share": float(np.median(share)),
     }
 
 
@@ -97,6 +110,23 @@ def row(gait: str, allocation: str, sets: list[str], samples: int, seed: int) ->
     }
 
 
+def print_plan_files(paths: list[str]) -> None:
+    """The back-off columns of existing plan files (stochastic ones; nominal files skipped)."""
+    print(f"{'plan':<14} {'allocation':<10} {'cost':>14} {'binding':>9} {'all faces':>10} "
+          f"{'at budget':>9} {'median use':>10}  file")  # fmt: skip
+    for path in paths:
+        plan = load_plan(path)
+        if plan.meta.get("mode") != "stochastic":
+            continue
+        unc = (plan.meta.get("config") or {}).get("uncertainty") or {}
+        b = backoff_sums(plan)
+        print(
+            f"{plan.meta['config']['name']:<14} {unc.get('risk_allocation', 'uniform'):<10} "
+            f"{plan.meta['cost']:>14.2f} {b['binding']:>9.1f} {b['all_faces']:>10.1f} "
+            f"{b['pairs_at_budget']:>9d} {b['median_share']:>10.4f}  {path}"
+        )
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--gaits", nargs="+", default=["trot", "bound", "pace"])
@@ -104,7 +134,11 @@ def main() -> None:
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--set", action="append", default=[], metavar="FIELD=VALUE")
     parser.add_argument("--json", action="store_true")
+    parser.add_argument("--plans", nargs="+", metavar="FILE", help="plan files instead")
     args = parser.parse_args()
+    if args.plans:
+        print_plan_files(args.plans)
+        return
     rows = [row(g, a, args.set, args.samples, args.seed) for g in args.gaits for a in ALLOCATIONS]
     if args.json:
         print(json.dumps(rows))
@@ -112,7 +146,7 @@ def main() -> None:
     head = (
         f"{'gait':<6} {'allocation':<10} {'status':<10} {'it':>3} {'cost':>14} "
         f"{'binding':>9} {'all faces':>10} {'worst':>7} {'[lower,':>8} {'upper]':>7} "
-        f"{'/risk':>6} {'max sum eps':>11}"
+        f"{'/risk':>6} {'max sum eps':>11} {'at budget':>9} {'median use':>10}"
     )
     print(head)
     print("-" * len(head))
@@ -122,7 +156,8 @@ def main() -> None:
             f"{r['gait']:<6} {r['allocation']:<10} {r['status']:<10} {r['iterations']:>3} "
             f"{r['cost']:>14.2f} {b['binding']:>9.1f} {b['all_faces']:>10.1f} "
             f"{r['worst_rate']:>7.4f} {r['worst_lower']:>8.4f} {r['worst_upper']:>7.4f} "
-            f"{r['worst_to_risk']:>6.2f} {r['max_allocated']:>11.6f}"
+            f"{r['worst_to_risk']:>6.2f} {r['max_allocated']:>11.6f} "
+            f"{b['pairs_at_budget']:>9d} {b['median_share']:>10.4f}"
         )
     by = {(r["gait"], r["allocation"]): r for r in rows}
     print()
