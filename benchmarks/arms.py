@@ -5,13 +5,13 @@ the "Done when" checks of the robust closed loop (issue 22) on a ``robust_loop``
     python benchmarks/arms.py cl.sqlite --mpc      # and the MPC solve-time statistics per arm
     python benchmarks/arms.py rl.sqlite            # a robust_loop database: also the checks
 
-Outcomes per (gait, scenario, planner, controller): falls with a Wilson 95 % CI
-(``scipy.stats.binomtest``), mean slippage (total and outside the push window) and tracking cost
-of the completed trials, and the mean demand and floor violation rates over the trials that
-record them with a bootstrap 95 % CI (``scipy.stats.bootstrap``). Solve times (``--mpc``): per
-trial ``meta.metrics.mpc`` holds the median, p95 and max solve time and the counts; the table
-gives the median over the trials of the per-trial medians and p95s, the largest max and the
-summed counts.
+Outcomes per (gait, scenario, planner, controller), and per engine in a database of several:
+falls with a Wilson 95 % CI (``scipy.stats.binomtest``), mean slippage (total and outside the
+push window) and tracking cost of the completed trials, and the mean demand and floor violation
+rates over the trials that record them with a bootstrap 95 % CI (``scipy.stats.bootstrap``).
+Solve times (``--mpc``): per trial ``meta.metrics.mpc`` holds the median, p95 and max solve time
+and the counts; the table gives the median over the trials of the per-trial medians and p95s,
+the largest max and the summed counts.
 
 Checks (printed when the database holds the arms of the ``robust_loop`` spec, or with
 ``--checks``): paired comparisons by :func:`robust_centroidal.stats.compare_paired` over the
@@ -76,21 +76,31 @@ def _arm_name(r: dict) -> str:
     return f"{r['planner']}+{r['controller']}"
 
 
-def _cells(rows: list[dict]) -> dict[tuple, list[dict]]:
+def _engine(r: dict) -> str:
+    return r.get("engine") or "pybullet"
+
+
+def _cells(rows: list[dict], by_engine: bool) -> dict[tuple, list[dict]]:
+    """The rows per (gait, scenario, [engine,] planner, controller)."""
     cells: dict[tuple, list[dict]] = defaultdict(list)
     for r in rows:
-        cells[(r["gait"], r["scenario"], r["planner"], r["controller"])].append(r)
+        engine = (_engine(r),) if by_engine else ()
+        cells[(r["gait"], r["scenario"], *engine, r["planner"], r["controller"])].append(r)
     return cells
 
 
 def outcome_table(rows: list[dict]) -> list[str]:
+    """One row per (gait, scenario, planner, controller), and per engine when the database
+    holds trials of more than one."""
+    by_engine = len({_engine(r) for r in rows}) > 1
+    engine, rule = ("engine | ", "---|") if by_engine else ("", "")
     out = [
-        "| gait | scenario | planner | controller | falls | falls 95 % CI | slippage (completed) "
-        "| outside push (completed) | tracking (completed) | demand violation rate [95 % CI] "
-        "| floor violation rate [95 % CI] |",
-        "|---|---|---|---|---:|---|---:|---:|---:|---|---|",
+        f"| gait | scenario | {engine}planner | controller | falls | falls 95 % CI "
+        "| slippage (completed) | outside push (completed) | tracking (completed) "
+        "| demand violation rate [95 % CI] | floor violation rate [95 % CI] |",
+        f"|---|---|{rule}---|---|---:|---|---:|---:|---:|---|---|",
     ]
-    for (gait, scenario, planner, controller), mine in sorted(_cells(rows).items()):
+    for key, mine in sorted(_cells(rows, by_engine).items()):
         done = [r for r in mine if r["status"] in ("ok", "fell")]
         fell = sum(r["status"] == "fell" for r in done)
         lo, hi = wilson(fell, len(done))
@@ -102,7 +112,7 @@ def outcome_table(rows: list[dict]) -> list[str]:
         dvr = mean_ci([_float(r["demand_violation_rate"]) for r in done])
         fvr = mean_ci([_float(r.get("floor_violation_rate")) for r in done])
         out.append(
-            f"| {gait} | {scenario} | {planner} | {controller} | {fell} / {len(done)} | "
+            f"| {' | '.join(key)} | {fell} / {len(done)} | "
             f"[{lo:.0f}, {hi:.0f}] % | {mean('slippage'):.3f} | {mean(OUTSIDE):.4f} | "
             f"{mean('tracking_cost'):.1f} | {dvr} | {fvr} |"
         )
