@@ -51,7 +51,8 @@ DEBRIS_RGBA = (0.6, 0.4, 0.2, 1.0)
 
 @dataclass(frozen=True)
 class MujocoContact:
-    """MuJoCo's contact and solver settings of every trial, in one place.
+    """MuJoCo's contact and solver settings of every trial, in one place (measured in
+    docs/decisions/mujoco_contact.md).
 
     Attributes:
         cone: ``"elliptic"``: the friction cone is the Coulomb cone ``||f_t|| <= mu f_n`` itself,
@@ -61,11 +62,12 @@ class MujocoContact:
             large ratio makes friction nearly hard, which is what Coulomb sticking means. 100
             is what mujoco_menagerie's quadruped scenes (ANYmal, A1, Go1, Go2) use with the
             elliptic cone.
-        solref: (time constant [s], damping ratio) of the contact's reference acceleration.
-            MuJoCo's default 0.02 s, critically damped: no bounce (PyBullet's restitution 0)
-            and, at a 1 ms step, well above the 2-step minimum MuJoCo needs to stay stable.
-        solimp: (d0, dwidth, width [m], midpoint, power) of the constraint impedance, MuJoCo's
-            default: a standing robot sinks a fraction of a millimetre into the floor.
+        solref: (time constant [s], damping ratio) of the contact's reference acceleration:
+            the stiffest time constant MuJoCo allows at a 1 ms step (two steps), critically
+            damped (no bounce: PyBullet's restitution 0). MuJoCo's default, 0.02 s, lets a
+            standing robot sink and its feet creep by millimetres.
+        solimp: (d0, dwidth, width [m], midpoint, power) of the constraint impedance: close to
+            1 over the whole width, so that contacts are as hard as the soft model allows.
         integrator: ``"Euler"`` (MuJoCo's semi-implicit Euler, like PyBullet's), timestep
             ``scenario.sim_dt`` (1 ms).
     """
