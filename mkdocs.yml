@@ -77,6 +77,7 @@ nav:
       - studies/robots.md
       - studies/performance.md
       - studies/risk_allocation.md
+      - studies/engines.md
   - Decisions:
       - decisions/index.md
   - Writing the docs: contributing.md
