@@ -14,4 +14,6 @@ fi
 .venv/bin/python -m pip install --quiet --no-deps "cffconvert==2.0.0"
 .venv/bin/ruff check src tests benchmarks examples scripts
 .venv/bin/ruff format --check src tests benchmarks examples scripts
-.venv/bin/python -m pytest --durations=25 "$@"
+# one pytest worker per core (pytest-xdist; each worker builds the session fixtures it needs):
+# RC_TEST_WORKERS=0 runs them in this process
+.venv/bin/python -m pytest -n "${RC_TEST_WORKERS:-auto}" --dist worksteal --durations=25 "$@"

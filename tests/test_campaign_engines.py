@@ -161,6 +161,7 @@ def test_a_campaign_stored_before_engines_resumes_in_pybullet(tmp_path):
     assert again.ran == 0 and again.skipped == 2
 
 
+@pytest.mark.slow
 @pytest.mark.integration
 def test_an_engines_campaign_stores_both_engines_and_reports_them(tmp_path):
     """Every cell has rows of both engines with the same seeds; resuming adds nothing; the

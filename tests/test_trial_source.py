@@ -86,6 +86,7 @@ def test_plan_source_of_a_plan_without_config_names_nothing():
     assert a["plan"]["config_hash"] != b["plan"]["config_hash"]
 
 
+@pytest.mark.slow
 def test_view_draws_the_robot_the_trial_names(go1_trial, tmp_path, capsys):
     trial = load_trial(go1_trial)
     assert trial.robot == "go1"

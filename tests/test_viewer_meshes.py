@@ -50,7 +50,7 @@ def _coal_vertices(obj) -> np.ndarray:
     ("robot", "name", "max_faces"),
     [
         pytest.param("go1", "trunk_0", DEFAULT_MAX_FACES, marks=pytest.mark.slow),
-        ("go1", "FL_calf_0", 2000),
+        pytest.param("go1", "FL_calf_0", 2000, marks=pytest.mark.slow),
         pytest.param("a1", "trunk_0", 500, marks=pytest.mark.slow),
     ],
 )
@@ -110,6 +110,7 @@ def test_face_budget_is_validated():
     assert check_max_faces(np.int64(100)) == 100
 
 
+@pytest.mark.slow
 def test_a_collada_file_trimesh_reads_no_triangle_from_is_sent_as_the_file():
     """ANYmal's feet (a broken texture reference: pycollada drops the node): the page sends the
     file for meshcat to draw instead of failing (a reproduce on ANYmal failed writing its HTML)."""
