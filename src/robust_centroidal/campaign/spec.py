@@ -43,7 +43,7 @@ from __future__ import annotations
 
 import dataclasses
 import re
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
@@ -243,20 +243,21 @@ def _check_unique(field_name: str, names: list[str]) -> None:
         seen.add(name)
 
 
-def _scenario_names(field_name: str, value: Any) -> tuple[str, ...]:
-    names = _check_list(field_name, value)
-    for i, name in enumerate(names):
-        Choice(SCENARIO_NAMES)(f"{field_name}[{i}]", name)
-    _check_unique(field_name, names)
-    return tuple(names)
+def _names_of(allowed: tuple[str, ...]) -> Callable[[str, Any], tuple[str, ...]]:
+    """Checker of a list of distinct names, each one of ``allowed``."""
+
+    def check(field_name: str, value: Any) -> tuple[str, ...]:
+        names = _check_list(field_name, value)
+        for i, name in enumerate(names):
+            Choice(allowed)(f"{field_name}[{i}]", name)
+        _check_unique(field_name, names)
+        return tuple(names)
+
+    return check
 
 
-def _engine_names(field_name: str, value: Any) -> tuple[str, ...]:
-    names = _check_list(field_name, value)
-    for i, name in enumerate(names):
-        Choice(ENGINE_NAMES)(f"{field_name}[{i}]", name)
-    _check_unique(field_name, names)
-    return tuple(names)
+_scenario_names = _names_of(SCENARIO_NAMES)
+_engine_names = _names_of(ENGINE_NAMES)
 
 
 def _check_engine_overrides(simulation: Mapping[str, Any], engines: Any, sweep: Any) -> None:

@@ -379,30 +379,17 @@ class FrictionPyramid:
 
 
 @dataclass(frozen=True)
-class BackedOffPyramid:
+class BackedOffPyramid(FrictionPyramid):
     """The friction pyramid tightened by the step's back-offs ``eta = t.backoffs`` [n_f, 5]:
     ``G f_i <= -eta_i`` for the lateral faces and ``f_z >= max(f_min, eta_i5)`` (the robust
     set of a stochastic plan, 12b: ``g v <= -eta``, here on the commanded force itself, so
-    that the policy's feedback ``K (x - s)`` stays in it too; or a fixed margin in N). Faces of
-    :func:`~robust_centroidal.centroidal.problem.friction_faces` at ``mu`` (world frame, flat
-    ground)."""
+    that the policy's feedback ``K (x - s)`` stays in it too; or a fixed margin in N). The rows
+    are :class:`FrictionPyramid`'s; only the bounds move with the step."""
 
-    mu: float
-    min_normal_force: float
     name: str = "backed_off_friction_pyramid"
-    equality: bool = False
-
-    def __post_init__(self) -> None:
-        from ..centroidal.problem import friction_faces
-
-        object.__setattr__(self, "faces", friction_faces(self.mu))  # [5, 3]
-
-    def n_rows(self, ws: QpWorkspace) -> int:
-        return 5 * ws.nc
 
     def fill(self, rows, lo, hi, t: StepTerms, ws: QpWorkspace) -> None:
-        for j in range(ws.nc):  # constant rows: the same values at every step
-            rows[5 * j : 5 * j + 5, ws.nv + 3 * j : ws.nv + 3 * j + 3] = self.faces
+        super().fill(rows, lo, hi, t, ws)
         eta = np.asarray(t.backoffs)[ws.stance_index]  # [n_c, 5]
         bounds = -eta
         bounds[:, 4] = -np.maximum(self.min_normal_force, eta[:, 4])
