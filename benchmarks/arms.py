@@ -281,9 +281,12 @@ def checks(rows: list[dict], risk: float = 0.1) -> list[str]:
     best = best_robust_arm(rows)
     if best is None:
         return ["no robust arm (stochastic+wbc_robust, stochastic+smpc_robust) in the database"]
-    out = _check_best_vs_pd(rows, best, cells)
-    out.append("2. robust arms against their nominal counterparts (slip outside the push):")
     present = {_arm_name(r) for r in rows}
+    if "stochastic+pd" in present:
+        out = _check_best_vs_pd(rows, best, cells)
+    else:
+        out = [f"1. best robust arm: {best}; no stochastic+pd arm in the database: not checked"]
+    out.append("2. robust arms against their nominal counterparts (slip outside the push):")
     pairs = (
         ("stochastic+wbc_robust", ("nominal+wbc", "nominal+wbc_margin")),
         ("stochastic+smpc_robust", ("nominal+mpc",)),

@@ -72,3 +72,13 @@ def test_checks_fail_where_the_robust_arm_slips_more_than_pd():
     assert "total slip <= 1.5 x pd's in all cells: PASS" in text  # 1.2 x
     assert "3. falls of stochastic+wbc_robust: FAIL" in text  # 1 / 12 > 2 / 100 on the trot
     assert "<= friction_risk 0.01: FAIL" in text
+
+
+def test_without_a_pd_arm_the_pd_check_says_so_instead_of_failing():
+    arms = _arms()
+    outside = {"nominal+wbc": 0.30, "stochastic+wbc_robust": 0.09}
+    text = "\n".join(arms.checks(_rows(outside, {}), risk=0.1))
+    assert "1. best robust arm: stochastic+wbc_robust" in text
+    assert "no stochastic+pd arm in the database" in text
+    assert "outside the push in all cells: FAIL" not in text
+    assert "CI > 0 in 4 / 4 cells -> PASS" in text  # the other checks still run
