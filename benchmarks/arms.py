@@ -31,8 +31,8 @@ from collections.abc import Sequence
 import numpy as np
 from scipy import stats
 
-from robust_centroidal.report.data import read_trials
-from robust_centroidal.report.tables import Arm, paired_values
+from robust_centroidal.reporting.data import read_trials
+from robust_centroidal.reporting.tables import Arm, paired_values
 from robust_centroidal.stats import compare_paired
 
 #: The arms of the robust_loop spec (planner+controller) and its robust ones.
@@ -306,7 +306,7 @@ def _friction_risk(db: str, campaign: str | None) -> float:
     gait configs with the planner's overrides)."""
     from robust_centroidal.config.field_paths import apply_planner_overrides
     from robust_centroidal.config.planner import load_config
-    from robust_centroidal.report.data import read_campaign
+    from robust_centroidal.reporting.data import read_campaign
 
     spec = read_campaign(db, campaign).spec or {}
     risks = []

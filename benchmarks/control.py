@@ -137,7 +137,7 @@ def main() -> None:
     args = parser.parse_args()
 
     if args.plan:
-        from robust_centroidal.plan.file_format import load_plan
+        from robust_centroidal.plans.file_format import load_plan
 
         plan, label = load_plan(args.plan, whole_body=True), args.plan
     else:

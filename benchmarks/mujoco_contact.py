@@ -21,7 +21,7 @@ import math
 import sys
 from pathlib import Path
 
-from robust_centroidal.plan.file_format import load_plan
+from robust_centroidal.plans.file_format import load_plan
 from robust_centroidal.robot.model import load_robot
 from robust_centroidal.sim import engines, run_trial, scenario_for
 from robust_centroidal.sim.mujoco_engine import MujocoEngine, nominal_ground_height

@@ -30,7 +30,7 @@ import numpy as np
 
 from robust_centroidal.campaign import CampaignStore, run_campaign, synthetic_planner
 from robust_centroidal.campaign.store import METRIC_NAMES, TrialRow
-from robust_centroidal.report import build_report
+from robust_centroidal.reporting import build_report
 
 SPEC = {
     "name": "report_bench",

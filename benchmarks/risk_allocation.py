@@ -42,7 +42,7 @@ from robust_centroidal.centroidal.problem import friction_rows  # noqa: E402
 from robust_centroidal.config.field_paths import config_with_settings, parse_setting  # noqa: E402
 from robust_centroidal.config.planner import load_config  # noqa: E402
 from robust_centroidal.pipeline import plan_motion  # noqa: E402
-from robust_centroidal.plan.file_format import load_plan  # noqa: E402
+from robust_centroidal.plans.file_format import load_plan  # noqa: E402
 from robust_centroidal.stochastic.allocation import used_risk  # noqa: E402
 from robust_centroidal.stochastic.calibration import calibrate, closed_loop_model  # noqa: E402
 

@@ -143,7 +143,7 @@ FALL_ARMS = (
 def _fall_trial(job: tuple) -> tuple[str, str, int, bool]:
     """One flat trial (push on) of the plan file ``path``: (robot, arm label, seed, fell)."""
     from robust_centroidal.control import make_controller
-    from robust_centroidal.plan.file_format import load_plan
+    from robust_centroidal.plans.file_format import load_plan
 
     path, label, controller, options, gain, seed = job
     plan = load_plan(path, whole_body=True)
@@ -166,7 +166,7 @@ def _print_fall_rates(
 
     from arms import wilson
     from robust_centroidal.config.field_paths import apply_planner_overrides
-    from robust_centroidal.plan.file_format import save_plan
+    from robust_centroidal.plans.file_format import save_plan
 
     chosen = [arm for arm in FALL_ARMS if arms is None or arm[0] in arms]
     overrides = {"uncertainty": {"mu_sigma": mu_sigma}} if mu_sigma else {}

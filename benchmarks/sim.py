@@ -22,7 +22,7 @@ import time
 
 from robust_centroidal.config.scenario import ENGINE_NAMES
 from robust_centroidal.control import make_controller
-from robust_centroidal.plan.file_format import load_plan
+from robust_centroidal.plans.file_format import load_plan
 from robust_centroidal.robot.model import load_robot
 from robust_centroidal.sim import run_trial, scenario_for
 from robust_centroidal.sim.synthetic import standing_plan

@@ -20,7 +20,7 @@ from pathlib import Path
 
 from robust_centroidal.config.planner import load_config
 from robust_centroidal.pipeline import plan_motion
-from robust_centroidal.plan.file_format import load_plan
+from robust_centroidal.plans.file_format import load_plan
 from robust_centroidal.sim import run_trial, scenario_for
 from robust_centroidal.viewer import build_scene, export_html, load_trial, trial_from_result
 

@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 
 import robust_centroidal as rc
-from robust_centroidal.plan.plot import plot_plan
+from robust_centroidal.plans.plot import plot_plan
 
 out = Path(sys.argv[1] if len(sys.argv) > 1 else "example_out")
 cycles = 1 if os.environ.get("RC_EXAMPLES_QUICK") == "1" else 4

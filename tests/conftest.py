@@ -1,7 +1,7 @@
 """Shared fixtures: robot models, plans, trials and the browser are expensive, build them once.
 
 Session fixtures are shared by every module that asks for them: plans are immutable
-(:class:`~robust_centroidal.plan.motion.MotionPlan`), the shared trial's series are made
+(:class:`~robust_centroidal.plans.motion.MotionPlan`), the shared trial's series are made
 read-only here, and the other shared objects (planning outcomes) are read, never written.
 
 Tiers: a test that plans a whole-body motion through the pipeline (``plan_motion(...,
@@ -81,7 +81,7 @@ def wb_plan_file(tmp_path_factory):
 @pytest.fixture(scope="session")
 def wb_plan(wb_plan_file):
     """Stochastic whole-body trot plan (1.65 s, 165 intervals), read from ``wb_plan_file``."""
-    from robust_centroidal.plan.file_format import load_plan
+    from robust_centroidal.plans.file_format import load_plan
 
     code, path = wb_plan_file
     assert code == 0

@@ -22,14 +22,14 @@ def trot_nominal():
     return rc.plan("solo12_trot", whole_body=False)
 
 
-def test_the_function_plan_survives_importing_the_plan_subpackage():
-    """``rc.plan`` is the function even after every module of the package is imported (a
-    subpackage loaded after the root would replace the attribute)."""
+def test_the_api_functions_stay_after_importing_every_module():
+    """``rc.plan`` and ``rc.report`` are the functions even after every module of the package
+    is imported (a subpackage of the same name would replace the attribute)."""
     for module in pkgutil.walk_packages(rc.__path__, "robust_centroidal."):
         importlib.import_module(module.name)
-    assert "robust_centroidal.report.build" in sys.modules
+    assert "robust_centroidal.reporting.build" in sys.modules
     assert rc.plan is api.plan and rc.report is api.report
-    assert rc.MotionPlan.__module__ == "robust_centroidal.plan.motion"
+    assert rc.MotionPlan.__module__ == "robust_centroidal.plans.motion"
     assert rc.CalibrationResult.__name__ == "Calibration"
     with pytest.raises(AttributeError):
         rc.no_such_name  # noqa: B018

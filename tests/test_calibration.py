@@ -13,8 +13,8 @@ from robust_centroidal.centroidal.problem import Trajectory
 from robust_centroidal.cli import main
 from robust_centroidal.config.planner import load_config
 from robust_centroidal.pipeline import plan_motion
-from robust_centroidal.plan.file_format import save_plan
-from robust_centroidal.plan.motion import MotionPlan
+from robust_centroidal.plans.file_format import save_plan
+from robust_centroidal.plans.motion import MotionPlan
 from robust_centroidal.stochastic import StochasticLinearizer, UncertaintyParams
 from robust_centroidal.stochastic import calibration as cb
 

@@ -166,7 +166,7 @@ def test_a_campaign_stored_before_engines_resumes_in_pybullet(tmp_path):
 def test_an_engines_campaign_stores_both_engines_and_reports_them(tmp_path):
     """Every cell has rows of both engines with the same seeds; resuming adds nothing; the
     report compares the arms per engine, side by side, and each arm across the engines."""
-    from robust_centroidal.report import build_report
+    from robust_centroidal.reporting import build_report
 
     db = tmp_path / "engines.sqlite"
     summary = run_campaign(

@@ -17,7 +17,7 @@ from robust_centroidal.control import (
 )
 from robust_centroidal.control.reference import hold_intervals, interval_index, lerp_knots
 from robust_centroidal.errors import ConfigError, PlanFileError
-from robust_centroidal.plan.file_format import plan_to_arrays
+from robust_centroidal.plans.file_format import plan_to_arrays
 from robust_centroidal.robot.model import load_robot
 from robust_centroidal.sim.synthetic import standing_plan
 

@@ -176,7 +176,7 @@ def test_mkdocs_build_strict(tmp_path):
     api = (tmp_path / "site" / "api" / "index.html").read_text()
     for name in ("api.plan", "api.simulate", "api.check", "api.run_campaign", "api.report"):
         assert f'id="robust_centroidal.{name}"' in api
-    assert 'id="robust_centroidal.plan.motion.MotionPlan"' in api
+    assert 'id="robust_centroidal.plans.motion.MotionPlan"' in api
     cli = (tmp_path / "site" / "cli" / "index.html").read_text()
     for command in ("plan", "simulate", "campaign", "report", "reproduce", "check", "view"):
         assert f"robust-centroidal {command}" in cli

@@ -16,7 +16,7 @@ from robust_centroidal.centroidal.symvec import symvec
 from robust_centroidal.config.planner import load_config
 from robust_centroidal.errors import ConfigError
 from robust_centroidal.pipeline import plan_motion
-from robust_centroidal.plan.motion import MotionPlan
+from robust_centroidal.plans.motion import MotionPlan
 from robust_centroidal.stochastic import UncertaintyParams, chance
 from robust_centroidal.stochastic import calibration as cb
 
@@ -157,7 +157,7 @@ def test_explicit_zero_mu_sigma_is_todays_model_to_the_bit(trot_config, tmp_path
     plan to the bit: the comparison with the code before either is in docs/decisions/); the
     plan file keeps the new keys (mu_sigma, risk_per_face, meta.cost, the final objective) and
     reads back equal."""
-    from robust_centroidal.plan.file_format import load_plan, save_plan
+    from robust_centroidal.plans.file_format import load_plan, save_plan
 
     outcome = plan_motion(trot_config, "stochastic")
     base = outcome.plan

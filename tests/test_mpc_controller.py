@@ -201,7 +201,7 @@ def test_simulate_cli_runs_the_mpc_and_writes_its_statistics(short_trot, tmp_pat
     import json
 
     from robust_centroidal.cli import main
-    from robust_centroidal.plan.file_format import save_plan
+    from robust_centroidal.plans.file_format import save_plan
 
     plan = save_plan(short_trot, tmp_path / "wb.npz")
     out = tmp_path / "t.npz"

@@ -138,7 +138,7 @@ def test_bound_whole_body_converges(whole_body):
 @pytest.mark.slow
 def test_simulated_trot_completes_without_push(trot_wb):
     """The whole-body trot tracked in PyBullet (no push) walks its distance without falling."""
-    from robust_centroidal.plan.file_format import load_plan
+    from robust_centroidal.plans.file_format import load_plan
     from robust_centroidal.sim import run_trial, scenario_for
 
     _, path = trot_wb

@@ -11,8 +11,8 @@ import numpy as np
 import pytest
 
 from robust_centroidal.errors import PlanFileError
-from robust_centroidal.plan import MotionPlan
-from robust_centroidal.plan.file_format import FORMAT_VERSION, load_plan, plan_to_arrays, save_plan
+from robust_centroidal.plans import MotionPlan
+from robust_centroidal.plans.file_format import FORMAT_VERSION, load_plan, plan_to_arrays, save_plan
 from robust_centroidal.sim.synthetic import standing_plan
 
 

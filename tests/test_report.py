@@ -15,7 +15,7 @@ from robust_centroidal.campaign import CampaignStore, run_campaign
 from robust_centroidal.campaign.store import TrialRow
 from robust_centroidal.cli import main
 from robust_centroidal.errors import ConfigError
-from robust_centroidal.report import (
+from robust_centroidal.reporting import (
     Arm,
     build_report,
     paired_values,

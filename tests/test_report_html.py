@@ -25,15 +25,15 @@ from helpers import query, short_planners
 from robust_centroidal.campaign import CampaignStore, run_campaign, synthetic_planner
 from robust_centroidal.campaign.store import TrialRow
 from robust_centroidal.cli import main
-from robust_centroidal.report import (
+from robust_centroidal.reporting import (
     build_report,
     choose_trial_pair,
     read_campaign,
     render_html,
     report_content,
 )
-from robust_centroidal.report.html import inline_svg
-from robust_centroidal.report.markdown import fmt
+from robust_centroidal.reporting.html import inline_svg
+from robust_centroidal.reporting.markdown import fmt
 
 SPEC = {
     "name": "html_test",

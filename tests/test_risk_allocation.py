@@ -19,7 +19,7 @@ from robust_centroidal.centroidal.symvec import symvec
 from robust_centroidal.cli import main
 from robust_centroidal.config.planner import load_config
 from robust_centroidal.pipeline import plan_motion
-from robust_centroidal.plan.file_format import load_plan, plan_to_arrays, save_plan
+from robust_centroidal.plans.file_format import load_plan, plan_to_arrays, save_plan
 from robust_centroidal.stochastic import allocation as al
 from robust_centroidal.stochastic import calibration as cb
 from robust_centroidal.stochastic import chance

@@ -10,7 +10,7 @@ from robust_centroidal.centroidal.scp import ScpStatus, linearize_nominal, solve
 from robust_centroidal.centroidal.transcription import QpLayout
 from robust_centroidal.config.planner import ConstraintParams, ScpSettings, load_config
 from robust_centroidal.pipeline import plan_motion
-from robust_centroidal.plan.file_format import load_plan, save_plan
+from robust_centroidal.plans.file_format import load_plan, save_plan
 from robust_centroidal.qp import QpSettings, kkt_residuals, solve_qp
 
 

@@ -20,7 +20,7 @@ from robust_centroidal.centroidal.transcription import QpLayout
 from robust_centroidal.cli import main
 from robust_centroidal.config.planner import load_config
 from robust_centroidal.contact.gaits import make_contact_plan
-from robust_centroidal.plan.file_format import load_plan
+from robust_centroidal.plans.file_format import load_plan
 from robust_centroidal.qp import QpStatus, solve_qp
 from robust_centroidal.robot.model import load_robot
 from robust_centroidal.stochastic import (

@@ -11,7 +11,7 @@ from robust_centroidal import __version__
 from robust_centroidal.control import Pd
 from robust_centroidal.control.pd import joint_reference
 from robust_centroidal.errors import ConfigError, PlanFileError
-from robust_centroidal.plan.file_format import load_plan, plan_from_arrays, plan_to_arrays
+from robust_centroidal.plans.file_format import load_plan, plan_from_arrays, plan_to_arrays
 from robust_centroidal.robot.model import load_robot
 from robust_centroidal.sim import (
     ScenarioConfig,
@@ -215,7 +215,7 @@ def trot_plan(tmp_path_factory):
     """A real whole-body trot plan (DDP warm start, nominal SCP, DDP tracking)."""
     from robust_centroidal.config.planner import load_config
     from robust_centroidal.pipeline import plan_motion
-    from robust_centroidal.plan.file_format import save_plan
+    from robust_centroidal.plans.file_format import save_plan
 
     outcome = plan_motion(load_config("solo12_trot"), "nominal", whole_body=True)
     assert outcome.converged

@@ -16,7 +16,7 @@ from robust_centroidal.centroidal.scp import ScpStatus
 from robust_centroidal.centroidal.transcription import QpLayout
 from robust_centroidal.config.planner import load_config
 from robust_centroidal.pipeline import plan_motion
-from robust_centroidal.plan.file_format import load_plan, save_plan
+from robust_centroidal.plans.file_format import load_plan, save_plan
 from robust_centroidal.stochastic import UncertaintyParams, lqr_gains
 
 N_SAMPLES = 4000

@@ -426,8 +426,8 @@ def test_sensitivity_rows_are_the_comparison_rows_of_each_point(swept, tmp_path)
     here from the rows; falls are counted from the rows; the files carry them."""
     import csv
 
-    from robust_centroidal.report import build_report, paired_values, report_content
-    from robust_centroidal.report.tables import Arm
+    from robust_centroidal.reporting import build_report, paired_values, report_content
+    from robust_centroidal.reporting.tables import Arm
     from robust_centroidal.stats import compare_paired
 
     db = swept["db"]
@@ -505,7 +505,7 @@ def _cli(*argv):
 
 def test_set_on_plan(tmp_path, capsys):
     """A valid --set reaches the plan's config; a bad one is a one-line error, exit 2, no file."""
-    from robust_centroidal.plan.file_format import load_plan
+    from robust_centroidal.plans.file_format import load_plan
 
     out = tmp_path / "plan.npz"
     sets = ["gait.step_length=0.1", "gait.n_steps=1", "gait.step_knots=5", "gait.support_knots=15"]
@@ -537,7 +537,7 @@ def test_set_on_simulate(tmp_path, capsys):
 
     from robust_centroidal.campaign import synthetic_planner
     from robust_centroidal.config.planner import load_config
-    from robust_centroidal.plan.file_format import save_plan
+    from robust_centroidal.plans.file_format import save_plan
 
     plan = tmp_path / "stand.npz"
     save_plan(synthetic_planner(load_config("solo12_trot"), "nominal", n_intervals=40), plan)

@@ -14,7 +14,7 @@ import pytest
 
 from robust_centroidal.cli import main
 from robust_centroidal.errors import ConfigError
-from robust_centroidal.plan.file_format import load_plan, plan_source, save_plan, save_trial_file
+from robust_centroidal.plans.file_format import load_plan, plan_source, save_plan, save_trial_file
 from robust_centroidal.robot.model import load_robot
 from robust_centroidal.sim.synthetic import standing_plan
 from robust_centroidal.viewer import build_trial_scene, load_trial

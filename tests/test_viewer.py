@@ -19,7 +19,7 @@ from robust_centroidal.centroidal.problem import friction_faces
 from robust_centroidal.cli import main
 from robust_centroidal.errors import ConfigError, PlanFileError
 from robust_centroidal.pipeline import plan_motion
-from robust_centroidal.plan.file_format import save_plan
+from robust_centroidal.plans.file_format import save_plan
 from robust_centroidal.sim import save_trial
 from robust_centroidal.viewer import (
     SceneOptions,

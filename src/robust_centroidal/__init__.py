@@ -15,8 +15,6 @@ The result types are imported on first use (``rc.MotionPlan``, ``rc.TrialResult`
 ``import robust_centroidal`` loads no solver or simulator.
 """
 
-import sys
-import types
 from importlib import import_module
 from importlib.metadata import PackageNotFoundError, version
 from typing import Any
@@ -48,7 +46,7 @@ except PackageNotFoundError:  # running from a source tree without installation
 
 #: Types re-exported on first use: name -> (module, name there).
 _LAZY = {
-    "MotionPlan": ("robust_centroidal.plan.motion", "MotionPlan"),
+    "MotionPlan": ("robust_centroidal.plans.motion", "MotionPlan"),
     "PlannerConfig": ("robust_centroidal.config.planner", "PlannerConfig"),
     "ScenarioConfig": ("robust_centroidal.config.scenario", "ScenarioConfig"),
     "TrialResult": ("robust_centroidal.sim.rollout", "TrialResult"),
@@ -57,25 +55,6 @@ _LAZY = {
     "CampaignSummary": ("robust_centroidal.campaign.runner", "CampaignSummary"),
     "CampaignError": ("robust_centroidal.campaign.spec", "CampaignError"),
 }
-
-
-#: The API functions named like a subpackage (``robust_centroidal.plan``, ``.report``).
-_SHADOWING = ("plan", "report")
-
-
-class _Package(types.ModuleType):
-    """The package's module: loading the subpackage ``plan`` or ``report`` does not replace the
-    API function of the same name here (the import system sets a loaded submodule as an
-    attribute of its parent). Their modules are imported by their full names, as everywhere in
-    the package: ``from robust_centroidal.plan.motion import MotionPlan``."""
-
-    def __setattr__(self, name: str, value: Any) -> None:
-        if name in _SHADOWING and isinstance(value, types.ModuleType):
-            return
-        super().__setattr__(name, value)
-
-
-sys.modules[__name__].__class__ = _Package
 
 
 def __getattr__(name: str) -> Any:

@@ -35,7 +35,7 @@ if TYPE_CHECKING:
     from .config.scenario import ScenarioConfig
     from .control.base import ControllerSpec
     from .pipeline import PlanningOutcome
-    from .plan.motion import MotionPlan
+    from .plans.motion import MotionPlan
     from .sim.rollout import TrialResult
     from .stochastic.calibration import Calibration
 
@@ -136,7 +136,7 @@ def plan(
 
 
 def load_plan(path: str | Path, whole_body: bool = False) -> MotionPlan:
-    """Read a plan file (``.npz``, :mod:`robust_centroidal.plan.file_format`).
+    """Read a plan file (``.npz``, :mod:`robust_centroidal.plans.file_format`).
 
     Args:
         whole_body: require the whole-body trajectory (``q``, ``v``, ``tau``).
@@ -145,7 +145,7 @@ def load_plan(path: str | Path, whole_body: bool = False) -> MotionPlan:
         PlanFileError: a missing, damaged or foreign file, or one without what is required.
     """
     from .file_checks import check_npz, npz_errors
-    from .plan.file_format import load_plan as read_plan
+    from .plans.file_format import load_plan as read_plan
 
     path = check_npz(path, "plan file")
     with npz_errors(path, "plan file"):
@@ -159,13 +159,13 @@ def save_plan(plan: MotionPlan, path: str | Path) -> Path:
         ConfigError: ``path`` is a folder or lies below a file.
     """
     from .file_checks import check_output
-    from .plan.file_format import save_plan as write_plan
+    from .plans.file_format import save_plan as write_plan
 
     return write_plan(plan, check_output(path, "plan file"))
 
 
 def _as_plan(plan: MotionPlan | str | Path, whole_body: bool) -> MotionPlan:
-    from .plan.motion import MotionPlan
+    from .plans.motion import MotionPlan
 
     if isinstance(plan, MotionPlan):
         if whole_body and not plan.has_whole_body:
@@ -426,7 +426,7 @@ def report(
         MissingExtraError: the HTML page or its viewer without their extra.
     """
     from .file_checks import check_output
-    from .report import build_report
+    from .reporting import build_report
 
     out = check_output(out, "report folder", folder=True)
     return build_report(

@@ -115,7 +115,7 @@ def _cmd_plan(args: argparse.Namespace) -> int:
         )
     print(f"wrote {path}")
     if args.plot:
-        from .plan.plot import plot_plan
+        from .plans.plot import plot_plan
 
         other = None
         if args.mode == "stochastic":

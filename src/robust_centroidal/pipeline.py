@@ -20,7 +20,7 @@ from .config.planner import PLANNER_MODES, PlannerConfig
 from .config.uncertainty import UncertaintyParams
 from .contact.gaits import ContactPlan, make_contact_plan
 from .errors import ConfigError
-from .plan.motion import MotionPlan
+from .plans.motion import MotionPlan
 from .robot.model import RobotModel, load_robot
 from .wholebody.result import WholeBodyResult
 

@@ -147,7 +147,7 @@ def failed_batch(task: BatchTask, exc: BaseException, prefix: str = "") -> Batch
 
 def _load_plan(task: BatchTask, arrays: Mapping[str, Any] | None) -> Any:
     """The task's plan as a MotionPlan, loaded once per process."""
-    from ..plan.file_format import load_plan, plan_from_arrays
+    from ..plans.file_format import load_plan, plan_from_arrays
 
     key = task.config_hash if arrays is not None else task.plan_path
     plan = _PLAN_CACHE.get(key)

@@ -130,10 +130,10 @@ def config_hash(config: PlannerConfig, mode: str, planner: Planner) -> str:
 
 def plan_arrays_of(result: Any) -> tuple[dict[str, Any], bool]:
     """A planner's result as plan-file arrays
-    (:func:`robust_centroidal.plan.file_format.plan_to_arrays`), and
+    (:func:`robust_centroidal.plans.file_format.plan_to_arrays`), and
     whether it converged."""
-    from ..plan.file_format import plan_to_arrays
-    from ..plan.motion import MotionPlan
+    from ..plans.file_format import plan_to_arrays
+    from ..plans.motion import MotionPlan
 
     converged = True
     if hasattr(result, "plan") and hasattr(result, "converged"):  # a PlanningOutcome
@@ -393,7 +393,7 @@ def _plan_info(info: dict[str, Any], arrays: Mapping[str, Any], **kwargs: Any) -
 
 def _plan_and_save(run: _Run, config: PlannerConfig, mode: str, path: Path, label: str) -> tuple:
     """Run the planner, check that the simulator can use its plan, write the plan file."""
-    from ..plan.file_format import plan_from_arrays
+    from ..plans.file_format import plan_from_arrays
 
     arrays, converged = plan_arrays_of(run.planner(config, mode))
     plan_from_arrays(arrays, source=f"{label} plan", whole_body=True)

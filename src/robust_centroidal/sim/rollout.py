@@ -56,8 +56,8 @@ from ..config.scenario import DEFAULT_ENGINE, ScenarioConfig
 from ..control import ControllerSpec, FeedbackReference, Pd, steps_per_knot
 from ..control.base import Controller
 from ..errors import PlanFileError
-from ..plan.file_format import check_whole_body, plan_from_arrays, plan_source, save_trial_file
-from ..plan.motion import MotionPlan
+from ..plans.file_format import check_whole_body, plan_from_arrays, plan_source, save_trial_file
+from ..plans.motion import MotionPlan
 from ..robot.kinematics import centroidal_states, quat_conjugate, quat_multiply, quat_to_matrix
 from .disturbance import DebrisPiece, Push, clear_of, draw_debris, draw_push, trial_streams
 from .engine import Engine, MeasuredState, StepContacts, WorldSpec, actuated_joint_names

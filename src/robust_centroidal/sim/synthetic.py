@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..plan.motion import MotionPlan
+from ..plans.motion import MotionPlan
 from ..robot.model import RobotModel
 
 

@@ -43,7 +43,7 @@ from ..centroidal.dynamics import NX
 from ..centroidal.problem import N_FRICTION_FACES, friction_rows
 from ..config.uncertainty import UncertaintyParams
 from ..errors import ConfigError, PlanFileError
-from ..plan.motion import MotionPlan
+from ..plans.motion import MotionPlan
 from .chance import face_violations, friction_backoff_form
 from .covariance import propagate_covariance
 from .policy import policy_gains_for_plan
@@ -633,7 +633,7 @@ def format_calibration(cal: Calibration) -> str:
 def plot_calibration(cal: Calibration, path: Any) -> Any:
     """Violation rate per knot of every foot against its risk (with the Monte Carlo bounds and
     the linearized Boole bound), and the covariance error per block against its noise floor."""
-    from ..plan.plot import pyplot, save_figure
+    from ..plans.plot import pyplot, save_figure
 
     plt = pyplot()
     m = cal.model

@@ -67,7 +67,7 @@ def policy_gains_for_plan(plan: Any, params: UncertaintyParams) -> np.ndarray:
 
     ``plan`` has ``X`` [N+1, 9], ``forces`` [N, n_f, 3], ``contact_positions`` [N, n_f, 3],
     ``contact_active`` [N, n_f], ``mass``, ``gravity`` [3] and ``dt`` (a
-    :class:`~robust_centroidal.plan.motion.MotionPlan`, for one); the stationary terminal weight is
+    :class:`~robust_centroidal.plans.motion.MotionPlan`, for one); the stationary terminal weight is
     that
     of its final stance at rest (its last state's CoM, last interval's contacts).
 

@@ -1,6 +1,6 @@
 """Scene construction: which objects a plan or a trial shows, where, in every frame.
 
-Pure functions from a :class:`~robust_centroidal.plan.motion.MotionPlan` or a
+Pure functions from a :class:`~robust_centroidal.plans.motion.MotionPlan` or a
 :class:`~robust_centroidal.viewer.sources.TrialData` to a :class:`Scene`, plain arrays on a
 common timeline (``F`` frames). Rendering (meshcat) is :mod:`robust_centroidal.viewer.render`.
 
@@ -29,7 +29,7 @@ from typing import Any
 import numpy as np
 
 from ..errors import ConfigError
-from ..plan.motion import MotionPlan
+from ..plans.motion import MotionPlan
 from .geometry import (
     contact_frames,
     covariance_ellipsoid,

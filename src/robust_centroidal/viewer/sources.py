@@ -1,7 +1,7 @@
 """What the viewer reads from plan and trial files, through one small adapter.
 
-A plan is the package's :class:`~robust_centroidal.plan.motion.MotionPlan` (read with
-:func:`robust_centroidal.plan.file_format.load_plan`). A trial file (``simulate --out``; format in
+A plan is the package's :class:`~robust_centroidal.plans.motion.MotionPlan` (read with
+:func:`robust_centroidal.plans.file_format.load_plan`). A trial file (``simulate --out``; format in
 :mod:`robust_centroidal.sim.rollout`) is read into :class:`TrialData`, the arrays the viewer
 draws plus the disturbance and scenario facts from its ``meta``.
 """
@@ -17,7 +17,7 @@ from typing import Any
 import numpy as np
 
 from ..errors import PlanFileError
-from ..plan.motion import MotionPlan
+from ..plans.motion import MotionPlan
 
 #: Series a trial file must hold for the viewer (shapes in :mod:`robust_centroidal.sim.rollout`).
 TRIAL_KEYS = (
@@ -46,7 +46,7 @@ class TrialData:
             [S, ...]) and, when present, the knot series of :data:`TRIAL_KNOT_KEYS`.
         meta: the trial's ``meta`` (seed, scenario, disturbance, ground height, metrics; the
             robot and plan in files that record them, see
-            :func:`robust_centroidal.plan.file_format.plan_source`).
+            :func:`robust_centroidal.plans.file_format.plan_source`).
         source: where it came from (file name), for titles and messages.
     """
 
@@ -158,7 +158,7 @@ def _trial_from_arrays(arrays: Mapping[str, np.ndarray], source: str) -> TrialDa
 def load_viewable(path: str | Path) -> MotionPlan | TrialData:
     """Read a plan file or a trial file, telling them apart by their keys."""
     from ..file_checks import read_npz
-    from ..plan.file_format import plan_from_arrays
+    from ..plans.file_format import plan_from_arrays
 
     path = Path(path)
     arrays = read_npz(path, "plan or trial file")

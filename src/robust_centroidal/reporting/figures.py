@@ -17,7 +17,7 @@ import numpy as np
 from ..campaign.sweep import format_value, point_values
 from ..errors import PlanFileError
 from ..file_checks import check_npz, npz_errors, read_npz
-from ..plan.plot import pyplot
+from ..plans.plot import pyplot
 from .tables import Arm, ArmRow, SensitivityRow, SweepAxes
 
 
@@ -42,7 +42,7 @@ def force_ratio(
     plans: Sequence[Mapping[str, Any]], planners: Sequence[str], db_path: Path, out: Path
 ) -> tuple[str, ...]:
     """Max over feet of ||f_t|| / f_z of each planner's plan, one panel per gait (Fig. 4)."""
-    from ..plan.file_format import load_plan
+    from ..plans.file_format import load_plan
 
     gaits = sorted({p["gait"] for p in plans if p["path"]})
     if not gaits:

@@ -208,7 +208,7 @@ def trial_pair_scene(pair: TrialPair, db_path: str | Path) -> Scene:
     Raises:
         PlanFileError: a trial or plan file cannot be read.
     """
-    from ..plan.file_format import load_plan
+    from ..plans.file_format import load_plan
     from ..viewer import SceneOptions, build_trial_scene, combine_scenes, load_trial
     from ..viewer.render import CAMERA_OFFSET
 

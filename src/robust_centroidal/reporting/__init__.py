@@ -16,7 +16,7 @@ The layers, each with one job:
 
 Example::
 
-    from robust_centroidal.report import build_report, report_content
+    from robust_centroidal.reporting import build_report, report_content
     build_report("results.sqlite", "report/", campaign="paper")  # index.md and index.html
     content = report_content("results.sqlite", "report/", baseline="nominal", compare="stochastic")
     for row in content.comparison:
