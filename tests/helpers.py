@@ -1,9 +1,13 @@
-"""Helpers shared by the test modules: short campaign specs and older database layouts."""
+"""Helpers shared by the test modules: short campaign specs, older database layouts, a
+misbehaving controller."""
 
 from __future__ import annotations
 
 import sqlite3
+from collections.abc import Callable
 from pathlib import Path
+
+import numpy as np
 
 #: A 55-knot trot (0.55 s): short trials. (With 5 support knots instead of 15 the stochastic
 #: SCP is infeasible: its back-offs leave no room on so short a horizon.)
@@ -44,3 +48,36 @@ def old_database(path: Path, table: str, insert: str) -> None:
     con.execute(insert)
     con.commit()
     con.close()
+
+
+class AlteredPd:
+    """``pd`` whose torques pass through ``alter(step, tau)`` (which may raise or return other
+    torques): a controller that fails or diverges midway."""
+
+    name = "pd"
+
+    def __init__(self, alter: Callable[[int, np.ndarray], np.ndarray]) -> None:
+        from robust_centroidal.control import Pd
+
+        self.pd, self.alter = Pd(kp=4.0, kd=0.2), alter
+
+    def setup(self, reference, robot, sim_dt, n_steps):
+        inner, alter = self.pd.setup(reference, robot, sim_dt, n_steps), self.alter
+
+        class _Ctrl:
+            def torques(self, step, q, v, contacts=None):
+                return alter(step, inner.torques(step, q, v, contacts))
+
+            def step_log(self):
+                return {}
+
+            def trial_metrics(self):
+                return {}
+
+            def meta(self):
+                return {}
+
+        return _Ctrl()
+
+    def to_dict(self):
+        return self.pd.to_dict()

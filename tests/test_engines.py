@@ -10,6 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from helpers import AlteredPd
 from robust_centroidal.config.scenario import ENGINE_NAMES, ScenarioConfig
 from robust_centroidal.errors import ConfigError
 from robust_centroidal.robot.model import load_robot
@@ -388,46 +389,18 @@ def test_view_draws_a_mujoco_trial(tmp_path):
     assert build_trial_scene(trial_from_result(res)).title == scene.title
 
 
-class _NanPd:
-    """``pd`` whose torques turn NaN from step ``at`` on: a diverged numerical controller."""
-
-    name = "pd"
-
-    def __init__(self, at: int) -> None:
-        from robust_centroidal.control import Pd
-
-        self.pd, self.at = Pd(kp=4.0, kd=0.2), at
-
-    def setup(self, reference, robot, sim_dt, n_steps):
-        inner, at = self.pd.setup(reference, robot, sim_dt, n_steps), self.at
-
-        class _Ctrl:
-            def torques(self, step, q, v, contacts=None):
-                tau = inner.torques(step, q, v, contacts)
-                return tau * np.nan if step >= at else tau
-
-            def step_log(self):
-                return {}
-
-            def trial_metrics(self):
-                return {}
-
-            def meta(self):
-                return {}
-
-        return _Ctrl()
-
-    def to_dict(self):
-        return self.pd.to_dict()
-
-
 @pytest.mark.parametrize("engine", ENGINE_NAMES)
 def test_a_diverged_simulation_is_a_fall(engine):
     """NaN torques make the state non-finite (MuJoCo resets such a state to its model's
     qpos0): the trial is a fall at the step after, never a trial that goes on."""
     plan = standing_plan(load_robot("solo12"), n_intervals=30)
     sc = scenario_for("trot", "flat").with_(engine=engine, push_sigma=0.0)
-    res = run_trial(plan, sc, seed=0, controller=_NanPd(at=100))
+    res = run_trial(
+        plan,
+        sc,
+        seed=0,
+        controller=AlteredPd(lambda step, tau: tau * np.nan if step >= 100 else tau),
+    )
     assert res.fell and res.metrics["fall_time"] == pytest.approx(0.101)
 
 

@@ -7,8 +7,8 @@ import json
 import numpy as np
 import pytest
 
+from helpers import AlteredPd
 from robust_centroidal import __version__
-from robust_centroidal.control import Pd
 from robust_centroidal.control.pd import joint_reference
 from robust_centroidal.errors import ConfigError, PlanFileError
 from robust_centroidal.plans.file_format import load_plan, plan_from_arrays, plan_to_arrays
@@ -288,36 +288,15 @@ class _Broken(Exception):
     pass
 
 
-class _FailingPd:
+def _failing_at(fail_at: int):
     """``pd`` whose controller raises at step ``fail_at``: a rollout that fails midway."""
 
-    name = "pd"
+    def alter(step, tau):
+        if step == fail_at:
+            raise _Broken(f"step {step}")
+        return tau
 
-    def __init__(self, fail_at: int) -> None:
-        self.pd, self.fail_at = Pd(kp=4.0, kd=0.2), fail_at
-
-    def setup(self, reference, robot, sim_dt, n_steps):
-        inner, fail_at = self.pd.setup(reference, robot, sim_dt, n_steps), self.fail_at
-
-        class _Ctrl:
-            def torques(self, step, q, v, contacts=None):
-                if step == fail_at:
-                    raise _Broken(f"step {step}")
-                return inner.torques(step, q, v, contacts)
-
-            def step_log(self):
-                return {}
-
-            def trial_metrics(self):
-                return {}
-
-            def meta(self):
-                return {}
-
-        return _Ctrl()
-
-    def to_dict(self):
-        return self.pd.to_dict()
+    return AlteredPd(alter)
 
 
 def test_a_failed_rollout_writes_its_video_so_far(tmp_path):
@@ -331,7 +310,7 @@ def test_a_failed_rollout_writes_its_video_so_far(tmp_path):
             scenario_for("trot", "flat"),
             seed=1,
             video_path=video,
-            controller=_FailingPd(fail_at=120),
+            controller=_failing_at(120),
         )
     assert video.is_file()
     frames = imageio.mimread(video)
