@@ -4,6 +4,7 @@ the "Done when" checks of the robust closed loop (issue 22) on a ``robust_loop``
     python benchmarks/arms.py fb.sqlite            # falls, slippage, tracking, violation rates
     python benchmarks/arms.py cl.sqlite --mpc      # and the MPC solve-time statistics per arm
     python benchmarks/arms.py rl.sqlite            # a robust_loop database: also the checks
+    python benchmarks/arms.py db.sqlite --pair A B # arm B against arm A, paired, per cell
 
 Outcomes per (gait, scenario, planner, controller), and per engine in a database of several:
 falls with a Wilson 95 % CI (``scipy.stats.binomtest``), mean slippage (total and outside the
@@ -244,6 +245,21 @@ def _check_robust_vs(rows: list[dict], comp: str, bases: Sequence[str], cells) -
     return out
 
 
+def pair_table(rows: list[dict], base: str, comp: str) -> list[str]:
+    """``comp`` against ``base`` per cell: falls of each, and the paired improvement of the
+    slippage outside the push window and in total (% of ``base``'s mean, sign-flip 95 % CI)."""
+    out = [f"{comp} against {base} (improvement in % of {base}'s mean, paired):"]
+    for g, s in _cell_keys(rows):
+        kb, nb = _falls(rows, base, g, s)
+        kc, nc = _falls(rows, comp, g, s)
+        line = f"   {g} {s}: falls {kb} / {nb} -> {kc} / {nc}"
+        for label, metric in (("outside push", OUTSIDE), ("total slip", "slippage")):
+            c = _compare(rows, base, comp, g, s, metric)
+            line += f"; {label} {c.baseline:.4f} -> {c.compare:.4f} ({_fmt(c)})"
+        out.append(line)
+    return out
+
+
 def _check_falls(rows: list[dict], best: str, cells) -> list[str]:
     out, ok = [], True
     for g, s in cells:
@@ -326,6 +342,14 @@ def main() -> None:
     ap.add_argument("--campaign", help="campaign name (default: the database's only one)")
     ap.add_argument("--mpc", action="store_true", help="also the MPC solve-time table")
     ap.add_argument("--checks", action="store_true", help="the issue-22 checks in any case")
+    ap.add_argument(
+        "--pair",
+        nargs=2,
+        action="append",
+        default=[],
+        metavar=("BASE", "COMP"),
+        help="arm COMP against arm BASE (planner+controller), paired per cell (repeatable)",
+    )
     args = ap.parse_args()
     rows = read_trials(args.db, args.campaign)
     print("\n".join(outcome_table(rows)))
@@ -336,6 +360,12 @@ def main() -> None:
     if args.checks or set(ROBUST_LOOP_ARMS) <= present:
         print()
         print("\n".join(checks(rows, _friction_risk(args.db, args.campaign))))
+    missing = sorted({a for pair in args.pair for a in pair} - present)
+    if missing:
+        raise SystemExit(f"--pair: no arm {', '.join(missing)} in the database")
+    for base, comp in args.pair:
+        print()
+        print("\n".join(pair_table(rows, base, comp)))
 
 
 if __name__ == "__main__":

@@ -82,3 +82,16 @@ def test_without_a_pd_arm_the_pd_check_says_so_instead_of_failing():
     assert "no stochastic+pd arm in the database" in text
     assert "outside the push in all cells: FAIL" not in text
     assert "CI > 0 in 4 / 4 cells -> PASS" in text  # the other checks still run
+
+
+def test_pair_table_gives_each_cells_falls_and_paired_improvements():
+    arms = _arms()
+    rows = _rows({"stochastic+a": 0.10, "stochastic+b": 0.05}, {"stochastic+b": 2}, n=12)
+    lines = arms.pair_table(rows, "stochastic+a", "stochastic+b")
+    assert lines[0].startswith("stochastic+b against stochastic+a")
+    assert len(lines) == 1 + len(CELLS)
+    for line in lines[1:]:
+        assert "falls 0 / 12 -> 2 / 12" in line
+        # half the slip on the 10 pairs both completed: +50 % exactly, outside and in total
+        assert line.count("+50.0 % [+50.0, +50.0]") == 2, line
+        assert "10 pairs" in line
