@@ -362,3 +362,28 @@ def test_a_controller_option_sweep_changes_only_that_arm():
     assert task.make_controller().to_dict()["force_weight"] == 2.0
     with pytest.raises(ConfigError, match=r"campaign.sweep.controllers.wbc_soft.force_weight\[0\]"):
         load_campaign_spec(axes_spec(sweep={"controllers.wbc_soft.force_weight": [-1.0]}))
+
+
+def test_set_chooses_the_gaits_and_scenarios_of_a_shipped_campaign():
+    spec = load_campaign_spec("robust_loop")
+    assert {(c.gait.name, c.scenario) for c in spec.cells()} == {
+        (g, s) for g in ("solo12_trot", "solo12_bound") for s in ("flat", "debris")
+    }
+    one = spec.with_settings([("gaits", ["solo12_trot"]), ("scenarios", ["flat"])])
+    assert {(c.gait.name, c.scenario) for c in one.cells()} == {("solo12_trot", "flat")}
+    assert [c.name for c in one.controllers] == [c.name for c in spec.controllers]
+    other = spec.with_settings([("gaits", ["anymal_trot"])])  # another robot, as reproduce --gaits
+    assert [g.name for g in other.gaits] == ["anymal_trot"]
+
+
+@pytest.mark.parametrize(
+    ("setting", "message"),
+    [
+        (("gaits", "solo12_trot"), r"--set gaits: campaign.gaits must be a non-empty list"),
+        (("gaits", ["no_such_gait"]), r"--set gaits: .*no_such_gait"),
+        (("scenarios", ["flat", "ice"]), r"--set scenarios: .*ice"),
+    ],
+)
+def test_set_gaits_and_scenarios_reject_bad_values_naming_the_field(setting, message):
+    with pytest.raises(ConfigError, match=message):
+        load_campaign_spec("robust_loop").with_settings([setting])

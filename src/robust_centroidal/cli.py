@@ -226,8 +226,9 @@ def _add_campaign(sub: argparse._SubParsersAction) -> None:
     _add_set(
         p,
         "a field of the spec: a planner config field (every planner), simulation.<field>, "
-        "controllers.<arm>.<option>, or trials, seed, name",
-        "simulation.push_sigma=3.87 or --set gait.step_length=0.2",
+        "controllers.<arm>.<option>, or trials, seed, name, engines, scenarios, gaits (a list "
+        "of planner config names or paths)",
+        "simulation.push_sigma=3.87 or --set gait.step_length=0.2 or --set 'scenarios=[flat]'",
     )
     p.set_defaults(func=_cmd_campaign)
 

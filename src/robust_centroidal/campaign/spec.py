@@ -108,7 +108,10 @@ CONTROLLER_KEYS = ("name", "controller", "options", "planners")
 #: The controller of specs without a controller axis (the paper's joint PD, eq. 19).
 DEFAULT_CONTROLLER = "pd"
 #: Spec keys a ``--set KEY=VALUE`` may change directly (the others take dotted paths).
-SETTABLE_KEYS = ("name", "trials", "seed", "batch_size", "workers", "engines")
+#: ``gaits`` takes planner config names or paths (as ``reproduce --gaits``), ``scenarios`` names.
+SETTABLE_KEYS = (
+    "name", "trials", "seed", "batch_size", "workers", "engines", "scenarios", "gaits"
+)  # fmt: skip
 #: What specs stored before a key existed meant by it (resume compares specs).
 FINGERPRINT_DEFAULTS: dict[str, Any] = {
     "controllers": [{"name": "pd", "controller": "pd", "options": {}}],
@@ -446,6 +449,12 @@ class CampaignSpec(Section):
         spec = self
         swept = set(self.swept_fields())
         for text, value in settings:
+            if text == "gaits":
+                spec = _named(
+                    f"{option} gaits",
+                    lambda s=spec, v=value: s.with_gaits(_check_list("campaign.gaits", v)),
+                )
+                continue
             if text in SETTABLE_KEYS:
                 spec = _named(
                     f"{option} {text}", lambda s=spec, t=text, v=value: s._replace(**{t: v})
