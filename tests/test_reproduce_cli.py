@@ -10,7 +10,8 @@ from robust_centroidal.cli import main
 @pytest.mark.slow
 def test_reproduce_is_resumable(tmp_path, capsys):
     out = tmp_path / "study"
-    assert main(["reproduce", "--out", str(out), "--trials", "1", "--no-progress"]) == 0
+    short = ["--set", "gait.n_steps=1", "--no-progress"]  # one gait cycle: the same cells
+    assert main(["reproduce", "--out", str(out), "--trials", "1", *short]) == 0
     db = out / "results.sqlite"
     con = sqlite3.connect(db)
     first = con.execute("SELECT gait, planner, scenario, trial, created FROM trials").fetchall()
@@ -21,7 +22,7 @@ def test_reproduce_is_resumable(tmp_path, capsys):
     capsys.readouterr()
 
     # running again on the same folder with more trials finishes only what is missing
-    assert main(["reproduce", "--out", str(out), "--trials", "2", "--no-progress"]) == 0
+    assert main(["reproduce", "--out", str(out), "--trials", "2", *short]) == 0
     text = capsys.readouterr().out
     assert "campaign: 8 trials run, 8 already done" in text
     con = sqlite3.connect(db)

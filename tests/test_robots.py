@@ -414,6 +414,7 @@ def test_reproduce_runs_the_paper_study_on_another_robot(tmp_path):
     assert spec.scenario(gait, "debris") == scenario_for("trot", "debris", "go1")
     out = tmp_path / "study"
     argv = ["reproduce", "--out", str(out), "--trials", "1", "--gaits", "go1_trot"]
+    argv += ["--set", "gait.n_steps=1"]  # one gait cycle: the same cells
     assert main([*argv, "--no-progress"]) == 0
     con = sqlite3.connect(out / "results.sqlite")
     rows = con.execute("SELECT gait, planner, scenario, status FROM trials").fetchall()
