@@ -18,8 +18,8 @@ Checks (printed when the database holds the arms of the ``robust_loop`` spec, or
 ``--checks``): paired comparisons by :func:`robust_centroidal.stats.compare_paired` over the
 trial pairs that both completed (same trial index: same push and debris), improvement in % of
 the baseline's mean with the sign-flip test's 95 % interval; the "best robust arm" is the robust
-arm (``stochastic+wbc_robust`` or ``stochastic+smpc_robust``) with the fewest falls summed over
-the cells (ties: the lower summed mean slippage outside the push).
+arm of :data:`ROBUST_ARMS` in the database with the fewest falls summed over the cells (ties: the
+lower summed mean slippage outside the push).
 """
 
 from __future__ import annotations
@@ -46,7 +46,13 @@ ROBUST_LOOP_ARMS = (
     "nominal+mpc",
     "stochastic+smpc_robust",
 )
-ROBUST_ARMS = ("stochastic+wbc_robust", "stochastic+smpc_robust")
+#: ``_cone``: the same arms on the inscribed pyramid (docs/studies/robust_loop_cone.yaml).
+ROBUST_ARMS = (
+    "stochastic+wbc_robust",
+    "stochastic+smpc_robust",
+    "stochastic+wbc_robust_cone",
+    "stochastic+smpc_robust_cone",
+)
 #: The issue's fall goals per gait (falls per 100 trials of the best robust arm, every cell).
 FALL_GOALS = {"solo12_trot": 2, "solo12_bound": 5}
 OUTSIDE = "slippage_outside_push"
@@ -272,8 +278,7 @@ def _check_falls(rows: list[dict], best: str, cells) -> list[str]:
     return [f"3. falls of {best}: {'PASS' if ok else 'FAIL'}", *out]
 
 
-def _check_floor(rows: list[dict], risk: float, cells) -> list[str]:
-    arm = "stochastic+wbc_robust"
+def _check_floor(rows: list[dict], risk: float, cells, arm: str) -> list[str]:
     out, ok = [], True
     for g, s in cells:
         vals = [
@@ -296,7 +301,7 @@ def checks(rows: list[dict], risk: float = 0.1) -> list[str]:
     cells = _cell_keys(rows)
     best = best_robust_arm(rows)
     if best is None:
-        return ["no robust arm (stochastic+wbc_robust, stochastic+smpc_robust) in the database"]
+        return [f"no robust arm ({', '.join(ROBUST_ARMS)}) in the database"]
     present = {_arm_name(r) for r in rows}
     if "stochastic+pd" in present:
         out = _check_best_vs_pd(rows, best, cells)
@@ -306,14 +311,17 @@ def checks(rows: list[dict], risk: float = 0.1) -> list[str]:
     pairs = (
         ("stochastic+wbc_robust", ("nominal+wbc", "nominal+wbc_margin")),
         ("stochastic+smpc_robust", ("nominal+mpc",)),
+        ("stochastic+wbc_robust_cone", ("nominal+wbc", "nominal+wbc_margin")),
+        ("stochastic+smpc_robust_cone", ("nominal+mpc",)),
     )
     for comp, bases in pairs:
         bases = tuple(b for b in bases if b in present)
         if comp in present and bases:
             out += _check_robust_vs(rows, comp, bases, cells)
     out += _check_falls(rows, best, cells)
-    if "stochastic+wbc_robust" in present:
-        out += _check_floor(rows, risk, cells)
+    for arm in ("stochastic+wbc_robust", "stochastic+wbc_robust_cone"):
+        if arm in present:
+            out += _check_floor(rows, risk, cells, arm)
     return out
 
 

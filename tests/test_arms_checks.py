@@ -95,3 +95,16 @@ def test_pair_table_gives_each_cells_falls_and_paired_improvements():
         # half the slip on the 10 pairs both completed: +50 % exactly, outside and in total
         assert line.count("+50.0 % [+50.0, +50.0]") == 2, line
         assert "10 pairs" in line
+
+
+def test_the_inscribed_pyramid_arms_are_robust_arms_with_their_own_checks():
+    arms = _arms()
+    outside = {
+        "stochastic+pd": 0.10, "nominal+wbc_margin": 0.20, "stochastic+wbc_robust": 0.15,
+        "stochastic+wbc_robust_cone": 0.08,
+    }  # fmt: skip
+    rows = _rows(outside, {"stochastic+wbc_robust": 2})
+    text = "\n".join(arms.checks(rows, risk=0.1))
+    assert "1. best robust arm: stochastic+wbc_robust_cone" in text
+    assert "stochastic+wbc_robust_cone vs nominal+wbc_margin, outside push: CI > 0 in 4 / 4" in text
+    assert "floor_violation_rate of stochastic+wbc_robust_cone <= friction_risk" in text
