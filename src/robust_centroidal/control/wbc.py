@@ -145,7 +145,9 @@ class WbcSettings(Section):
             contact sensor (the ``contacts`` of :meth:`WbcController.torques`) reports
             contact, wherever it is (a foot on a box higher than the planned contact point).
         min_normal_force: smallest normal force of a stance foot [N].
-        friction_scale: the QP's pyramid has ``friction_scale * mu`` (1: the plan's pyramid).
+        friction_scale: the QP's pyramid has ``friction_scale * mu`` (1: the plan's pyramid,
+            whose edges reach sqrt(2) mu; 1/sqrt(2): the inscribed pyramid, inside the
+            isotropic friction cone of mu).
         cone: the QP's pyramid (module docstring): ``plan``, ``margin`` or ``backed_off``
             (a stochastic plan's back-offs, or the tracked MPC solution's).
         cone_margin: the tightening of every lateral face with ``cone: margin``, in the unit
