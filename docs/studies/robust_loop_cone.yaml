@@ -9,7 +9,11 @@
 #       --pair stochastic+smpc_robust stochastic+smpc_robust_cone
 # The scale is the geometry's (1/sqrt 2), chosen before any trial and tuned on no seed. Seed 8191
 # was used for no design decision and for no earlier study (robust_loop evaluates on 5150, its
-# choices were tuned on 77).
+# choices were tuned on 77). Seed 8191 ran first; before the second held-out seed 9001 ran
+# (--set seed=9001) these claims were written down to be checked on it: (1) smpc_robust_cone slips
+# less in total than smpc_robust (paired interval above 0 in at least two cells) and falls no more
+# often (summed over the cells); (2) wbc_robust_cone slips less in total than wbc_robust and falls
+# more often; (3) smpc_robust_cone's total slip is at most 1.5x pd's in every cell.
 name: robust_loop_cone
 gaits: [solo12_trot, solo12_bound]
 planners:
