@@ -26,12 +26,14 @@ _FENCE = re.compile(r"^(\s*)(`{3,})(\S*)[^\n]*$")
 _MARKER = re.compile(r"^\s*<!--\s*(test|no-test)\b(.*?)-->\s*$")
 #: Defined for the bash blocks: a venv with this package installed from the repository, its
 #: dependencies linked from the test environment after the install (what ``pip install .``
-#: gives, without downloading them again).
+#: gives, without downloading them again). The installs hold a lock: pip builds in the
+#: repository's own build/ folder, and two pages building at once (test workers) collide there.
 _PREAMBLE = r"""
 set -euo pipefail
 rc_test_venv() {
   python3 -m venv "$1"
-  "$1/bin/python" -m pip install --quiet --no-deps "$RC_REPO"
+  flock "${TMPDIR:-/tmp}/rc_test_install.lock" \
+    "$1/bin/python" -m pip install --quiet --no-deps "$RC_REPO"
   "$1/bin/python" - "$RC_TEST_SITE" <<'PY'
 import site, sys
 with open(site.getsitepackages()[0] + "/rc_test_deps.pth", "w") as pth:
