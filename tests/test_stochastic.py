@@ -337,3 +337,26 @@ def test_adjoint_and_lifted_exact_gradients_reach_the_same_kkt_point(name, n_ste
         )
         assert np.all(np.abs(g + eta[k, i])[active] <= 1e-6)
     assert adj.history[-1].correction_gap <= base.scp.cost_tol
+
+
+def test_an_adjoint_phase_out_of_iterations_is_finished_by_the_lifted_form():
+    """The adjoint form converges only linearly where the back-offs' covariance dependence is
+    large (Go2's whole-body trot with ``mu_sigma``: every step's ratio 0.40, 66 iterations);
+    one that runs out of iterations is continued by the lifted form from its last iterate, and
+    reaches the KKT point of the full adjoint solve. Here the bound's adjoint phase is cut at 5
+    iterations (it needs 17)."""
+    config = load_config("solo12_bound")
+    full = plan_motion(config, "stochastic").scp
+    assert full.converged and "lifted" not in full.message  # enough iterations: unchanged
+    cut = dataclasses.replace(config, scp=dataclasses.replace(config.scp, max_iterations=8))
+    out = plan_motion(cut, "stochastic").scp
+    assert out.status is ScpStatus.CONVERGED, out.message
+    assert "3 warm-up + 5 exact (adjoint) back-off + " in out.message
+    assert "exact (lifted) back-off iterations" in out.message
+    assert out.iterations == len(out.history) > 8
+    assert abs(out.history[-1].cost - full.history[-1].cost) <= 1e-6 * abs(full.history[-1].cost)
+    np.testing.assert_allclose(
+        out.trajectory.forces,
+        full.trajectory.forces,
+        atol=1e-4 * np.abs(full.trajectory.forces).max(),
+    )

@@ -17,6 +17,8 @@ stationary terminal weight is that of the final stance at rest
 :func:`solve_stochastic` runs two phases: a short warm-up with frozen back-offs while the gains
 settle, then, on the problem with fixed gains and a fresh trust region, the exact iterations
 (KKT point of Problem 3) or, for ``backoff_gradient: frozen``, frozen ones to their fixed point.
+An adjoint phase that runs out of iterations is continued by the lifted form from its last
+iterate (at most ``scp.max_iterations`` more; the message counts each phase).
 The restart matters for the frozen mode: a frozen step's model cannot predict the change of the
 back-offs, so its merit ratio stays near ``1 -`` (contraction of the back-off fixed point) and
 never reaches ``ratio_good``; a trust region tightened by rejected warm-up steps would never
@@ -261,18 +263,61 @@ def solve_stochastic(
         layout=layout,
         duals=first.duals,
     )
+    kind = f"exact ({params.exact_method})" if exact else "frozen"
+    phases = [(first, "warm-up"), (second, f"{kind} back-off")]
+    if second.status is ScpStatus.MAX_ITERATIONS and linearizer.exact and not linearizer.lifted:
+        linearizer, second = _lifted_phase(ocp, params, first, second, settings, callback)
+        phases.append((second, "exact (lifted) back-off"))
     if linearizer.allocate:  # the plan's record of the split at the last iterate
         linearizer.record = True
         second = dataclasses.replace(second, stochastic=linearizer(ocp, second.trajectory)[1])
-    history = first.history + second.history
+    history = [record for phase, _ in phases for record in phase.history]
     for n, record in enumerate(history, start=1):
         record.iteration = n
-    kind = f"exact ({params.exact_method})" if exact else "frozen"
+    counts = " + ".join(f"{phase.iterations} {name}" for phase, name in phases)
     return dataclasses.replace(
         second,
         history=history,
         iterations=len(history),
         solve_time_s=time.perf_counter() - t0,
-        message=f"{second.message} ({first.iterations} warm-up + {second.iterations} {kind} "
-        "back-off iterations)",
+        message=f"{second.message} ({counts} iterations)",
     )
+
+
+def _lifted_phase(
+    ocp: CentroidalOCP,
+    params: UncertaintyParams,
+    first: ScpResult,
+    adjoint: ScpResult,
+    settings: Any,
+    callback: Callable[..., Any] | None,
+) -> tuple[StochasticLinearizer, ScpResult]:
+    """A third phase for an adjoint phase that ran out of iterations: the lifted form from its
+    last iterate, the same gains, at most ``scp.max_iterations`` more. The adjoint form carries
+    the back-offs' dependence on the covariance through the previous QP's multipliers and can
+    converge only linearly (every step's ratio the same, below ``ratio_good``); the lifted QP
+    has it in its rows (docs/decisions/stochastic_solver_phases.md)."""
+    linearizer = StochasticLinearizer(
+        ocp,
+        params,
+        exact=True,
+        gains=first.stochastic.feedback_gains,
+        lifted=True,
+        allocate=params.risk_allocation == "optimized",
+    )
+    layout = None
+    if linearizer.allocate:
+        linearizer.record = False
+        layout = QpLayout(ocp, lifted=True, force_curvature=True)
+    result = solve_scp(
+        ocp,
+        adjoint.trajectory,
+        settings,
+        linearizer=linearizer,
+        lifted=True,
+        callback=callback,
+        initial_prox=SECOND_PHASE_PROX,
+        layout=layout,
+        duals=adjoint.duals,
+    )
+    return linearizer, result
