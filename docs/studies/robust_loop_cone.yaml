@@ -14,6 +14,10 @@
 # less in total than smpc_robust (paired interval above 0 in at least two cells) and falls no more
 # often (summed over the cells); (2) wbc_robust_cone slips less in total than wbc_robust and falls
 # more often; (3) smpc_robust_cone's total slip is at most 1.5x pd's in every cell.
+# After 8191 and 9001, before a third held-out seed 31337 ran (--set seed=31337): (A)
+# smpc_robust_cone falls no more often than smpc_robust after the push starts (summed over the
+# cells); (B) smpc_robust_cone's total slip is at most 1.5x pd's in every cell; (C)
+# wbc_robust_cone falls more often than wbc_robust.
 name: robust_loop_cone
 gaits: [solo12_trot, solo12_bound]
 planners:
