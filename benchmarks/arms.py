@@ -360,17 +360,18 @@ def main() -> None:
     )
     args = ap.parse_args()
     rows = read_trials(args.db, args.campaign)
+    present = {_arm_name(r) for r in rows}
+    missing = sorted({a for pair in args.pair for a in pair} - present)
+    if missing:
+        have = ", ".join(sorted(present))
+        ap.error(f"--pair: no arm {', '.join(missing)} in the database (it has {have})")
     print("\n".join(outcome_table(rows)))
     if args.mpc:
         print()
         print("\n".join(mpc_table(rows)))
-    present = {_arm_name(r) for r in rows}
     if args.checks or set(ROBUST_LOOP_ARMS) <= present:
         print()
         print("\n".join(checks(rows, _friction_risk(args.db, args.campaign))))
-    missing = sorted({a for pair in args.pair for a in pair} - present)
-    if missing:
-        raise SystemExit(f"--pair: no arm {', '.join(missing)} in the database")
     for base, comp in args.pair:
         print()
         print("\n".join(pair_table(rows, base, comp)))

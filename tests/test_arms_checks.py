@@ -7,6 +7,7 @@ import importlib.util
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 ARMS_PY = Path(__file__).resolve().parents[1] / "benchmarks" / "arms.py"
 CELLS = [(g, s) for g in ("solo12_trot", "solo12_bound") for s in ("flat", "debris")]
@@ -108,3 +109,16 @@ def test_the_inscribed_pyramid_arms_are_robust_arms_with_their_own_checks():
     assert "1. best robust arm: stochastic+wbc_robust_cone" in text
     assert "stochastic+wbc_robust_cone vs nominal+wbc_margin, outside push: CI > 0 in 4 / 4" in text
     assert "floor_violation_rate of stochastic+wbc_robust_cone <= friction_risk" in text
+
+
+def test_pair_of_an_arm_not_in_the_database_is_a_usage_error(monkeypatch, capsys):
+    arms = _arms()
+    rows = _rows({"stochastic+pd": 0.1}, {})
+    monkeypatch.setattr(arms, "read_trials", lambda db, campaign: rows)
+    monkeypatch.setattr("sys.argv", ["arms.py", "db.sqlite", "--pair", "stochastic+pd", "x+y"])
+    with pytest.raises(SystemExit) as exc:
+        arms.main()
+    assert exc.value.code == 2
+    captured = capsys.readouterr()
+    assert captured.out == ""  # nothing printed before the error
+    assert "--pair: no arm x+y in the database (it has stochastic+pd)" in captured.err
