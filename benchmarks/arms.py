@@ -5,6 +5,7 @@ the "Done when" checks of the robust closed loop (issue 22) on a ``robust_loop``
     python benchmarks/arms.py cl.sqlite --mpc      # and the MPC solve-time statistics per arm
     python benchmarks/arms.py rl.sqlite            # a robust_loop database: also the checks
     python benchmarks/arms.py db.sqlite --pair A B # arm B against arm A, paired, per cell
+    python benchmarks/arms.py db.sqlite --by-push  # falls per arm against the push's size
 
 Outcomes per (gait, scenario, planner, controller), and per engine in a database of several:
 falls with a Wilson 95 % CI (``scipy.stats.binomtest``), mean slippage (total and outside the
@@ -28,6 +29,7 @@ import argparse
 import json
 from collections import defaultdict
 from collections.abc import Sequence
+from pathlib import Path
 
 import numpy as np
 from scipy import stats
@@ -56,6 +58,9 @@ ROBUST_ARMS = (
 #: The issue's fall goals per gait (falls per 100 trials of the best robust arm, every cell).
 FALL_GOALS = {"solo12_trot": 2, "solo12_bound": 5}
 OUTSIDE = "slippage_outside_push"
+#: Bin edges of the push over the floor's friction capacity (``--by-push``).
+PUSH_BINS = (0.0, 1.0, 1.5, 2.0, 3.0, np.inf)
+GRAVITY = 9.81
 
 
 def _float(value) -> float:
@@ -344,6 +349,71 @@ def _friction_risk(db: str, campaign: str | None) -> float:
     return max(risks, default=0.1)
 
 
+# ------------------------------------------------------------------------------------------
+# falls against the push
+# ------------------------------------------------------------------------------------------
+
+
+def push_capacity_ratio(force: Sequence[float], friction: float, mass: float) -> float:
+    """|f_xy| / (mu m g): the push's horizontal force over the floor's largest friction force."""
+    return float(np.hypot(force[0], force[1]) / (friction * mass * GRAVITY))
+
+
+def attach_pushes(rows: list[dict], base: Path) -> list[dict]:
+    """Copies of the rows with ``push_ratio`` and ``push_start`` from their trial files (paths
+    relative to ``base``, the database's folder); rows without a readable file are left out."""
+    from robust_centroidal.robot.model import load_robot
+
+    masses: dict[str, float] = {}
+    out = []
+    for r in rows:
+        path = r.get("series_path")
+        if r["status"] not in ("ok", "fell") or not path or not (base / path).is_file():
+            continue
+        with np.load(base / path) as data:
+            meta = json.loads(str(data["meta"]))
+        robot = meta.get("robot", "solo12")
+        if robot not in masses:
+            masses[robot] = load_robot(robot).mass
+        push = meta["disturbance"]["push"]
+        ratio = push_capacity_ratio(push["force"], meta["scenario"]["friction"], masses[robot])
+        out.append({**r, "push_ratio": ratio, "push_start": float(push["start"])})
+    return out
+
+
+def push_table(rows: list[dict]) -> list[str]:
+    """Falls per gait and arm (pooled over the scenarios) in the bins of :data:`PUSH_BINS` of
+    ``push_ratio``, with Wilson 95 % intervals, and the falls before ``push_start``."""
+    edges = PUSH_BINS
+    labels = [
+        f"{lo:g}-{hi:g}" if np.isfinite(hi) else f">= {lo:g}" for lo, hi in zip(edges, edges[1:])
+    ]
+    out = [
+        "falls against the push's force over the floor's friction capacity |f_xy| / (mu m g):",
+        "| gait | arm | " + " | ".join(labels) + " | fell before the push | trials |",
+        "|---|---|" + "---:|" * (len(labels) + 2),
+    ]
+    arms: dict[tuple[str, str], list[dict]] = defaultdict(list)
+    for r in rows:
+        arms[(r["gait"], _arm_name(r))].append(r)
+    for (gait, arm), mine in sorted(arms.items()):
+        bins = np.digitize([r["push_ratio"] for r in mine], edges[1:-1])
+        cells = []
+        for b in range(len(labels)):
+            inside = [r for r, k in zip(mine, bins) if k == b]
+            fell = sum(r["status"] == "fell" for r in inside)
+            if not inside:
+                cells.append("—")
+                continue
+            lo, hi = wilson(fell, len(inside))
+            cells.append(f"{fell} / {len(inside)} [{lo:.0f}, {hi:.0f}] %")
+        early = sum(
+            r["status"] == "fell" and _float(r.get("fall_time")) < r["push_start"] for r in mine
+        )
+        out.append(f"| {gait} | {arm} | " + " | ".join(cells) + f" | {early} | {len(mine)} |")
+    return out
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("db", help="campaign database")
@@ -357,6 +427,11 @@ def main() -> None:
         default=[],
         metavar=("BASE", "COMP"),
         help="arm COMP against arm BASE (planner+controller), paired per cell (repeatable)",
+    )
+    ap.add_argument(
+        "--by-push",
+        action="store_true",
+        help="falls per arm against the push's force over the floor's friction capacity",
     )
     args = ap.parse_args()
     rows = read_trials(args.db, args.campaign)
@@ -375,6 +450,9 @@ def main() -> None:
     for base, comp in args.pair:
         print()
         print("\n".join(pair_table(rows, base, comp)))
+    if args.by_push:
+        print()
+        print("\n".join(push_table(attach_pushes(rows, Path(args.db).resolve().parent))))
 
 
 if __name__ == "__main__":

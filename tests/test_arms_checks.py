@@ -122,3 +122,45 @@ def test_pair_of_an_arm_not_in_the_database_is_a_usage_error(monkeypatch, capsys
     captured = capsys.readouterr()
     assert captured.out == ""  # nothing printed before the error
     assert "--pair: no arm x+y in the database (it has stochastic+pd)" in captured.err
+
+
+def test_push_table_bins_falls_by_the_push_over_the_floors_friction_capacity():
+    arms = _arms()
+    # 3-4-5 triangle: |f_xy| = 5 N against mu m g = 0.5 * 1 kg * 9.81
+    assert arms.push_capacity_ratio([3.0, 4.0, 0.0], 0.5, 1.0) == pytest.approx(5.0 / 4.905)
+    ratios = [0.5, 0.9, 1.2, 1.7, 2.5, 2.6, 4.0]
+    fell = [False, True, False, False, True, True, True]
+    rows = [
+        {"gait": "solo12_trot", "planner": "stochastic", "controller": "pd", "trial": i,
+         "status": "fell" if f else "ok", "fall_time": 0.4 if i == 1 else (1.5 if f else None),
+         "push_ratio": x, "push_start": 1.0}
+        for i, (x, f) in enumerate(zip(ratios, fell))
+    ]  # fmt: skip
+    lines = arms.push_table(rows)
+    assert lines[1].startswith("| gait | arm | 0-1 | 1-1.5 | 1.5-2 | 2-3 | >= 3 |")
+    row = lines[3].split(" | ")
+    assert row[1] == "stochastic+pd"
+    assert [cell.split(" [")[0] for cell in row[2:7]] == [
+        "1 / 2", "0 / 1", "0 / 1", "2 / 2", "1 / 1"
+    ]
+    assert row[7] == "1" and row[8] == "7 |"  # one fall before the push (t 0.4 < 1.0), 7 trials
+
+
+def test_pushes_are_read_from_the_trial_files_with_the_robots_mass(tmp_path):
+    from robust_centroidal.plans.file_format import save_trial_file
+    from robust_centroidal.robot.model import load_robot
+
+    arms = _arms()
+    meta = {"robot": "solo12", "scenario": {"friction": 0.4},
+            "disturbance": {"push": {"start": 1.2, "duration": 0.2, "force": [6.0, -8.0, 0.0]}}}  # fmt: skip
+    save_trial_file({"t": np.zeros(2)}, meta, tmp_path / "trials" / "t0.npz")
+    rows = [
+        {"status": "ok", "series_path": "trials/t0.npz"},
+        {"status": "ok", "series_path": "trials/missing.npz"},  # left out
+        {"status": "error", "series_path": "trials/t0.npz"},  # not a completed trial
+    ]
+    out = arms.attach_pushes(rows, tmp_path)
+    assert len(out) == 1
+    mass = load_robot("solo12").mass
+    assert out[0]["push_ratio"] == pytest.approx(10.0 / (0.4 * mass * 9.81))
+    assert out[0]["push_start"] == 1.2
