@@ -386,7 +386,8 @@ def push_table(rows: list[dict]) -> list[str]:
     ``push_ratio``, with Wilson 95 % intervals, and the falls before ``push_start``."""
     edges = PUSH_BINS
     labels = [
-        f"{lo:g}-{hi:g}" if np.isfinite(hi) else f">= {lo:g}" for lo, hi in zip(edges, edges[1:])
+        f"{lo:g}-{hi:g}" if np.isfinite(hi) else f">= {lo:g}"
+        for lo, hi in zip(edges[:-1], edges[1:], strict=True)
     ]
     out = [
         "falls against the push's force over the floor's friction capacity |f_xy| / (mu m g):",
@@ -400,7 +401,7 @@ def push_table(rows: list[dict]) -> list[str]:
         bins = np.digitize([r["push_ratio"] for r in mine], edges[1:-1])
         cells = []
         for b in range(len(labels)):
-            inside = [r for r, k in zip(mine, bins) if k == b]
+            inside = [r for r, k in zip(mine, bins, strict=True) if k == b]
             fell = sum(r["status"] == "fell" for r in inside)
             if not inside:
                 cells.append("—")

@@ -134,14 +134,18 @@ def test_push_table_bins_falls_by_the_push_over_the_floors_friction_capacity():
         {"gait": "solo12_trot", "planner": "stochastic", "controller": "pd", "trial": i,
          "status": "fell" if f else "ok", "fall_time": 0.4 if i == 1 else (1.5 if f else None),
          "push_ratio": x, "push_start": 1.0}
-        for i, (x, f) in enumerate(zip(ratios, fell))
+        for i, (x, f) in enumerate(zip(ratios, fell, strict=True))
     ]  # fmt: skip
     lines = arms.push_table(rows)
     assert lines[1].startswith("| gait | arm | 0-1 | 1-1.5 | 1.5-2 | 2-3 | >= 3 |")
     row = lines[3].split(" | ")
     assert row[1] == "stochastic+pd"
     assert [cell.split(" [")[0] for cell in row[2:7]] == [
-        "1 / 2", "0 / 1", "0 / 1", "2 / 2", "1 / 1"
+        "1 / 2",
+        "0 / 1",
+        "0 / 1",
+        "2 / 2",
+        "1 / 1",
     ]
     assert row[7] == "1" and row[8] == "7 |"  # one fall before the push (t 0.4 < 1.0), 7 trials
 
@@ -151,8 +155,8 @@ def test_pushes_are_read_from_the_trial_files_with_the_robots_mass(tmp_path):
     from robust_centroidal.robot.model import load_robot
 
     arms = _arms()
-    meta = {"robot": "solo12", "scenario": {"friction": 0.4},
-            "disturbance": {"push": {"start": 1.2, "duration": 0.2, "force": [6.0, -8.0, 0.0]}}}  # fmt: skip
+    push = {"start": 1.2, "duration": 0.2, "force": [6.0, -8.0, 0.0]}
+    meta = {"robot": "solo12", "scenario": {"friction": 0.4}, "disturbance": {"push": push}}
     save_trial_file({"t": np.zeros(2)}, meta, tmp_path / "trials" / "t0.npz")
     rows = [
         {"status": "ok", "series_path": "trials/t0.npz"},
