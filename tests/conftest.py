@@ -124,3 +124,11 @@ def browser():
         b = p.chromium.launch(executable_path=executable, headless=True, args=CHROMIUM_FLAGS)
         yield b
         b.close()
+
+
+def pytest_collection_modifyitems(config, items):
+    """Run the modules that hold ``slow`` tests first, each module's tests kept together and in
+    order: the workers of ``pytest -n`` then end the session on short tests instead of one of
+    them finishing a long docs page alone (a stable sort: collection order otherwise)."""
+    slow_modules = {item.module.__name__ for item in items if item.get_closest_marker("slow")}
+    items.sort(key=lambda item: item.module.__name__ not in slow_modules)
