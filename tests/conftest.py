@@ -69,13 +69,26 @@ def whole_body():
 
 
 @pytest.fixture(scope="session")
-def wb_plan_file(tmp_path_factory):
-    """``plan --config solo12_trot --mode stochastic --whole-body``: (exit code, plan file)."""
+def wb_plan_file(tmp_path_factory, worker_id):
+    """``plan --config solo12_trot --mode stochastic --whole-body``: (exit code, plan file).
+
+    Planned once per test session, not once per ``pytest -n`` worker: the first worker to ask
+    plans it into the session's shared temporary folder under a file lock, the others read it.
+    """
+    from filelock import FileLock
+
     from robust_centroidal.cli import main
 
-    path = tmp_path_factory.mktemp("wb") / "wb.npz"
-    argv = ["plan", "--config", "solo12_trot", "--mode", "stochastic", "--whole-body"]
-    return main([*argv, "--out", str(path)]), path
+    root = tmp_path_factory.getbasetemp()
+    if worker_id != "master":
+        root = root.parent  # the folder of the whole session, shared by its workers
+    path, code_file = root / "shared_wb" / "wb.npz", root / "shared_wb" / "exit_code"
+    with FileLock(str(root / "shared_wb.lock")):
+        if not code_file.exists():
+            path.parent.mkdir(exist_ok=True)
+            argv = ["plan", "--config", "solo12_trot", "--mode", "stochastic", "--whole-body"]
+            code_file.write_text(str(main([*argv, "--out", str(path)])))
+        return int(code_file.read_text()), path
 
 
 @pytest.fixture(scope="session")
