@@ -20,6 +20,7 @@ the median / p95 solve time and the largest cost difference from PIQP, relative.
     python benchmarks/mpc.py [--horizons 0.3 0.5 1.0] [--gaits trot bound] [--push 0.6]
                              [--modes nominal stochastic stochastic-exact] [--budget N]
                              [--trials 2] [--seed 0]     (--trials 0: no closed-loop trials)
+                             [--trial-arms pd wbc mpc_nominal mpc_stochastic]
                              [--qp-solvers piqp hpipm] [--json]
 
 ``--json`` prints the figures as one JSON object instead of the tables: keys
@@ -34,6 +35,7 @@ import argparse
 import json
 import time
 from collections import Counter
+from collections.abc import Sequence
 
 import numpy as np
 
@@ -173,23 +175,32 @@ def run(
     }
 
 
-def closed_loop_trials(repeats: int, seed: int, say=print) -> dict[str, float]:
-    """Wall and CPU time per PyBullet trial of the whole-body trot for pd, wbc and mpc; returns
-    ``{trial_s.<arm>: median wall seconds}``."""
+#: The closed-loop trials' arms: (label, plan's planner mode, controller, options).
+TRIAL_ARMS = (
+    ("pd", "nominal", "pd", None),
+    ("wbc", "nominal", "wbc", None),
+    ("mpc_nominal", "nominal", "mpc", {"mode": "nominal"}),
+    ("mpc_stochastic", "stochastic", "mpc", {"mode": "stochastic"}),
+)
+
+
+def closed_loop_trials(
+    repeats: int, seed: int, say=print, labels: Sequence[str] | None = None
+) -> dict[str, float]:
+    """Wall and CPU time per PyBullet trial of the whole-body trot for the arms of
+    :data:`TRIAL_ARMS` (those of ``labels``; default all); returns ``{trial_s.<arm>: median
+    wall seconds}``. Only the plans the arms track are planned."""
     from robust_centroidal.control import make_controller
     from robust_centroidal.sim import run_trial, scenario_for
 
+    arms = [a for a in TRIAL_ARMS if labels is None or a[0] in labels]
     config = load_config("solo12_trot")
-    plans = {m: plan_motion(config, mode=m, whole_body=True).plan for m in MODES_PLANNED}
+    modes = dict.fromkeys(a[1] for a in arms)
+    plans = {m: plan_motion(config, mode=m, whole_body=True).plan for m in modes}
     sc = scenario_for("trot", "flat")
-    arms = [
-        ("pd", "nominal", "pd", None),
-        ("wbc", "nominal", "wbc", None),
-        ("mpc_nominal", "nominal", "mpc", {"mode": "nominal"}),
-        ("mpc_stochastic", "stochastic", "mpc", {"mode": "stochastic"}),
-    ]
+    duration = next(iter(plans.values())).duration
     say(
-        f"\nclosed loop in PyBullet: {plans['nominal'].duration:.2f} s trot, flat, seed {seed}, "
+        f"\nclosed loop in PyBullet: {duration:.2f} s trot, flat, seed {seed}, "
         f"{repeats} timed trial(s) per arm after a warm-up (wall / CPU seconds per trial)"
     )
     say(
@@ -226,10 +237,6 @@ def closed_loop_trials(repeats: int, seed: int, say=print) -> dict[str, float]:
     return figures
 
 
-#: The planners of the closed-loop trials' plans.
-MODES_PLANNED = ("nominal", "stochastic")
-
-
 def _json_figures(rows: list[dict]) -> dict[str, float]:
     """The rows' figures under the keys of the module docstring."""
     out: dict[str, float] = {}
@@ -255,6 +262,13 @@ def main() -> None:
     ap.add_argument("--budget", type=int, default=None, help="SCP iterations per solve")
     ap.add_argument("--trials", type=int, default=2, help="timed PyBullet trials per arm")
     ap.add_argument("--seed", type=int, default=0, help="seed of the PyBullet trials")
+    ap.add_argument(
+        "--trial-arms",
+        nargs="+",
+        choices=[a[0] for a in TRIAL_ARMS],
+        default=None,
+        help="the arms of the PyBullet trials (default: all)",
+    )
     ap.add_argument("--qp-solvers", nargs="*", default=[], help="re-solve the QPs with these")
     ap.add_argument("--json", action="store_true", help="print one JSON object")
     args = ap.parse_args()
@@ -299,7 +313,7 @@ def main() -> None:
         )
     figures = _json_figures(rows)
     if args.trials > 0:
-        figures.update(closed_loop_trials(args.trials, args.seed, say))
+        figures.update(closed_loop_trials(args.trials, args.seed, say, args.trial_arms))
     if args.json:
         print(json.dumps(figures, indent=1, sort_keys=True))
 
