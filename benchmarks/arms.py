@@ -6,6 +6,7 @@ the "Done when" checks of the robust closed loop (issue 22) on a ``robust_loop``
     python benchmarks/arms.py rl.sqlite            # a robust_loop database: also the checks
     python benchmarks/arms.py db.sqlite --pair A B # arm B against arm A, paired, per cell
     python benchmarks/arms.py db.sqlite --by-push  # falls per arm against the push's size
+    python benchmarks/arms.py db.sqlite --fall-causes  # which part of the fall rule, when
 
 Outcomes per (gait, scenario, planner, controller), and per engine in a database of several:
 falls with a Wilson 95 % CI (``scipy.stats.binomtest``), mean slippage (total and outside the
@@ -359,9 +360,25 @@ def push_capacity_ratio(force: Sequence[float], friction: float, mass: float) ->
     return float(np.hypot(force[0], force[1]) / (friction * mass * GRAVITY))
 
 
+def fall_cause(series, fall_time: float, scenario: dict) -> str:
+    """``leg``, ``body`` or ``base``: the part of the fall rule that a trial's ``series`` (the
+    trial file's arrays) met at ``fall_time`` [s] (the rule: ``sim/rollout.py``)."""
+    dt = float(scenario["sim_dt"])
+    row = int(round(fall_time / dt)) - 1  # the fall's step k is logged in row k - 1
+    body = np.asarray(series["body_contact"], dtype=bool)
+    leg = np.asarray(series["leg_floor_contact"], dtype=bool)
+    if 0 <= row < body.size and body[row]:
+        return "body"
+    n_leg = max(1, int(round(float(scenario["fall_contact_time"]) / dt)))
+    if 0 <= row and row + n_leg <= leg.size and leg[row : row + n_leg].all():
+        return "leg"
+    return "base"
+
+
 def attach_pushes(rows: list[dict], base: Path) -> list[dict]:
     """Copies of the rows with ``push_ratio`` and ``push_start`` from their trial files (paths
-    relative to ``base``, the database's folder); rows without a readable file are left out."""
+    relative to ``base``, the database's folder), and ``fall_cause`` (:func:`fall_cause`, None
+    for a completed trial); rows without a readable file are left out."""
     from robust_centroidal.robot.model import load_robot
 
     masses: dict[str, float] = {}
@@ -372,12 +389,47 @@ def attach_pushes(rows: list[dict], base: Path) -> list[dict]:
             continue
         with np.load(base / path) as data:
             meta = json.loads(str(data["meta"]))
+            fell_at = meta["metrics"].get("fall_time") if r["status"] == "fell" else None
+            cause = None if fell_at is None else fall_cause(data, fell_at, meta["scenario"])
         robot = meta.get("robot", "solo12")
         if robot not in masses:
             masses[robot] = load_robot(robot).mass
         push = meta["disturbance"]["push"]
         ratio = push_capacity_ratio(push["force"], meta["scenario"]["friction"], masses[robot])
-        out.append({**r, "push_ratio": ratio, "push_start": float(push["start"])})
+        out.append(
+            {**r, "push_ratio": ratio, "push_start": float(push["start"]), "fall_cause": cause}
+        )
+    return out
+
+
+FALL_CAUSES = ("leg", "body", "base")
+
+
+def fall_cause_table(rows: list[dict]) -> list[str]:
+    """Falls per cell and arm before and after the push starts, by :func:`fall_cause`."""
+    head = " | ".join(f"{when} {c}" for when in ("before:", "after:") for c in FALL_CAUSES)
+    out = [
+        "falls by the part of the fall rule that ended the trial, before and after the push "
+        "starts:",
+        f"| gait | scenario | arm | falls | {head} | trials |",
+        "|---|---|---|" + "---:|" * (2 + 2 * len(FALL_CAUSES)),
+    ]
+    cells: dict[tuple[str, str, str], list[dict]] = defaultdict(list)
+    for r in rows:
+        cells[(r["gait"], r["scenario"], _arm_name(r))].append(r)
+    for (gait, scenario, arm), mine in sorted(cells.items()):
+        fell = [r for r in mine if r["fall_cause"] is not None]
+        counts = [
+            sum(r["fall_cause"] == c and (_float(r["fall_time"]) < r["push_start"]) == early
+            for r in fell)
+            for early in (True, False)
+            for c in FALL_CAUSES
+        ]  # fmt: skip
+        out.append(
+            f"| {gait} | {scenario} | {arm} | {len(fell)} | "
+            + " | ".join(map(str, counts))
+            + f" | {len(mine)} |"
+        )
     return out
 
 
@@ -434,6 +486,11 @@ def main() -> None:
         action="store_true",
         help="falls per arm against the push's force over the floor's friction capacity",
     )
+    ap.add_argument(
+        "--fall-causes",
+        action="store_true",
+        help="falls per cell and arm by the part of the fall rule, before and after the push",
+    )
     args = ap.parse_args()
     rows = read_trials(args.db, args.campaign)
     present = {_arm_name(r) for r in rows}
@@ -451,9 +508,12 @@ def main() -> None:
     for base, comp in args.pair:
         print()
         print("\n".join(pair_table(rows, base, comp)))
-    if args.by_push:
-        print()
-        print("\n".join(push_table(attach_pushes(rows, Path(args.db).resolve().parent))))
+    if args.by_push or args.fall_causes:
+        with_files = attach_pushes(rows, Path(args.db).resolve().parent)
+        for wanted, table in ((args.by_push, push_table), (args.fall_causes, fall_cause_table)):
+            if wanted:
+                print()
+                print("\n".join(table(with_files)))
 
 
 if __name__ == "__main__":

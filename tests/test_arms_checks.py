@@ -168,3 +168,42 @@ def test_pushes_are_read_from_the_trial_files_with_the_robots_mass(tmp_path):
     mass = load_robot("solo12").mass
     assert out[0]["push_ratio"] == pytest.approx(10.0 / (0.4 * mass * 9.81))
     assert out[0]["push_start"] == 1.2
+
+
+def test_fall_cause_names_the_part_of_the_fall_rule_at_the_fall():
+    arms = _arms()
+    scenario = {"sim_dt": 0.001, "fall_contact_time": 0.02}
+    n = 100
+    none = np.zeros(n, dtype=bool)
+    leg = none.copy()
+    leg[40:60] = True  # a leg on the floor for 20 steps from row 40: the fall's step is 41
+    assert arms.fall_cause({"body_contact": none, "leg_floor_contact": leg}, 0.041, scenario) == (
+        "leg"
+    )
+    short = none.copy()
+    short[40:59] = True  # 19 steps: not the leg rule; the base fell there
+    assert arms.fall_cause({"body_contact": none, "leg_floor_contact": short}, 0.041, scenario) == (
+        "base"
+    )
+    body = none.copy()
+    body[70] = True  # the body touching is a fall at once, in the row of the fall's step
+    assert arms.fall_cause({"body_contact": body, "leg_floor_contact": none}, 0.071, scenario) == (
+        "body"
+    )
+
+
+def test_fall_cause_table_splits_falls_before_and_after_the_push():
+    arms = _arms()
+    base = {
+        "gait": "solo12_bound",
+        "scenario": "debris",
+        "planner": "stochastic",
+        "push_start": 1.0,
+    }
+    rows = [
+        {**base, "controller": "pd", "status": "fell", "fall_time": 0.6, "fall_cause": "leg"},
+        {**base, "controller": "pd", "status": "fell", "fall_time": 1.3, "fall_cause": "base"},
+        {**base, "controller": "pd", "status": "ok", "fall_time": None, "fall_cause": None},
+    ]
+    row = arms.fall_cause_table(rows)[3]
+    assert row == "| solo12_bound | debris | stochastic+pd | 2 | 1 | 0 | 0 | 0 | 0 | 1 | 3 |"
