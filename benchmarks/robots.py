@@ -128,6 +128,8 @@ def push_tolerance(
 
 
 _BACKED_OFF = {"cone": "backed_off"}
+#: The backed-off pyramid inscribed in the cone (docs/studies/robust_loop_cone.yaml).
+_INSCRIBED = {"cone": "backed_off", "friction_scale": 0.5**0.5}
 #: Arms of ``--fall-rates``: (label, controller, options, gain factor of the scenario's kp, kd).
 FALL_ARMS = (
     ("pd", "pd", None, 1.0),
@@ -137,6 +139,7 @@ FALL_ARMS = (
     ("mpc", "mpc", None, 1.0),
     ("wbc_robust", "wbc", _BACKED_OFF, 1.0),
     ("smpc_robust", "mpc", {"mode": "stochastic", "sigma0": "plan", "wbc": _BACKED_OFF}, 1.0),
+    ("smpc_robust_cone", "mpc", {"mode": "stochastic", "sigma0": "plan", "wbc": _INSCRIBED}, 1.0),
 )
 
 
