@@ -96,8 +96,11 @@ def redesignate(designated: np.ndarray, used: np.ndarray) -> np.ndarray:
 def designate(margins: np.ndarray, sd: np.ndarray) -> np.ndarray:
     """The designated face [...] of every pyramid (margins, sd [..., 5]): the one using the most
     risk, the smallest margin where none uses any."""
-    u = used_risk(margins, sd)
-    return np.where(u.max(axis=-1) > 0, np.argmax(u, axis=-1), np.argmin(margins, axis=-1))
+    return _most_used(used_risk(margins, sd), margins)
+
+
+def _most_used(used: np.ndarray, margins: np.ndarray) -> np.ndarray:
+    return np.where(used.max(axis=-1) > 0, np.argmax(used, axis=-1), np.argmin(margins, axis=-1))
 
 
 @dataclass(frozen=True, eq=False)
@@ -110,19 +113,30 @@ class AllocatedBackoffs(FrictionBackoffs):
         d eta_d = sum_l dq_l dq_l + dm_l dm_l,   dq_l = a_l dSigma a_l' (+ the mu term),
         dm_l = -g_l R' dv_i.
 
-    ``force_rows`` [N, n_f, 5, 3] are the rows ``g_l R'``; the other fields as in the base."""
+    ``force_rows`` [N, n_f, 5, 3] are the rows ``g_l R'``; ``used`` [N, n_f, 5] the risk every
+    face uses at these forces; ``curv_outer`` [N, n_f], ``curv_p`` and ``curv_diag``
+    [N, n_f, 5] the second derivative in the margins,
+    ``d^2 eta_d / dm_l dm_m = curv_outer p_l p_m + curv_diag_l [l = m]`` (PSD); the other fields
+    as in the base."""
 
     designated: np.ndarray | None = None
     dq: np.ndarray | None = None
     dm: np.ndarray | None = None
     force_rows: np.ndarray | None = None
-    dmm: np.ndarray | None = None
+    used: np.ndarray | None = None
+    curv_outer: np.ndarray | None = None
+    curv_p: np.ndarray | None = None
+    curv_diag: np.ndarray | None = None
 
     def force_hessian(self) -> np.ndarray:
-        """``d^2 eta_d / d v_i^2`` [N, n_f, 5, 3, 3] through the margins (``dmm`` [N, n_f, 5, 5],
-        PSD), at the designated faces: the curvature of (12b') that the QP's cost carries."""
+        """``d^2 eta_d / d v_i^2`` [N, n_f, 5, 3, 3] through the margins, at the designated
+        faces: the curvature of (12b') that the QP's cost carries (``G' d^2 eta G`` of the
+        class docstring's rank-one plus diagonal form, never the 5x5 matrix)."""
         G = self.force_rows
-        return self._at_designated(np.einsum("kila,kilm,kimb->kiab", G, self.dmm, G))
+        Gp = np.einsum("kila,kil->kia", G, self.curv_p)
+        H = np.swapaxes(G * self.curv_diag[..., None], -1, -2) @ G
+        H += self.curv_outer[..., None, None] * (Gp[..., :, None] * Gp[..., None, :])
+        return self._at_designated(H)
 
     def _at_designated(self, values: np.ndarray) -> np.ndarray:
         out = np.zeros(self.eta.shape + values.shape[2:])
@@ -143,10 +157,13 @@ class AllocatedBackoffs(FrictionBackoffs):
         return self._at_designated(E)
 
     def sigma_weight(self, w: np.ndarray) -> np.ndarray:
+        """``G_k`` [N, 9, 9] of the base class: ``sum_il w_d dq_l a_l' a_l``, as one product
+        of the stacked rows per knot."""
         k, i = np.indices(self.designated.shape)
         wd = w[k, i, self.designated]  # [N, n_f]
-        wl = wd[..., None] * self.dq
-        G = np.einsum("kil,kila,kilb->kab", wl, self.rows, self.rows)
+        N = wd.shape[0]
+        a = self.rows.reshape(N, -1, self.rows.shape[-1])  # [N, n_f 5, 9]
+        G = np.swapaxes(a * (wd[..., None] * self.dq).reshape(N, -1, 1), 1, 2) @ a
         if self.mu_var > 0.0:
             b = self.normal_rows
             G += np.einsum("ki,kia,kib->kab", wd * self._mu_weight(), b, b)
@@ -167,61 +184,75 @@ def allocated_backoffs(
     forces: np.ndarray,
     risk: float,
     designated: np.ndarray | None = None,
+    *,
+    rows: np.ndarray | None = None,
 ) -> AllocatedBackoffs:
     """The back-offs (12b') of the pyramids of ``form`` (its variances and rows; any split),
     at mean forces ``forces`` [N, n_f, 3], for the joint ``risk`` of every (knot, foot) and the
-    designated faces ``designated`` [N, n_f] (:func:`designate` of these forces if None)."""
-    _, ndtri = _ndtr()
-    rows = friction_rows(mu, orientations)  # [N, n_f, 5, 3]
+    designated faces ``designated`` [N, n_f] (:func:`designate` of these forces if None).
+    ``rows``: ``friction_rows(mu, orientations)`` if the caller has them (fixed per problem)."""
+    rows = friction_rows(mu, orientations) if rows is None else rows  # [N, n_f, 5, 3]
     m = -np.einsum("kijb,kib->kij", rows, np.asarray(forces).reshape(rows.shape[:2] + (3,)))
-    q = np.maximum(form.var, 0.0)
-    sd = np.sqrt(q)
+    sd = np.sqrt(np.maximum(form.var, 0.0))
+    used = used_risk(m, sd)
     if designated is None:
-        designated = designate(m, sd)
+        designated = _most_used(used, m)
     k, i = np.indices(designated.shape)
-    own = np.zeros(q.shape, dtype=bool)
+    own = np.zeros(sd.shape, dtype=bool)
     own[k, i, designated] = True
-    u = np.where(own, 0.0, used_risk(m, sd))
-    r = np.minimum(risk - u.sum(axis=-1), 0.5)  # the designated face's risk
-    # below r_lo (the others use nearly all of the risk) z continues linearly in r
+    on = np.asarray(active, dtype=bool)
+    ok = (sd > 0) & ~own & on[..., None]  # the other faces with a variance
+    sd_l = np.where(ok, sd, 1.0)
+    t = np.where(ok, m / sd_l, 0.0)
+    p = np.where(ok, _pdf(t) / sd_l, 0.0)  # d u_l / d (-m_l)
+    r = np.minimum(risk - np.where(own, 0.0, used).sum(axis=-1), 0.5)  # the designated's risk
+    sd_d = sd[k, i, designated]
+    z, lever, z_curv = _designated_quantile(r, risk, sd_d, on)
+    # d eta_d / d r = -sd_d / phi(z); d r / d m_l = p_l, d r / d q_l = -p_l t_l / (2 sd_l)
+    dm = -lever[..., None] * p
+    dq = lever[..., None] * p * t / (2.0 * sd_l)
+    dq[k, i, designated] = np.where(on & (sd_d > 0), 0.5 * z / np.where(sd_d > 0, sd_d, 1.0), 0.0)
+    eta = _trust_box(used, m, sd, ok, risk)
+    eta[k, i, designated] = np.where(on, z * sd_d, 0.0)
+    return AllocatedBackoffs(
+        eta=eta, rows=form.rows, slope=np.zeros_like(sd), var=form.var, factor=form.factor,
+        mu_var=form.mu_var, normal_rows=form.normal_rows, normal_force=form.normal_force,
+        normals=form.normals, designated=designated, dq=dq, dm=dm, force_rows=rows, used=used,
+        curv_outer=z_curv, curv_p=p, curv_diag=lever[..., None] * p * np.maximum(t, 0.0) / sd_l,
+    )  # fmt: skip
+
+
+def _designated_quantile(
+    r: np.ndarray, risk: float, sd_d: np.ndarray, on: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``z = Phi^-1(1 - r)`` [N, n_f] of (12b') for the risk ``r`` the other faces leave to the
+    designated one (continued linearly below :data:`LINEAR_BELOW` ``risk``), the lever
+    ``sd_d / phi(z)`` (``-d eta_d / d r``; 0 off contact) and the coefficient
+    ``sd_d z / phi(z)^2`` of the rank-one part of the curvature (0 in the linear part):
+
+    d^2 eta_d / dm_l dm_m = sd_d (z p_l p_m / phi(z)^2 + [l = m] max(t_l, 0) p_l / (phi(z) sd_l))
+
+    ``p_l = phi(t_l) / sd_l``: PSD (the curvature of the other faces' used risk, t >= 0)."""
+    _, ndtri = _ndtr()
     r_lo = LINEAR_BELOW * risk
     z_lo = -ndtri(r_lo)
     low = r < r_lo
     z = np.where(low, z_lo + (r_lo - r) / _pdf(z_lo), -ndtri(np.maximum(r, r_lo)))
-    z_slope = np.where(low, z_lo, z)  # where phi(z) is evaluated for the derivatives
-    sd_d = sd[k, i, designated]
-    on = np.asarray(active, dtype=bool)
-    eta_d = np.where(on, z * sd_d, 0.0)
-    # derivatives: d eta_d / d r = -sd_d / phi(z); d r / d m_l = phi(t_l) / sd_l and
-    # d r / d q_l = -phi(t_l) t_l / (2 q_l) for the other faces (t = m / sd); d eta / d q_d
-    ok = (sd > 0) & ~own & on[..., None]
-    with np.errstate(divide="ignore", invalid="ignore"):
-        t = np.where(ok, m / np.where(ok, sd, 1.0), 0.0)
-        lever = np.where(on, sd_d / _pdf(z_slope), 0.0)[..., None]
-        dm = np.where(ok, -lever * _pdf(t) / np.where(ok, sd, 1.0), 0.0)
-        dq = np.where(ok, lever * _pdf(t) * t / (2.0 * np.where(ok, q, 1.0)), 0.0)
-        dq_d = np.where(on & (sd_d > 0), 0.5 * z / np.where(sd_d > 0, sd_d, 1.0), 0.0)
-    dq[k, i, designated] = dq_d
-    # d^2 eta_d / dm_l dm_m = sd_d (z / phi(z)^2 p_l p_m + max(t_l, 0) phi(t_l) / (phi(z) sd_l^2)),
-    # p_l = phi(t_l) / sd_l: PSD (the curvature of the other faces' used risk, t >= 0)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        p_l = np.where(ok, _pdf(t) / np.where(ok, sd, 1.0), 0.0)
-        own_c = np.where(ok, np.maximum(t, 0.0) * _pdf(t) / np.where(ok, q, 1.0), 0.0)
-        curv = on & ~low & (sd_d > 0)
-        zc = np.where(curv, sd_d * np.maximum(z, 0.0) / _pdf(np.where(curv, z, 0.0)) ** 2, 0.0)
-        zc = zc[..., None, None]
-        dmm = zc * p_l[..., :, None] * p_l[..., None, :]
-        dmm += np.einsum("kil,lm->kilm", lever[..., 0][..., None] * own_c, np.eye(q.shape[-1]))
-    # the other faces: a trust box, the risk they use grows at most RISK_GROWTH-fold in a step
-    # (or to RISK_FLOOR * risk): their used risk, convex in the margin, is linearized there
-    cap = np.minimum(np.maximum(RISK_GROWTH * u, RISK_FLOOR * risk), 0.5)
-    eta = np.where(ok, np.minimum(-ndtri(cap) * sd, np.maximum(m, 0.0)), 0.0)
-    eta[k, i, designated] = eta_d
-    return AllocatedBackoffs(
-        eta=eta, rows=form.rows, slope=np.zeros_like(q), var=form.var, factor=form.factor,
-        mu_var=form.mu_var, normal_rows=form.normal_rows, normal_force=form.normal_force,
-        normals=form.normals, designated=designated, dq=dq, dm=dm, force_rows=rows, dmm=dmm,
-    )  # fmt: skip
+    phi = _pdf(np.where(low, z_lo, z))  # where phi(z) is evaluated for the derivatives
+    lever = np.where(on, sd_d / phi, 0.0)
+    curv = on & ~low & (sd_d > 0)
+    return z, lever, np.where(curv, sd_d * np.maximum(z, 0.0) / phi**2, 0.0)
+
+
+def _trust_box(
+    used: np.ndarray, m: np.ndarray, sd: np.ndarray, ok: np.ndarray, risk: float
+) -> np.ndarray:
+    """Back-offs [N, n_f, 5] of the faces that are not designated (``ok``): a trust box, the
+    risk they use grows at most :data:`RISK_GROWTH`-fold in a step (or to :data:`RISK_FLOOR`
+    ``risk``): their used risk, convex in the margin, is linearized there."""
+    _, ndtri = _ndtr()
+    cap = np.minimum(np.maximum(RISK_GROWTH * used, RISK_FLOOR * risk), 0.5)
+    return np.where(ok, np.minimum(-ndtri(cap) * sd, np.maximum(m, 0.0)), 0.0)
 
 
 def spread_allocation(used: np.ndarray, sd: np.ndarray, risk: float) -> np.ndarray:

@@ -35,12 +35,12 @@ from typing import Any
 import numpy as np
 
 from ..centroidal import dynamics
-from ..centroidal.problem import N_FRICTION_FACES, CentroidalOCP, Trajectory
+from ..centroidal.problem import N_FRICTION_FACES, CentroidalOCP, Trajectory, friction_rows
 from ..centroidal.scp import ScpResult, ScpStatus, StochasticSolution, solve_scp
 from ..centroidal.transcription import Linearization, QpLayout
 from ..config.planner import PlannerConfig
 from ..config.uncertainty import UncertaintyParams
-from .allocation import allocated_backoffs, recorded_allocation, redesignate, used_risk_of
+from .allocation import allocated_backoffs, recorded_allocation, redesignate
 from .chance import (
     friction_backoff_form,
     state_backoff_gradient,
@@ -101,6 +101,8 @@ class StochasticLinearizer:
         self.accepted = 0
         self._ocp = ocp
         self._terminal: dict[bytes, np.ndarray | None] = {}  # terminal weights by final contacts
+        self._last: tuple | None = None  # (problem, iterate, gains, what _covariance computed)
+        self._rows: tuple | None = None  # (problem, its friction rows g R')
 
     def on_accept(self, solution: StochasticSolution) -> bool:
         """Hold the gains after ``gain_updates`` accepted iterates; with an optimized risk
@@ -138,26 +140,42 @@ class StochasticLinearizer:
             )  # fmt: skip
         return policy_gains(A, B, active, self.params, self._terminal[key])
 
-    def __call__(
-        self, problem: CentroidalOCP, traj: Trajectory
-    ) -> tuple[Linearization, StochasticSolution]:
-        p, N = self.params, self.N
-        Xk = traj.X[:-1]
-        A, B, C = dynamics.jacobians(Xk, traj.U, problem.positions, problem.mass, problem.dt)
+    def _covariance(self, problem: CentroidalOCP, traj: Trajectory) -> tuple[np.ndarray, ...]:
+        """``A, B, C`` (5b), the gains ``K``, the covariance (11b) and the friction back-offs'
+        form (12b) at ``traj``. The last call's are kept: the SCP linearizes an accepted iterate
+        again when its designation changes, and the plan's record is made at the last one, and
+        then only the allocation of (12b') changes."""
+        last = self._last
+        if last is not None and last[0] is problem and last[1] is traj and last[2] is self.K:
+            return last[3]
+        p = self.params
+        A, B, C = dynamics.jacobians(
+            traj.X[:-1], traj.U, problem.positions, problem.mass, problem.dt
+        )
         K = self.K if self.K is not None else self._gains(A, B, problem.active)
         Sigma = propagate_covariance(A, B, K, C, p.sigma_w, self.St, self.sigma0)
         form = friction_backoff_form(
             K, Sigma, problem.orientations, problem.active, problem.mu, p.friction_risk,
             forces=traj.forces, mu_sigma=p.mu_sigma,
         )  # fmt: skip
+        self._last = (problem, traj, self.K, (A, B, C, K, Sigma, form))
+        return self._last[3]
+
+    def __call__(
+        self, problem: CentroidalOCP, traj: Trajectory
+    ) -> tuple[Linearization, StochasticSolution]:
+        p, N = self.params, self.N
+        A, B, C, K, Sigma, form = self._covariance(problem, traj)
         eta_rec = risk_rec = used = None
         if self.allocate:  # the QP's rows carry (12b'); the plan records the guarantee's split
+            if self._rows is None or self._rows[0] is not problem:  # fixed per problem
+                self._rows = (problem, friction_rows(problem.mu, problem.orientations))
             form = allocated_backoffs(
                 form, problem.orientations, problem.active, problem.mu, traj.forces,
-                p.friction_risk, self.designated,
+                p.friction_risk, self.designated, rows=self._rows[1],
             )  # fmt: skip
             self.designated = form.designated
-            used = used_risk_of(form, traj.forces)
+            used = form.used
             if self.record:
                 risk_rec, eta_rec = recorded_allocation(form, used, p.friction_risk)
         eta_f = form.eta
