@@ -84,6 +84,30 @@ def test_the_designated_row_is_the_joint_boole_constraint_for_every_designation(
         assert np.all(np.delete(lhs + form.eta, d, axis=-1) <= 1e-12)
 
 
+@pytest.mark.parametrize("seed", range(3))
+def test_no_face_grows_past_the_risk_the_designated_face_has(seed):
+    """The trust box of a face that is not designated lets the risk it uses grow by at most
+    the risk left to the designated face (``r = risk - sum_{l != d} u_l``; none where the
+    others already use it all), still at most RISK_GROWTH-fold or to the floor, and it holds
+    at the point itself."""
+    c = _case(seed, N=12, load=None)
+    form = _alloc(c)
+    used = _used(c)
+    k, i = np.indices(form.designated.shape)
+    own = np.zeros(used.shape, bool)
+    own[k, i, form.designated] = True
+    left = RISK - np.where(own, 0.0, used).sum(axis=-1, keepdims=True)
+    assert (left > 0).any() and (left < used.max(axis=-1, keepdims=True)).any()
+    sd = np.sqrt(form.var)
+    bound = norm.sf(form.eta / sd)  # the risk a face uses at its row's bound
+    grow = np.maximum(al.RISK_GROWTH * used, al.RISK_FLOOR * RISK)
+    allowed = np.maximum(np.minimum(grow, used + np.maximum(left, 0.0)), used)
+    assert np.all((bound <= allowed * (1 + 1e-9) + 1e-300)[~own])
+    rows = friction_rows(MU, c["R"])
+    lhs = np.einsum("kijb,kib->kij", rows, c["forces"])
+    assert np.all((lhs + form.eta)[~own] <= 1e-12)
+
+
 @pytest.mark.parametrize("mu_sigma", [0.0, 0.05])
 def test_allocated_backoff_derivatives_against_central_differences(mu_sigma):
     """d eta_d / d Sigma (E and the weighted G) and d eta_d / d v of the designated faces against

@@ -56,7 +56,8 @@ MIN_FACE_RISK = 1e-12
 LINEAR_BELOW = 1e-3
 #: the trust box of the faces that are not designated: in one SCP step the risk a face uses
 #: grows at most RISK_GROWTH-fold, or to RISK_FLOOR times the joint risk (the linearization of
-#: its used risk, convex in the margin, is accurate there; at a converged point it is inactive)
+#: its used risk, convex in the margin, is accurate there), and never by more than the risk the
+#: designated face has (at a converged point it is inactive)
 RISK_GROWTH = 2.0
 RISK_FLOOR = 0.02
 #: a pyramid's designation moves to a face using this many times the designated face's risk
@@ -212,7 +213,7 @@ def allocated_backoffs(
     dm = -lever[..., None] * p
     dq = lever[..., None] * p * t / (2.0 * sd_l)
     dq[k, i, designated] = np.where(on & (sd_d > 0), 0.5 * z / np.where(sd_d > 0, sd_d, 1.0), 0.0)
-    eta = _trust_box(used, m, sd, ok, risk)
+    eta = _trust_box(used, m, sd, ok, r, risk)
     eta[k, i, designated] = np.where(on, z * sd_d, 0.0)
     return AllocatedBackoffs(
         eta=eta, rows=form.rows, slope=np.zeros_like(sd), var=form.var, factor=form.factor,
@@ -245,13 +246,18 @@ def _designated_quantile(
 
 
 def _trust_box(
-    used: np.ndarray, m: np.ndarray, sd: np.ndarray, ok: np.ndarray, risk: float
+    used: np.ndarray, m: np.ndarray, sd: np.ndarray, ok: np.ndarray, r: np.ndarray, risk: float
 ) -> np.ndarray:
     """Back-offs [N, n_f, 5] of the faces that are not designated (``ok``): a trust box, the
     risk they use grows at most :data:`RISK_GROWTH`-fold in a step (or to :data:`RISK_FLOOR`
-    ``risk``): their used risk, convex in the margin, is linearized there."""
+    ``risk``): their used risk, convex in the margin, is linearized there. Nor does a face grow
+    by more than the risk ``r`` [N, n_f] the designated face has (what the pyramid has left):
+    beyond it the other faces alone would use the whole risk, and (12b') fail whatever the
+    designated face does. At a feasible point ``r > 0``, so the box is inactive at a converged
+    one."""
     _, ndtri = _ndtr()
-    cap = np.minimum(np.maximum(RISK_GROWTH * used, RISK_FLOOR * risk), 0.5)
+    cap = np.maximum(RISK_GROWTH * used, RISK_FLOOR * risk)
+    cap = np.minimum(np.minimum(cap, used + np.maximum(r, 0.0)[..., None]), 0.5)
     return np.where(ok, np.minimum(-ndtri(cap) * sd, np.maximum(m, 0.0)), 0.0)
 
 
