@@ -271,10 +271,13 @@ def spread_allocation(used: np.ndarray, sd: np.ndarray, risk: float) -> np.ndarr
     u = np.clip(used, MIN_FACE_RISK, risk)
     slack = risk - u.sum(axis=-1, keepdims=True)
 
+    with np.errstate(divide="ignore"):  # a face without variance: -inf, z = inf, no risk
+        log_scale = np.log(sd * np.sqrt(2.0 * np.pi))
+
     def at(log_nu: np.ndarray) -> np.ndarray:
-        with np.errstate(divide="ignore", invalid="ignore"):
-            ratio = np.where(sd > 0, np.exp(log_nu) / (sd * np.sqrt(2.0 * np.pi)), np.inf)
-            z = np.sqrt(2.0 * np.log(np.maximum(ratio, 1.0)))
+        """The risks at multiplier ``exp(log_nu)``: ``phi(z) = sd / nu``, i.e.
+        ``z = sqrt(2 log(nu / (sd sqrt(2 pi))))`` where positive, else 0."""
+        z = np.sqrt(2.0 * np.maximum(log_nu - log_scale, 0.0))
         return np.maximum(u, ndtr(-z))
 
     lo = np.full(slack.shape, -60.0)  # nu -> 0: every face at 0.5
