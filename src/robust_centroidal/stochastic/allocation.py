@@ -213,7 +213,7 @@ def allocated_backoffs(
     dm = -lever[..., None] * p
     dq = lever[..., None] * p * t / (2.0 * sd_l)
     dq[k, i, designated] = np.where(on & (sd_d > 0), 0.5 * z / np.where(sd_d > 0, sd_d, 1.0), 0.0)
-    eta = _trust_box(used, m, sd, ok, r, risk)
+    eta = _trust_box(used, m, sd_l, ok, r, risk)
     eta[k, i, designated] = np.where(on, z * sd_d, 0.0)
     return AllocatedBackoffs(
         eta=eta, rows=form.rows, slope=np.zeros_like(sd), var=form.var, factor=form.factor,
@@ -248,13 +248,13 @@ def _designated_quantile(
 def _trust_box(
     used: np.ndarray, m: np.ndarray, sd: np.ndarray, ok: np.ndarray, r: np.ndarray, risk: float
 ) -> np.ndarray:
-    """Back-offs [N, n_f, 5] of the faces that are not designated (``ok``): a trust box, the
-    risk they use grows at most :data:`RISK_GROWTH`-fold in a step (or to :data:`RISK_FLOOR`
-    ``risk``): their used risk, convex in the margin, is linearized there. Nor does a face grow
-    by more than the risk ``r`` [N, n_f] the designated face has (what the pyramid has left):
-    beyond it the other faces alone would use the whole risk, and (12b') fail whatever the
-    designated face does. At a feasible point ``r > 0``, so the box is inactive at a converged
-    one."""
+    """Back-offs [N, n_f, 5] of the faces that are not designated (``ok``; ``sd`` their
+    deviations, positive elsewhere too): a trust box, the risk they use grows at most
+    :data:`RISK_GROWTH`-fold in a step (or to :data:`RISK_FLOOR` ``risk``): their used risk,
+    convex in the margin, is linearized there. Nor does a face grow by more than the risk ``r``
+    [N, n_f] the designated face has (what the pyramid has left): beyond it the other faces
+    alone would use the whole risk, and (12b') fail whatever the designated face does. At a
+    feasible point ``r > 0``, so the box is inactive at a converged one."""
     _, ndtri = _ndtr()
     cap = np.maximum(RISK_GROWTH * used, RISK_FLOOR * risk)
     cap = np.minimum(np.minimum(cap, used + np.maximum(r, 0.0)[..., None]), 0.5)
