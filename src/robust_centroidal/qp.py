@@ -121,6 +121,10 @@ class DenseQpProblem:
     C: np.ndarray
     l: np.ndarray  # noqa: E741 - the usual name
     u: np.ndarray
+    #: ``([A; C], [b; u], [b; l])``, the rows and bounds stacked with the equalities first (the
+    #: form DAQP takes), where the caller keeps them so (then ``A``, ``C`` and the bounds are
+    #: views of these); None: the backend stacks them
+    stacked: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
 
     @property
     def n(self) -> int:
@@ -497,9 +501,11 @@ class DaqpBackend:
         t0 = time.perf_counter()
         p = problem
         p_eq = p.b.shape[0]
-        M = np.concatenate([p.A, p.C])
-        upper = np.concatenate([p.b, p.u])
-        lower = np.concatenate([p.b, p.l])
+        if p.stacked is None:
+            M = np.concatenate([p.A, p.C])
+            upper, lower = np.concatenate([p.b, p.u]), np.concatenate([p.b, p.l])
+        else:
+            M, upper, lower = p.stacked
         signature = (p.H.shape, p.A.shape, p.C.shape, settings)
         if self._model is not None and signature == self._signature:
             self._model.update(H=p.H, f=p.g, A=M, bupper=upper, blower=lower)

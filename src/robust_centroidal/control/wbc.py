@@ -266,6 +266,19 @@ def demand_violation_rate(
     return float(np.count_nonzero(np.any(lhs > tol, axis=-1)) / n)
 
 
+def full_row_rank(J: np.ndarray, tol: float) -> bool:
+    """Whether ``J`` [m, n], m <= n, certainly has all its singular values above ``tol`` times
+    its largest, by one Cholesky factorization instead of an SVD: ``J J' - tol^2 ||J||_F^2 I``
+    positive definite means ``sigma_min^2 > tol^2 ||J||_F^2 >= tol^2 sigma_max^2``. False
+    where that does not hold, i.e. also for some full-rank ``J`` with ``sigma_min`` within a
+    factor ``||J||_F / sigma_max <= sqrt(m)`` of the bound: there the caller takes the SVD."""
+    from scipy.linalg.lapack import dpotrf
+
+    G = J @ J.T
+    G.reshape(-1)[:: G.shape[0] + 1] -= (tol * tol) * G.trace()
+    return dpotrf(G, lower=0, clean=0, overwrite_a=1)[1] == 0
+
+
 def qp_failures(qp_status: np.ndarray) -> int:
     """Number of control steps whose QP gave no solution (status :data:`QP_FAILED`)."""
     return int(np.count_nonzero(np.asarray(qp_status) == QP_FAILED))
@@ -460,6 +473,7 @@ class WbcController:
         ref = reference.with_gains(robot.mass)
         self.reference, self.settings = ref, settings
         self.model, self.data = robot.model, robot.model.createData()
+        self._oMf = self.data.oMf  # Pinocchio's vector of frame placements, read at every step
         self.nv, self.n_f, self.n_steps = robot.model.nv, ref.n_feet, n_steps
         self.fids = [robot.model.getFrameId(f) for f in ref.feet]
         self.tracks = _tracks(ref, robot, sim_dt, n_steps)
@@ -520,12 +534,12 @@ class WbcController:
         s = min(step, self.n_steps - 1)
         self.steps = max(self.steps, s + 1)
         tau = None
-        if np.all(np.isfinite(q)) and np.all(np.isfinite(v)):
+        if np.isfinite(q).all() and np.isfinite(v).all():
             try:
                 tau = self._step(s, q, v, t0, contacts)
             except np.linalg.LinAlgError:  # the stance Jacobian's SVD did not converge
                 tau = None
-        if tau is None or not np.all(np.isfinite(tau)):
+        if tau is None or not np.isfinite(tau).all():
             self.status[s] = QP_FAILED  # never crash a trial: the previous torques instead
             tau = self.tau
         self.tau = tau
@@ -602,17 +616,17 @@ class WbcController:
 
     def _model_terms(self, q: np.ndarray, v: np.ndarray) -> None:
         """M, h, com, momentum, foot Jacobians, drifts ``dJ v`` and positions at (q, v)."""
-        pin, model, data = self._pin, self.model, self.data
-        lwa = pin.LOCAL_WORLD_ALIGNED
+        pin, model, data, oMf = self._pin, self.model, self.data, self._oMf
+        lwa, J, drift, pos = pin.LOCAL_WORLD_ALIGNED, self._J, self._drift, self._pos
+        jacobian, acceleration = pin.getFrameJacobian, pin.getFrameClassicalAcceleration
         pin.computeAllTerms(model, data, q, v)  # M, nle, joint Jacobians, com, hg, a(a=0)
         for i, fid in enumerate(self.fids):
-            self._J[i] = pin.getFrameJacobian(model, data, fid, lwa)[:3]
-            self._drift[i] = pin.getFrameClassicalAcceleration(model, data, fid, lwa).linear
-            self._pos[i] = data.oMf[fid].translation
+            J[i] = jacobian(model, data, fid, lwa)[:3]  # updates oMf[fid] too
+            drift[i] = acceleration(model, data, fid, lwa).linear
+            pos[i] = oMf[fid].translation
         x = self._x
         x[:3] = data.com[0]
-        x[3:6] = data.hg.linear
-        x[6:] = data.hg.angular
+        x[3:] = data.hg.vector  # (linear, angular)
 
     def _backoff_tracks(
         self, ref: FeedbackReference, sim_dt: float, n_steps: int
@@ -647,13 +661,12 @@ class WbcController:
     def _slipping(self, s: int, stance: np.ndarray) -> None:
         """Record the stance feet whose material contact point (``r`` below the foot frame,
         flat ground) slides faster than ``slip_speed`` (module docstring)."""
-        pin, lwa = self._pin, self._pin.LOCAL_WORLD_ALIGNED
-        r, limit = self.foot_radius, self.settings.slip_speed
-        for i in np.flatnonzero(stance):
-            twist = pin.getFrameVelocity(self.model, self.data, self.fids[i], lwa)
-            (vx, vy, _), (wx, wy, _) = twist.linear, twist.angular
+        velocity, lwa = self._pin.getFrameVelocity, self._pin.LOCAL_WORLD_ALIGNED
+        r, limit, row = self.foot_radius, self.settings.slip_speed, self.slipping[s]
+        for i in np.flatnonzero(stance).tolist():
+            vx, vy, _, wx, wy, _ = velocity(self.model, self.data, self.fids[i], lwa).vector.tolist()
             # omega x (0, 0, -r) = (-r w_y, r w_x, 0): scalars (np.cross costs ~15 us a call)
-            self.slipping[s, i] = math.hypot(vx - r * wy, vy + r * wx) > limit
+            row[i] = math.hypot(vx - r * wy, vy + r * wx) > limit
 
     def _stance(self, s: int, contacts: np.ndarray | None) -> np.ndarray:
         """Latch planned-stance feet that are down or sensed; the stance set [n_f] bool."""
@@ -677,11 +690,11 @@ class WbcController:
         st = np.flatnonzero(stance)
         Jc = self._J[st].reshape(3 * len(st), self.nv)
         rhs = -(self._drift[st].ravel() + self.settings.contact_damping * (Jc @ v))
-        if len(st):
-            sv = np.linalg.svd(Jc, compute_uv=False)
-            rank = int(np.count_nonzero(sv > self.settings.contact_rank_tol * sv[0]))
+        tol = self.settings.contact_rank_tol
+        if len(st) and not full_row_rank(Jc, tol):
+            U, sv, _ = np.linalg.svd(Jc, full_matrices=False)
+            rank = int(np.count_nonzero(sv > tol * sv[0]))
             if rank < Jc.shape[0]:
-                U = np.linalg.svd(Jc, full_matrices=False)[0]
                 basis = U[:, :rank].T  # [rank, 3 |C|], orthonormal rows
                 return Jc, basis @ Jc, basis @ rhs, rank
         return Jc, Jc, rhs, None

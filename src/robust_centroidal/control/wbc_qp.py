@@ -14,6 +14,11 @@ object in the lists of :func:`default_tasks` / :func:`default_constraints`.
 
 Every task and constraint reads the step's quantities from one :class:`StepTerms` (model terms
 of Pinocchio at the measured state, references of the step, the force demand, the stance set).
+
+What is the same at every step of one stance set is made once per workspace, not per step:
+the Hessian of the identity terms (``J`` None) and the regularization, and the rows a
+constraint writes in :meth:`Constraint.setup` (the friction pyramid's). So an identity term's
+columns and weight may depend on the workspace, not on the step.
 """
 
 from __future__ import annotations
@@ -79,12 +84,17 @@ class Task(Protocol):
 
 class Constraint(Protocol):
     """Rows of the QP (module docstring): ``equality`` rows of ``A x = b`` or inequality rows
-    ``l <= C x <= u``; ``n_rows`` for a workspace, ``fill`` at every step."""
+    ``l <= C x <= u``; ``n_rows`` for a workspace, ``setup`` once per workspace (what does not
+    change between steps), ``fill`` at every step (the rest)."""
 
     name: str
     equality: bool
 
     def n_rows(self, ws: QpWorkspace) -> int: ...
+
+    def setup(self, rows: np.ndarray, lo: np.ndarray, hi: np.ndarray, ws: QpWorkspace) -> None:
+        """Write the entries of the rows and bounds that are the same at every step."""
+        ...
 
     def fill(
         self, rows: np.ndarray, lo: np.ndarray, hi: np.ndarray, t: StepTerms, ws: QpWorkspace
@@ -125,22 +135,26 @@ class QpWorkspace:
             self.blocks.append((c, slice(sizes[c.equality], sizes[c.equality] + k)))
             sizes[c.equality] += k
         self.n_eq, self.n_in = sizes[True], sizes[False]
-        # every constraint's row and bound views, made once (the arrays are reused)
-        self.views = []
+        n_rows = self.n_eq + self.n_in
         self.H = np.zeros((self.n, self.n))
         self.g = np.zeros(self.n)
-        self.A = np.zeros((self.n_eq, self.n))
-        self.b = np.zeros(self.n_eq)
-        self.C = np.zeros((self.n_in, self.n))
-        self.l = np.full(self.n_in, -np.inf)  # noqa: E741 - the usual name
-        self.u = np.full(self.n_in, np.inf)
+        # the rows and bounds stacked, equalities first (DAQP's form); A, b, C, l, u are views
+        self.rows_all = np.zeros((n_rows, self.n))
+        self.upper, self.lower = np.full(n_rows, np.inf), np.full(n_rows, -np.inf)
+        self.A, self.C = self.rows_all[: self.n_eq], self.rows_all[self.n_eq :]
+        self.b = self.upper[: self.n_eq]
+        self.l, self.u = self.lower[self.n_eq :], self.upper[self.n_eq :]  # noqa: E741
+        # every constraint's row and bound views, made once (the arrays are reused)
+        self.views = []
         for con, rows in self.blocks:
             if con.equality:
                 self.views.append((con, self.A[rows], self.b[rows], self.b[rows]))
             else:
                 self.views.append((con, self.C[rows], self.l[rows], self.u[rows]))
-        self._H_flat = self.H.reshape(-1)  # a view: the diagonal of a block by flat indices
-        self._diagonals: dict[tuple[int, int], np.ndarray] = {}
+        for con, rows, lo, hi in self.views:
+            con.setup(rows, lo, hi, self)
+        self._H0: np.ndarray | None = None  # the Hessian's constant part (module docstring)
+        self._regularization = np.nan
         self.settings = settings
         self.backend: QpBackend = make_dense_backend(solver)
         self.result: QpResult | None = None
@@ -150,19 +164,17 @@ class QpWorkspace:
     def assemble(self, t: StepTerms, regularization: float) -> None:
         """Fill the cost from the tasks (plus ``regularization`` times the identity) and the
         rows from the constraints."""
+        terms = [term for task in self.tasks if (term := task.term(t, self)) is not None]
+        self.last_terms = terms
+        if self._H0 is None or regularization != self._regularization:
+            self._H0 = self._constant_hessian(terms, regularization)
+            self._regularization = regularization
         H, g = self.H, self.g
-        H.fill(0.0)
+        np.copyto(H, self._H0)
         g.fill(0.0)
-        self._H_flat[self._diagonal(slice(0, self.n))] = regularization
-        self.last_terms = []
-        for task in self.tasks:
-            term = task.term(t, self)
-            if term is None:
-                continue
-            self.last_terms.append(term)
+        for term in terms:
             c, w, J = term.cols, term.w, term.J
             if J is None:
-                self._H_flat[self._diagonal(c)] += w
                 g[c] -= w * term.r
             else:
                 WJ = (w[:, None] * J) if isinstance(w, np.ndarray) else w * J
@@ -170,19 +182,25 @@ class QpWorkspace:
                 g[c] -= WJ.T @ term.r
         for con, rows, lo, hi in self.views:
             con.fill(rows, lo, hi, t, self)
+        self.lower[: self.n_eq] = self.b  # an equality's two bounds
 
-    def _diagonal(self, cols: slice) -> np.ndarray:
-        """Flat indices of the diagonal of ``H[cols, cols]`` (cached per slice)."""
-        key = (cols.start, cols.stop)
-        idx = self._diagonals.get(key)
-        if idx is None:
-            idx = np.arange(cols.start, cols.stop) * (self.n + 1)
-            self._diagonals[key] = idx
-        return idx
+    def _constant_hessian(self, terms: list[TaskTerm], regularization: float) -> np.ndarray:
+        """``regularization`` times the identity plus the identity terms' weights on their
+        diagonals (the part of H that is the same at every step of this workspace)."""
+        H0 = np.zeros((self.n, self.n))
+        diagonal = H0.reshape(-1)[:: self.n + 1]  # a view
+        diagonal[:] = regularization
+        for term in terms:
+            if term.J is None:
+                diagonal[term.cols] += term.w
+        return H0
 
     def solve(self) -> QpResult:
         """Solve the assembled QP with the workspace's backend."""
-        problem = DenseQpProblem(self.H, self.g, self.A, self.b, self.C, self.l, self.u)
+        problem = DenseQpProblem(
+            self.H, self.g, self.A, self.b, self.C, self.l, self.u,
+            (self.rows_all, self.upper, self.lower),
+        )  # fmt: skip
         self.result = self.backend.solve(problem, self.settings)
         return self.result
 
@@ -249,6 +267,13 @@ class SwingFootTask:
     g: float
     name: str = "swing_feet"
 
+    def __post_init__(self) -> None:
+        # the share of the shift [S, n_f]: smoothstep of the swing's progress, all of it for
+        # a late touch-down (a foot the plan has in stance)
+        tr = self.tracks
+        phi = np.where(tr.stance, 1.0, tr.swing_phase)
+        object.__setattr__(self, "blend", phi * phi * (3.0 - 2.0 * phi))
+
     def _shift(self, t: StepTerms, ws: QpWorkspace) -> np.ndarray | None:
         if t.foot_shift is not None:
             return np.asarray(t.foot_shift)[ws.swing_index]
@@ -264,13 +289,10 @@ class SwingFootTask:
             return None
         tr, s, sw, nv = self.tracks, t.s, ws.swing_index, ws.nv
         Js = t.J[sw]  # [m, 3, nv]
-        target = tr.foot_pos[s, sw]
+        target = tr.foot_pos[s, sw]  # a copy (an index array)
         shift = self._shift(t, ws)
         if shift is not None:
-            # the shift grows with the swing's progress; a late touch-down gets all of it
-            phi = np.where(tr.stance[s, sw], 1.0, tr.swing_phase[s, sw])[:, None]
-            target = target.copy()
-            target[:, :2] += (phi * phi * (3.0 - 2.0 * phi)) * shift
+            target[:, :2] += self.blend[s, sw][:, None] * shift
         a = tr.foot_acc[s, sw] + self.kp * (target - t.pos[sw])
         a += self.kd * (tr.foot_vel[s, sw] - Js @ t.v) - t.drift[sw]
         return TaskTerm(slice(0, nv), Js.reshape(-1, nv), a.ravel(), self.weight)
@@ -300,19 +322,36 @@ class MomentumRateTask:
     angular: float
     name: str = "momentum_rate"
 
+    def __post_init__(self) -> None:
+        w = np.array([self.linear, self.linear, self.vertical] + [self.angular] * 3)
+        object.__setattr__(self, "weights", w)
+        object.__setattr__(self, "_maps", {})
+
+    def _map(self, nc: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """The wrench map [6, 3 nc] of ``nc`` feet with its constant entries, the flat indices
+        of its lever-arm entries, the entries of ``r`` [nc, 3] (flat) they take and their signs
+        (the rows ``[I ...; skew(r_i) ...]``)."""
+        if nc not in self._maps:
+            W = np.zeros((6, nc, 3))
+            W[0, :, 0] = W[1, :, 1] = W[2, :, 2] = 1.0
+            # (row, column axis, r axis, sign) of skew(r): its rows r x f
+            skew = [(3, 1, 2, -1), (3, 2, 1, 1), (4, 0, 2, 1), (4, 2, 0, -1), (5, 0, 1, -1),
+                    (5, 1, 0, 1)]  # fmt: skip
+            foot = np.arange(nc)
+            flat = [row * 3 * nc + 3 * foot + col for row, col, _, _ in skew]
+            src = [3 * foot + axis for _, _, axis, _ in skew]
+            sign = [np.full(nc, float(sg)) for *_, sg in skew]
+            self._maps[nc] = (W.reshape(6, 3 * nc), *map(np.concatenate, (flat, src, sign)))
+        return self._maps[nc]
+
     def term(self, t: StepTerms, ws: QpWorkspace) -> TaskTerm | None:
         if not ws.stance:
             return None
-        nc = ws.nc
-        W = np.zeros((6, nc, 3))  # the wrench map [net force; sum (p_i - c) x f_i]
-        W[0, :, 0] = W[1, :, 1] = W[2, :, 2] = 1.0
+        template, flat, src, sign = self._map(ws.nc)
+        W = template.copy()  # the wrench map [net force; sum (p_i - c) x f_i]
         r = t.pos[ws.stance_index] - t.x_hat[:3]  # [n_c, 3]
-        W[3, :, 1], W[3, :, 2] = -r[:, 2], r[:, 1]
-        W[4, :, 0], W[4, :, 2] = r[:, 2], -r[:, 0]
-        W[5, :, 0], W[5, :, 1] = -r[:, 1], r[:, 0]
-        W = W.reshape(6, 3 * nc)
-        w = np.array([self.linear, self.linear, self.vertical] + [self.angular] * 3)
-        return TaskTerm(slice(ws.nv, ws.n), W, W @ t.f_des[ws.rows], w)
+        W.flat[flat] = r.reshape(-1)[src] * sign
+        return TaskTerm(slice(ws.nv, ws.n), W, W @ t.f_des[ws.rows], self.weights)
 
 
 # --------------------------------------------------------------------------------------------
@@ -330,6 +369,9 @@ class FloatingBaseDynamics:
     def n_rows(self, ws: QpWorkspace) -> int:
         return 6
 
+    def setup(self, rows, lo, hi, ws: QpWorkspace) -> None:
+        pass
+
     def fill(self, rows, lo, hi, t: StepTerms, ws: QpWorkspace) -> None:
         rows[:, : ws.nv] = t.M[:6]
         rows[:, ws.nv :] = -t.Jc[:, :6].T
@@ -346,6 +388,9 @@ class StanceContact:
 
     def n_rows(self, ws: QpWorkspace) -> int:
         return ws.n_contact_rows
+
+    def setup(self, rows, lo, hi, ws: QpWorkspace) -> None:
+        pass
 
     def fill(self, rows, lo, hi, t: StepTerms, ws: QpWorkspace) -> None:
         rows[:, : ws.nv] = t.contact_rows
@@ -371,11 +416,14 @@ class FrictionPyramid:
     def n_rows(self, ws: QpWorkspace) -> int:
         return 5 * ws.nc
 
-    def fill(self, rows, lo, hi, t: StepTerms, ws: QpWorkspace) -> None:
-        for j in range(ws.nc):  # constant rows: the same values at every step
+    def setup(self, rows, lo, hi, ws: QpWorkspace) -> None:
+        for j in range(ws.nc):
             rows[5 * j : 5 * j + 5, ws.nv + 3 * j : ws.nv + 3 * j + 3] = self.faces
         hi[:] = 0.0
         hi[4::5] = -self.min_normal_force
+
+    def fill(self, rows, lo, hi, t: StepTerms, ws: QpWorkspace) -> None:
+        pass  # the same rows and bounds at every step (``setup``)
 
 
 @dataclass(frozen=True)
@@ -389,7 +437,6 @@ class BackedOffPyramid(FrictionPyramid):
     name: str = "backed_off_friction_pyramid"
 
     def fill(self, rows, lo, hi, t: StepTerms, ws: QpWorkspace) -> None:
-        super().fill(rows, lo, hi, t, ws)
         eta = np.asarray(t.backoffs)[ws.stance_index]  # [n_c, 5]
         bounds = -eta
         bounds[:, 4] = -np.maximum(self.min_normal_force, eta[:, 4])
@@ -406,6 +453,9 @@ class TorqueLimits:
 
     def n_rows(self, ws: QpWorkspace) -> int:
         return ws.nv - 6
+
+    def setup(self, rows, lo, hi, ws: QpWorkspace) -> None:
+        pass
 
     def fill(self, rows, lo, hi, t: StepTerms, ws: QpWorkspace) -> None:
         rows[:, : ws.nv] = t.M[6:]
