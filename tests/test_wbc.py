@@ -376,3 +376,25 @@ def test_the_cost_is_the_sum_of_the_task_terms(robot, trot_plan):
             expected += 0.5 * np.sum(w * (Jx - term.r) ** 2)
             const += 0.5 * np.sum(w * term.r**2)
         assert qp_cost == pytest.approx(expected - const, rel=1e-9, abs=1e-9)
+
+
+def test_the_full_row_rank_certificate_never_accepts_a_rank_deficient_jacobian():
+    """``full_row_rank`` (one Cholesky factorization) says True only where the singular values
+    are all above ``tol`` times the largest, and True for well-conditioned Jacobians (within a
+    factor sqrt(m) of the bound it may say False: the controller then takes the SVD)."""
+    from robust_centroidal.control.wbc import full_row_rank
+
+    rng = np.random.default_rng(5)
+    tol, m, n = 1e-2, 12, 18
+    for _ in range(200):
+        U = np.linalg.qr(rng.normal(size=(m, m)))[0]
+        V = np.linalg.qr(rng.normal(size=(n, m)))[0]
+        sv = np.sort(rng.uniform(0.1, 3.0, m))[::-1]
+        sv[-1] = sv[0] * 10.0 ** rng.uniform(-4.0, -0.5)  # around and far from the bound
+        J = (U * sv) @ V.T
+        certified = full_row_rank(J, tol)
+        if certified:
+            assert sv[-1] > tol * sv[0]
+        if sv[-1] > np.sqrt(m) * tol * sv[0] * 1.01:
+            assert certified
+    assert not full_row_rank(np.vstack([J[:-1], J[:1]]), tol)  # two equal rows

@@ -507,7 +507,7 @@ class DaqpBackend:
         else:
             M, upper, lower = p.stacked
         signature = (p.H.shape, p.A.shape, p.C.shape, settings)
-        if self._model is not None and signature == self._signature:
+        if self._model is not None and self._same(signature):
             self._model.update(H=p.H, f=p.g, A=M, bupper=upper, blower=lower)
         else:
             sense = np.zeros(M.shape[0], dtype=np.int32)
@@ -531,6 +531,14 @@ class DaqpBackend:
         return QpResult(
             qs, np.asarray(x, float), lam[:p_eq], lam[p_eq:], np.zeros(0), iters, elapsed
         )
+
+    def _same(self, signature: tuple) -> bool:
+        """Whether ``signature`` (shapes and settings) is the set-up model's; the settings by
+        identity first (the controller passes the same object at every step)."""
+        old = self._signature
+        if old is None or signature[:3] != old[:3]:
+            return False
+        return signature[3] is old[3] or signature[3] == old[3]
 
 
 def _failed_dense(problem: DenseQpProblem, status: QpStatus, iters: int, t: float) -> QpResult:

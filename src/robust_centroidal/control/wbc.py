@@ -66,6 +66,8 @@ from dataclasses import asdict, dataclass, field
 from typing import Any
 
 import numpy as np
+from scipy.linalg.blas import dsyrk
+from scipy.linalg.lapack import dpotrf
 
 from ..errors import ConfigError, PlanFileError
 from ..qp import DENSE_BACKENDS, QpSettings, QpStatus
@@ -272,11 +274,15 @@ def full_row_rank(J: np.ndarray, tol: float) -> bool:
     positive definite means ``sigma_min^2 > tol^2 ||J||_F^2 >= tol^2 sigma_max^2``. False
     where that does not hold, i.e. also for some full-rank ``J`` with ``sigma_min`` within a
     factor ``||J||_F / sigma_max <= sqrt(m)`` of the bound: there the caller takes the SVD."""
-    from scipy.linalg.lapack import dpotrf
-
-    G = J @ J.T
-    G.reshape(-1)[:: G.shape[0] + 1] -= (tol * tol) * G.trace()
+    eye = _EYES.get(J.shape[0])
+    if eye is None:
+        eye = _EYES[J.shape[0]] = np.eye(J.shape[0], order="F")
+    # the upper triangle of J J' - tol^2 ||J||_F^2 I (BLAS syrk), factored in place
+    G = dsyrk(1.0, J.T, beta=-(tol * tol) * float(np.vdot(J, J)), c=eye, trans=1)
     return dpotrf(G, lower=0, clean=0, overwrite_a=1)[1] == 0
+
+
+_EYES: dict[int, np.ndarray] = {}  # identities of full_row_rank by size (BLAS's column order)
 
 
 def qp_failures(qp_status: np.ndarray) -> int:
@@ -473,7 +479,8 @@ class WbcController:
         ref = reference.with_gains(robot.mass)
         self.reference, self.settings = ref, settings
         self.model, self.data = robot.model, robot.model.createData()
-        self._oMf = self.data.oMf  # Pinocchio's vector of frame placements, read at every step
+        # Pinocchio's vectors of frame and joint placements, read at every step
+        self._oMf, self._oMi = self.data.oMf, self.data.oMi
         self.nv, self.n_f, self.n_steps = robot.model.nv, ref.n_feet, n_steps
         self.fids = [robot.model.getFrameId(f) for f in ref.feet]
         self.tracks = _tracks(ref, robot, sim_dt, n_steps)
@@ -503,6 +510,8 @@ class WbcController:
         self._contact = np.zeros(self.n_f, dtype=bool)  # latched stance set
         self._J = np.zeros((self.n_f, 3, self.nv))
         self._drift = np.zeros((self.n_f, 3))
+        self._J_rows, self._drift_rows = self._J.reshape(-1, self.nv), self._drift.reshape(-1)
+        self._stance_mask = self.tracks.stance[:, :, None]  # the plan's stance, per force entry
         self._pos = np.zeros((self.n_f, 3))
         self._x = np.zeros(9)
         self.profile = False
@@ -662,36 +671,35 @@ class WbcController:
         """Record the stance feet whose material contact point (``r`` below the foot frame,
         flat ground) slides faster than ``slip_speed`` (module docstring)."""
         velocity, lwa = self._pin.getFrameVelocity, self._pin.LOCAL_WORLD_ALIGNED
-        r, limit, row = self.foot_radius, self.settings.slip_speed, self.slipping[s]
+        model, data, r, limit = self.model, self.data, self.foot_radius, self.settings.slip_speed
+        row = self.slipping[s]
         for i in np.flatnonzero(stance).tolist():
-            vx, vy, _, wx, wy, _ = velocity(self.model, self.data, self.fids[i], lwa).vector.tolist()
+            vx, vy, _, wx, wy, _ = velocity(model, data, self.fids[i], lwa).vector.tolist()
             # omega x (0, 0, -r) = (-r w_y, r w_x, 0): scalars (np.cross costs ~15 us a call)
             row[i] = math.hypot(vx - r * wy, vy + r * wx) > limit
 
     def _stance(self, s: int, contacts: np.ndarray | None) -> np.ndarray:
         """Latch planned-stance feet that are down or sensed; the stance set [n_f] bool."""
-        planned = self.tracks.stance[s]
         down = self._pos[:, 2] - self.tracks.ground[s] <= self.settings.contact_height
         if contacts is not None and self.settings.contact_sensing:
             down |= np.asarray(contacts, dtype=bool)
-        self._contact &= planned
-        self._contact |= planned & down
-        self.contacts[s] = self._contact
-        return self._contact.copy()
+        down |= self._contact  # latched ...
+        down &= self.tracks.stance[s]  # ... until the plan's next swing
+        self._contact = self.contacts[s] = down
+        return down
 
     def _contact_rows(
-        self, stance: np.ndarray, v: np.ndarray
+        self, p: QpWorkspace, v: np.ndarray
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray, int | None]:
-        """``(J_C [3 |C|, nv], rows, rhs, n_rows)`` of the stance-foot rows
-        ``J_C a = -(dJ v + k_c J_C v)``; where ``J_C`` is rank-deficient
+        """``(J_C [3 |C|, nv], rows, rhs, n_rows)`` of the stance-foot rows of workspace
+        ``p``'s stance set, ``J_C a = -(dJ v + k_c J_C v)``; where ``J_C`` is rank-deficient
         (``contact_rank_tol``) the rows ``U_r' J_C a = U_r' rhs`` of its row basis instead
         (``U_r``: the left singular vectors of the kept singular values; ``n_rows`` their
         number, None for full row rank)."""
-        st = np.flatnonzero(stance)
-        Jc = self._J[st].reshape(3 * len(st), self.nv)
-        rhs = -(self._drift[st].ravel() + self.settings.contact_damping * (Jc @ v))
+        Jc = self._J_rows[p.rows]  # [3 |C|, nv]
+        rhs = -(self._drift_rows[p.rows] + self.settings.contact_damping * (Jc @ v))
         tol = self.settings.contact_rank_tol
-        if len(st) and not full_row_rank(Jc, tol):
+        if p.nc and not full_row_rank(Jc, tol):
             U, sv, _ = np.linalg.svd(Jc, full_matrices=False)
             rank = int(np.count_nonzero(sv > tol * sv[0]))
             if rank < Jc.shape[0]:
@@ -710,17 +718,19 @@ class WbcController:
         else:
             state, force, K, foot_shift, policy_backoffs = self.policy(s)
         f_des = force + K @ (self._x - state)
-        self.demanded[s] = f_des.reshape(self.n_f, 3) * tr.stance[s][:, None]
+        np.multiply(f_des.reshape(self.n_f, 3), self._stance_mask[s], out=self.demanded[s])
         stance = self._stance(s, contacts)
         self._slipping(s, stance)
         if self.profile:
             t1 = time.perf_counter()
             self.times[s, 0] = t1 - t0
-        Jc, rows, rhs, n_rows = self._contact_rows(stance, v)
-        p = self._workspace(stance, n_rows)
+        p = self._workspace(stance)
+        Jc, rows, rhs, n_rows = self._contact_rows(p, v)
+        if n_rows is not None:
+            p = self._workspace(stance, n_rows)
         M, h = self.data.M, self.data.nle
         terms = StepTerms(
-            s, q, v, M, h, self._J, self._drift, self._pos, self._x, self.data.oMi[1].rotation,
+            s, q, v, M, h, self._J, self._drift, self._pos, self._x, self._oMi[1].rotation,
             f_des, foot_shift, Jc, rows, rhs, self._step_backoffs(s, policy_backoffs),
         )  # fmt: skip
         p.assemble(terms, self.settings.regularization)

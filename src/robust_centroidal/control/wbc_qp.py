@@ -374,8 +374,8 @@ class FloatingBaseDynamics:
 
     def fill(self, rows, lo, hi, t: StepTerms, ws: QpWorkspace) -> None:
         rows[:, : ws.nv] = t.M[:6]
-        rows[:, ws.nv :] = -t.Jc[:, :6].T
-        lo[:] = -t.h[:6]
+        np.negative(t.Jc[:, :6].T, out=rows[:, ws.nv :])
+        np.negative(t.h[:6], out=lo)
 
 
 @dataclass(frozen=True)
@@ -457,8 +457,12 @@ class TorqueLimits:
     def setup(self, rows, lo, hi, ws: QpWorkspace) -> None:
         pass
 
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "_lower", -self.tau_max)
+
     def fill(self, rows, lo, hi, t: StepTerms, ws: QpWorkspace) -> None:
+        h = t.h[6:]
         rows[:, : ws.nv] = t.M[6:]
-        rows[:, ws.nv :] = -t.Jc[:, 6:].T
-        lo[:] = -self.tau_max - t.h[6:]
-        hi[:] = self.tau_max - t.h[6:]
+        np.negative(t.Jc[:, 6:].T, out=rows[:, ws.nv :])
+        np.subtract(self._lower, h, out=lo)
+        np.subtract(self.tau_max, h, out=hi)
