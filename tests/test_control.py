@@ -197,7 +197,7 @@ def test_measured_state_is_the_inverse_of_the_reset(robot):
             reset_robot(client, handles, q, v)
             pos, orn = client.getBasePositionAndOrientation(handles.body)
             lin, ang = client.getBaseVelocity(handles.body)
-            qb, vb = pinocchio_base_state(handles, pos, orn, lin, ang)
+            qb, vb = map(np.array, pinocchio_base_state(handles, pos, orn, lin, ang))
             np.testing.assert_allclose(qb[:3], q[:3], atol=1e-12)
             rot = pin.Quaternion(qb[3:7]).matrix()
             np.testing.assert_allclose(rot, pin.Quaternion(q[3:7]).matrix(), atol=1e-12)

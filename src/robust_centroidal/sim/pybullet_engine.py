@@ -1,7 +1,8 @@
 """The PyBullet engine of a trial (:class:`~robust_centroidal.sim.engine.Engine`): a fresh
 DIRECT client (GUI on request) with the world of :mod:`.world`.
 
-The reads run at every step and use plain Python floats (PyBullet returns tuples).
+The reads run at every step and use plain Python floats (PyBullet returns tuples); the client's
+functions they call are bound once (a ``Client`` attribute costs a lookup and a partial).
 """
 
 from __future__ import annotations
@@ -62,29 +63,38 @@ class PyBulletEngine:
         self._joints, self._feet = list(handles.joints), list(handles.feet)
         self._slot = {link: i for i, link in enumerate(self._feet)}
         self._base_links = frozenset(handles.base_links)
+        self._joint_states, self._link_states = client.getJointStates, client.getLinkStates
+        self._base_pose = client.getBasePositionAndOrientation
+        self._base_velocity = client.getBaseVelocity
+        self._contact_points = client.getContactPoints
+        self._motor_control, self._torque_mode = (
+            client.setJointMotorControlArray,
+            client.TORQUE_CONTROL,
+        )
+        self._step = client.stepSimulation
 
     def state(self) -> MeasuredState:
-        client, body = self.client, self._body
-        states = client.getJointStates(body, self._joints)
-        jq = [st[0] for st in states]
-        jv = [st[1] for st in states]
-        pos, orn = client.getBasePositionAndOrientation(body)
-        lin, ang = client.getBaseVelocity(body)
+        body = self._body
+        states = self._joint_states(body, self._joints)
+        pos, orn = self._base_pose(body)
+        lin, ang = self._base_velocity(body)
         qb, vb = pinocchio_base_state(self.robot, pos, orn, lin, ang)
-        links = client.getLinkStates(
+        links = self._link_states(
             body, self._feet, computeLinkVelocity=1, computeForwardKinematics=1
         )
+        # one conversion: link frame origin, CoM, CoM velocity, angular velocity [4, n_f, 3]
+        feet = np.array([ls[k] for k in (4, 0, 6, 7) for ls in links]).reshape(4, -1, 3)
         return MeasuredState(
-            q=np.concatenate([qb, jq]),
-            v=np.concatenate([vb, jv]),
+            q=np.array(qb + [st[0] for st in states]),
+            v=np.array(vb + [st[1] for st in states]),
             base_pos=pos,
             base_orn=orn,
             base_lin=lin,
             base_ang=ang,
-            feet=[ls[4] for ls in links],
-            feet_com=[ls[0] for ls in links],
-            feet_lin=[ls[6] for ls in links],
-            feet_ang=[ls[7] for ls in links],
+            feet=feet[0],
+            feet_com=feet[1],
+            feet_lin=feet[2],
+            feet_ang=feet[3],
         )
 
     def contacts(self) -> StepContacts:
@@ -94,7 +104,7 @@ class PyBulletEngine:
         body, slots, fn_min = self._body, self._slot, self._fn_min
         sums = FootSums()
         non_foot = touch = leg_floor = False
-        for pt in self.client.getContactPoints(bodyA=body):
+        for pt in self._contact_points(bodyA=body):
             slot = slots.get(pt[3], -1) if pt[1] == body else -1
             f_n = pt[9]
             if slot < 0:
@@ -109,10 +119,7 @@ class PyBulletEngine:
         return sums.contacts(non_foot, touch, leg_floor)
 
     def set_torques(self, tau: np.ndarray) -> None:
-        client = self.client
-        client.setJointMotorControlArray(
-            self._body, self._joints, client.TORQUE_CONTROL, forces=tau.tolist()
-        )
+        self._motor_control(self._body, self._joints, self._torque_mode, forces=tau.tolist())
 
     def push(self, force: Sequence[float]) -> None:
         client = self.client
@@ -120,7 +127,7 @@ class PyBulletEngine:
         client.applyExternalForce(self._body, -1, list(force), pos, client.WORLD_FRAME)
 
     def step(self) -> None:
-        self.client.stepSimulation()
+        self._step()
 
     def recorder(self, path: Any, config: Any) -> VideoRecorder:
         return VideoRecorder(self.client, path, config, self._dt)

@@ -153,7 +153,9 @@ class TrialResult:
 
 @dataclass
 class _Log:
-    """Preallocated raw rollout arrays (the engine's conventions: base by its inertial frame)."""
+    """Preallocated raw rollout arrays (the engine's conventions: base by its inertial frame).
+    ``force``, ``normal``, ``fn`` and ``point`` are views of ``contact`` [S, n_f, 10], which a
+    step's contacts fill in one assignment."""
 
     com_pos: np.ndarray
     com_orn: np.ndarray
@@ -174,11 +176,13 @@ class _Log:
     non_foot: np.ndarray
     base_touch: np.ndarray
     leg_floor: np.ndarray
+    contact: np.ndarray
     n_states: int = 0
 
     @classmethod
     def empty(cls, n_steps: int, nj: int, nf: int) -> _Log:
         s1 = n_steps + 1
+        contact = np.zeros((n_steps, nf, 10))  # force, normal, normal force, point
         return cls(
             com_pos=np.zeros((s1, 3)),
             com_orn=np.zeros((s1, 4)),
@@ -192,13 +196,14 @@ class _Log:
             foot_ang=np.zeros((s1, nf, 3)),
             tau=np.zeros((n_steps, nj)),
             push=np.zeros((n_steps, 3)),
-            force=np.zeros((n_steps, nf, 3)),
-            normal=np.zeros((n_steps, nf, 3)),
-            point=np.zeros((n_steps, nf, 3)),
-            fn=np.zeros((n_steps, nf)),
+            force=contact[..., 0:3],
+            normal=contact[..., 3:6],
+            point=contact[..., 7:10],
+            fn=contact[..., 6],
             non_foot=np.zeros(n_steps, dtype=bool),
             base_touch=np.zeros(n_steps, dtype=bool),
             leg_floor=np.zeros(n_steps, dtype=bool),
+            contact=contact,
         )
 
     def record_state(self, s: int, st: MeasuredState) -> None:
@@ -214,11 +219,9 @@ class _Log:
         """Row ``row`` of the contact series (the step from ``row`` to ``row + 1``)."""
         feet = contacts.feet
         if feet:
-            slots, values = list(feet), list(feet.values())
-            self.force[row, slots] = [f.force for f in values]
-            self.normal[row, slots] = [f.normal for f in values]
-            self.fn[row, slots] = [f.normal_force for f in values]
-            self.point[row, slots] = [f.point for f in values]
+            self.contact[row, list(feet)] = [
+                (*f.force, *f.normal, f.normal_force, *f.point) for f in feet.values()
+            ]
         self.non_foot[row] = contacts.non_foot
         self.base_touch[row] = contacts.body
         self.leg_floor[row] = contacts.leg_floor
@@ -431,14 +434,15 @@ def _series(
     series["feet_linear_velocities"] = log.foot_lin[:n]
     series["feet_angular_velocities"] = log.foot_ang[:n]
     steps = n - 1
-    fn = log.fn[:steps]
-    normals = log.normal[:steps]
+    part = np.ascontiguousarray  # the contact series from their views of log.contact
+    fn = part(log.fn[:steps])
+    normals = part(log.normal[:steps])
     norm = np.linalg.norm(normals, axis=-1, keepdims=True)
     series["joint_torques"] = log.tau[:steps]
     series["push_force"] = log.push[:steps]
-    series["contact_forces"] = log.force[:steps]
+    series["contact_forces"] = part(log.force[:steps])
     series["contact_normals"] = np.divide(normals, norm, out=np.zeros_like(normals), where=norm > 0)
-    series["contact_points"] = log.point[:steps]
+    series["contact_points"] = part(log.point[:steps])
     contact = fn > scenario.contact_force_min
     series["in_contact"] = contact
     series["non_foot_contact"] = log.non_foot[:steps]

@@ -199,10 +199,11 @@ def pinocchio_base_state(
     orn: tuple[float, ...],
     lin: tuple[float, ...],
     ang: tuple[float, ...],
-) -> tuple[np.ndarray, np.ndarray]:
+) -> tuple[list[float], list[float]]:
     """The inverse of :func:`reset_robot` for the base: Pinocchio's base ``q[:7]`` (URDF base
     frame position, quaternion (x, y, z, w)) and ``v[:6]`` (LOCAL linear and angular velocity)
-    from PyBullet's base inertial-frame pose and world velocities (one step, plain floats)."""
+    from PyBullet's base inertial-frame pose and world velocities (one step, plain floats; the
+    lists join the joints' before one conversion)."""
     ix, iy, iz, iw = robot.inertial_quat.tolist()
     ax, ay, az, aw = orn
     # orn * conj(inertial_quat)
@@ -222,17 +223,15 @@ def pinocchio_base_state(
     vx = lin[0] - (wy * oz - wz * oy)  # velocity of the base origin, world
     vy = lin[1] - (wz * ox - wx * oz)
     vz = lin[2] - (wx * oy - wy * ox)
-    q = np.array([pos[0] - ox, pos[1] - oy, pos[2] - oz, x, y, z, w])
-    v = np.array(
-        [
-            r00 * vx + r10 * vy + r20 * vz,
-            r01 * vx + r11 * vy + r21 * vz,
-            r02 * vx + r12 * vy + r22 * vz,
-            r00 * wx + r10 * wy + r20 * wz,
-            r01 * wx + r11 * wy + r21 * wz,
-            r02 * wx + r12 * wy + r22 * wz,
-        ]
-    )
+    q = [pos[0] - ox, pos[1] - oy, pos[2] - oz, x, y, z, w]
+    v = [
+        r00 * vx + r10 * vy + r20 * vz,
+        r01 * vx + r11 * vy + r21 * vz,
+        r02 * vx + r12 * vy + r22 * vz,
+        r00 * wx + r10 * wy + r20 * wz,
+        r01 * wx + r11 * wy + r21 * wz,
+        r02 * wx + r12 * wy + r22 * wz,
+    ]
     return q, v
 
 
