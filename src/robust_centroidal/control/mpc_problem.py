@@ -14,6 +14,7 @@ an offset to a window's contact positions.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
@@ -269,12 +270,13 @@ def capture_point_offset(
     (uncapped, the plan's CoM height) both call it.
     """
     dv = np.asarray(velocity, dtype=float)[:2] - np.asarray(velocity_ref, dtype=float)[:2]
-    off = gain * dv * np.sqrt(max(height, 0.0) / abs(gravity))
+    off = gain * dv * math.sqrt(max(height, 0.0) / abs(gravity))
     if com_error is not None:
         off = off + gain * np.asarray(com_error, dtype=float)[:2]
-    norm = float(np.linalg.norm(off))
-    if norm > limit:
-        off *= limit / norm
+    if limit < np.inf:  # (the wbc's uncapped rule skips the norm)
+        norm = float(np.linalg.norm(off))
+        if norm > limit:
+            off *= limit / norm
     return off
 
 

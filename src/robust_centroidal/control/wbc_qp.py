@@ -210,6 +210,9 @@ class QpWorkspace:
 # --------------------------------------------------------------------------------------------
 
 
+_BASE_ANGULAR = slice(3, 6)  # the free-flyer's angular acceleration in x
+
+
 @dataclass(frozen=True)
 class BaseOrientationTask:
     """``omega_dot -> alpha_ref + kp log3(R_ref R') + kd (omega_ref - omega)`` (world frame); the
@@ -224,10 +227,10 @@ class BaseOrientationTask:
     def term(self, t: StepTerms, ws: QpWorkspace) -> TaskTerm:
         import pinocchio as pin
 
-        tr, rot = self.tracks, t.rot
-        alpha = tr.base_alpha[t.s] + self.kd * (tr.base_omega[t.s] - rot @ t.v[3:6])
-        alpha += self.kp * pin.log3(tr.base_rot[t.s] @ rot.T)
-        return TaskTerm(slice(3, 6), None, rot.T @ alpha, self.weight)
+        tr, rot, rot_t, s = self.tracks, t.rot, t.rot.T, t.s
+        alpha = tr.base_alpha[s] + self.kd * (tr.base_omega[s] - rot @ t.v[3:6])
+        alpha += self.kp * pin.log3(tr.base_rot[s] @ rot_t)
+        return TaskTerm(_BASE_ANGULAR, None, rot_t @ alpha, self.weight)
 
 
 @dataclass(frozen=True)
@@ -273,6 +276,9 @@ class SwingFootTask:
         tr = self.tracks
         phi = np.where(tr.stance, 1.0, tr.swing_phase)
         object.__setattr__(self, "blend", phi * phi * (3.0 - 2.0 * phi))
+        # the feet's references [S, 3, n_f, 3] (position, velocity, acceleration): one index
+        refs = np.stack([tr.foot_pos, tr.foot_vel, tr.foot_acc], axis=1)
+        object.__setattr__(self, "refs", refs)
 
     def _shift(self, t: StepTerms, ws: QpWorkspace) -> np.ndarray | None:
         if t.foot_shift is not None:
@@ -287,14 +293,14 @@ class SwingFootTask:
     def term(self, t: StepTerms, ws: QpWorkspace) -> TaskTerm | None:
         if not ws.swing:
             return None
-        tr, s, sw, nv = self.tracks, t.s, ws.swing_index, ws.nv
+        s, sw, nv = t.s, ws.swing_index, ws.nv
         Js = t.J[sw]  # [m, 3, nv]
-        target = tr.foot_pos[s, sw]  # a copy (an index array)
+        target, vel, acc = self.refs[s][:, sw]  # a copy (an index array)
         shift = self._shift(t, ws)
         if shift is not None:
             target[:, :2] += self.blend[s, sw][:, None] * shift
-        a = tr.foot_acc[s, sw] + self.kp * (target - t.pos[sw])
-        a += self.kd * (tr.foot_vel[s, sw] - Js @ t.v) - t.drift[sw]
+        a = acc + self.kp * (target - t.pos[sw])
+        a += self.kd * (vel - Js @ t.v) - t.drift[sw]
         return TaskTerm(slice(0, nv), Js.reshape(-1, nv), a.ravel(), self.weight)
 
 
