@@ -333,3 +333,42 @@ def test_centroidal_states_rejects_mismatched_rows(robot) -> None:
     q = np.tile(robot.q0, (3, 1))
     with pytest.raises(ConfigError):
         centroidal_states(robot.model, q, np.zeros((2, robot.model.nv)))
+
+
+def test_knee_clearance_is_a_barrier_on_each_knees_height(robot, plan) -> None:
+    """The knee frames are the feet's parent joints; the cost term of each knee is
+    0.5 w max(h - z, 0)^2 with h the foot radius and z its height by Pinocchio (independently)."""
+    from robust_centroidal.wholebody.problem import knee_frame_ids
+
+    model = robot.model
+    knees = knee_frame_ids(robot)
+    for foot, knee in zip(robot.foot_ids, knees, strict=True):
+        assert model.frames[knee].parentJoint == model.frames[foot].parentJoint
+        assert model.frames[knee].type == pin.FrameType.JOINT
+    w = 3.0
+    weights = WholeBodyWeights(knee_clearance=w)
+    refs = ProblemReferences(com=com_progression(robot, plan))
+    problem = build_problem(robot, plan, weights, WholeBodySettings(), refs)
+    data = model.createData()
+    h = robot.foot_radius
+    for drop in (0.0, 0.2):  # the standing pose (knees high), the base lowered by 0.2 m
+        q = robot.q0.copy()
+        q[2] -= drop
+        x = np.concatenate([q, np.zeros(model.nv)])
+        running = problem.runningModels[0]
+        rdata = problem.runningDatas[0]
+        running.calc(rdata, x, np.zeros(running.nu))
+        pin.framesForwardKinematics(model, data, q)
+        terms = running.differential.costs.costs.todict()
+        for name, knee in zip(plan.feet, knees, strict=True):
+            z = data.oMf[knee].translation[2]
+            expected = 0.5 * max(h - z, 0.0) ** 2  # the term's value; the sum weighs it by w
+            cost = rdata.differential.costs.costs[f"{name}_knee"].cost
+            assert cost == pytest.approx(expected, rel=1e-9, abs=1e-15)
+            assert terms[f"{name}_knee"].weight == w
+            if drop > 0.0:
+                assert expected > 0.0  # the lowered pose puts every knee below h
+    # off by default: no knee term in the problem
+    default = build_problem(robot, plan, WholeBodyWeights(), WholeBodySettings(), refs)
+    names = list(default.runningModels[0].differential.costs.costs.todict())
+    assert not any(n.endswith("_knee") for n in names)

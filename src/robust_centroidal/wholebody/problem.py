@@ -122,6 +122,7 @@ class _Context:
         self.actuation = crocoddyl.ActuationModelFloatingBase(self.state)
         self.nu = self.actuation.nu
         self.foot_ids = robot.foot_ids
+        self.knee_ids = knee_frame_ids(robot)
         self.x0 = np.concatenate([robot.q0, np.zeros(robot.model.nv)])
         self.u_ref = self._standing_torques()
         self.u_limit = self._torque_bounds() if torque_limits else np.full(self.nu, np.inf)
@@ -169,6 +170,24 @@ class _Context:
             self.state, self.actuation, contacts, costs
         )
         return np.array(dam.quasiStatic(dam.createData(), self.x0))
+
+
+def knee_frame_ids(robot: RobotModel) -> tuple[int, ...]:
+    """The frame of each foot's knee: the joint frame of the foot frame's parent joint."""
+    model = robot.model
+    joints = [model.frames[fid].parentJoint for fid in robot.foot_ids]
+    return tuple(model.getFrameId(model.names[j], pin.FrameType.JOINT) for j in joints)
+
+
+def _knee_clearance(ctx: _Context, costs: Any, name: str, fid: int, weight: float) -> None:
+    """Quadratic barrier on the knee frame ``fid``'s height: ``0.5 w max(h - z, 0)^2`` with
+    ``h`` the foot radius (the knee no lower than a standing foot's centre)."""
+    big = 1e9
+    bounds = crocoddyl.ActivationBounds(
+        np.array([-big, -big, ctx.robot.foot_radius]), np.array([big, big, big])
+    )
+    residual = crocoddyl.ResidualModelFrameTranslation(ctx.state, fid, np.zeros(3), ctx.nu)
+    _add(costs, f"{name}_knee", residual, weight, crocoddyl.ActivationModelQuadraticBarrier(bounds))
 
 
 def _add(costs: Any, name: str, residual: Any, weight: float, activation: Any = None) -> None:
@@ -319,6 +338,8 @@ def _foot_costs(
     when tracking, force tracking."""
     stance_weight = ctx.settings.stance_foot_factor * w.swing_foot
     for i, (name, fid) in enumerate(zip(plan.feet, ctx.foot_ids, strict=True)):
+        if w.knee_clearance > 0.0:
+            _knee_clearance(ctx, costs, name, ctx.knee_ids[i], w.knee_clearance)
         if not plan.active[k, i]:
             _translation(ctx, costs, f"{name}_swing", fid, plan.foot_positions[k, i], w.swing_foot)
             continue
