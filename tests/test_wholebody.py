@@ -337,7 +337,9 @@ def test_centroidal_states_rejects_mismatched_rows(robot) -> None:
 
 def test_knee_clearance_is_a_barrier_on_each_knees_height(robot, plan) -> None:
     """The knee frames are the feet's parent joints; the cost term of each knee is
-    0.5 w max(h - z, 0)^2 with h the foot radius and z its height by Pinocchio (independently)."""
+    0.5 w max(h - z, 0)^2 with h the knee cap's radius and z its height by Pinocchio
+    (independently)."""
+    from robust_centroidal.robot.model import knee_cap_radius
     from robust_centroidal.wholebody.problem import knee_frame_ids
 
     model = robot.model
@@ -350,7 +352,8 @@ def test_knee_clearance_is_a_barrier_on_each_knees_height(robot, plan) -> None:
     refs = ProblemReferences(com=com_progression(robot, plan))
     problem = build_problem(robot, plan, weights, WholeBodySettings(), refs)
     data = model.createData()
-    h = robot.foot_radius
+    h = knee_cap_radius(robot.name)
+    assert 0.01 < h < 0.02  # Solo12's lower leg: 27 mm wide, its knee end rounded
     for drop in (0.0, 0.2):  # the standing pose (knees high), the base lowered by 0.2 m
         q = robot.q0.copy()
         q[2] -= drop

@@ -45,8 +45,8 @@ class WholeBodyWeights(Section):
     #: more iterations (docs/decisions/wholebody_settings.md)
     force_regularization: float = setting(3e-1, _WEIGHT)
     #: not in Table 1, off by default: a quadratic barrier that keeps every leg's knee (the
-    #: foot frame's parent joint) at least the foot radius above the floor; without it the bound
-    #: plan's front knees reach the floor (docs/studies/closed_loop.md, the knee grazes)
+    #: foot frame's parent joint) at least its rounded end's radius above the floor; without
+    #: it the bound plan's front knees reach the floor (docs/studies/closed_loop.md)
     knee_clearance: float = setting(0.0, _WEIGHT)
 
     @classmethod

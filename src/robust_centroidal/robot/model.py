@@ -242,6 +242,51 @@ def load_robot(name: str = "solo12") -> RobotModel:
     )
 
 
+@functools.lru_cache(maxsize=16)
+def knee_cap_radius(name: str) -> float:
+    """The radius of the knees' rounded ends [m]: over the collision meshes fixed to each foot's
+    parent joint (the knee), the largest distance from the joint axis of the vertices on the
+    far side of the axis from the foot (0 where the knee has no collision mesh: primitive
+    shapes or none). How high a knee joint must stay for its end to clear the floor
+    (``wholebody.weights.knee_clearance``). Reads the collision meshes: cached."""
+    import pinocchio as pin
+
+    robot = load_robot(name)
+    model = robot.model
+    urdf = Path(robot.urdf_path).resolve()
+    geometry = pin.buildGeomFromUrdf(
+        model, str(urdf), pin.GeometryType.COLLISION, package_dirs=[str(p) for p in urdf.parents]
+    )
+    data = model.createData()
+    pin.framesForwardKinematics(model, data, robot.q0)
+    radius = 0.0
+    for fid in robot.foot_ids:
+        joint = model.frames[fid].parentJoint
+        axis = _joint_axis(model, joint)
+        foot = data.oMi[joint].actInv(data.oMf[fid].translation)  # the foot in the knee's frame
+        for obj in geometry.geometryObjects:
+            if obj.parentJoint != joint or not hasattr(obj.geometry, "vertices"):
+                continue
+            v = np.asarray(obj.geometry.vertices(), dtype=float)
+            v = v @ obj.placement.rotation.T + obj.placement.translation
+            behind = v[v @ foot <= 0.0]
+            if behind.size:
+                off_axis = behind - np.outer(behind @ axis, axis)
+                radius = max(radius, float(np.linalg.norm(off_axis, axis=1).max()))
+    return radius
+
+
+def _joint_axis(model: Any, joint: int) -> np.ndarray:
+    """The rotation axis [3] of a revolute joint in its own frame."""
+    short = model.joints[joint].shortname()
+    if short.startswith("JointModelR") and short[-1] in "XYZ":
+        return np.eye(3)["XYZ".index(short[-1])]
+    if short == "JointModelRevoluteUnaligned":
+        axis = np.asarray(model.joints[joint].extract().axis, dtype=float)
+        return axis / np.linalg.norm(axis)
+    raise RobotError(f"the knee joint {model.names[joint]} is not a revolute joint ({short})")
+
+
 def _load_kinematics(name: str) -> tuple[Any, np.ndarray, str]:
     """Pinocchio model, reference configuration and URDF path of an example-robot-data robot.
 

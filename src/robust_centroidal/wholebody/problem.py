@@ -65,7 +65,7 @@ import pinocchio as pin
 from ..config.wholebody import WholeBodySettings, WholeBodyWeights
 from ..contact.gaits import ContactPlan
 from ..errors import ConfigError
-from ..robot.model import RobotModel
+from ..robot.model import RobotModel, knee_cap_radius
 
 
 @dataclass(frozen=True, eq=False)
@@ -181,13 +181,14 @@ def knee_frame_ids(robot: RobotModel) -> tuple[int, ...]:
 
 def _knee_clearance(ctx: _Context, costs: Any, name: str, fid: int, weight: float) -> None:
     """Quadratic barrier on the knee frame ``fid``'s height: ``0.5 w max(h - z, 0)^2`` with
-    ``h`` the foot radius (the knee no lower than a standing foot's centre)."""
-    big = 1e9
-    bounds = crocoddyl.ActivationBounds(
-        np.array([-big, -big, ctx.robot.foot_radius]), np.array([big, big, big])
-    )
+    ``h`` the radius of the knee's rounded end (:func:`~..robot.model.knee_cap_radius`)."""
+    h = knee_cap_radius(ctx.robot.name)
+    # the height only (x, y weighted 0); bounds of moderate size keep the activation's
+    # centre-radius form exact to rounding
+    bounds = crocoddyl.ActivationBounds(np.array([-1.0, -1.0, h]), np.array([1.0, 1.0, 10.0]))
+    activation = crocoddyl.ActivationModelWeightedQuadraticBarrier(bounds, np.array([0.0, 0, 1]))
     residual = crocoddyl.ResidualModelFrameTranslation(ctx.state, fid, np.zeros(3), ctx.nu)
-    _add(costs, f"{name}_knee", residual, weight, crocoddyl.ActivationModelQuadraticBarrier(bounds))
+    _add(costs, f"{name}_knee", residual, weight, activation)
 
 
 def _add(costs: Any, name: str, residual: Any, weight: float, activation: Any = None) -> None:
