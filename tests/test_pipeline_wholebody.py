@@ -172,3 +172,35 @@ def test_bound_whole_body_follows_the_scp(mode, solo12, whole_body):
         "nfb,nb->nf", friction_rows(out.ocp.mu, out.ocp.orientations[k, i]), track.forces[k, i]
     )
     assert g.max() <= 1e-3
+
+
+@pytest.mark.slow
+def test_knee_clearance_lifts_the_bounds_front_knees_off_the_floor(solo12, whole_body):
+    """Without the barrier the stochastic bound's front knees come within 2 mm of the floor
+    (closer than their rounded end's radius); with it (weight 1e6) they stay near that radius.
+    Heights by Pinocchio from the plan's q, independently of the DDP's costs."""
+    import pinocchio as pin
+
+    from robust_centroidal.config.field_paths import apply_planner_overrides
+    from robust_centroidal.robot.model import knee_cap_radius
+    from robust_centroidal.wholebody.problem import knee_frame_ids
+
+    h = knee_cap_radius("solo12")
+    knees = knee_frame_ids(solo12)
+    data = solo12.model.createData()
+
+    def lowest_knee(plan) -> float:
+        z = []
+        for q in plan.q:
+            pin.framesForwardKinematics(solo12.model, data, q)
+            z.append(min(data.oMf[k].translation[2] for k in knees))
+        return float(min(z))
+
+    without = whole_body("solo12_bound", "stochastic")
+    config = apply_planner_overrides(
+        load_config("solo12_bound"), {"wholebody": {"weights": {"knee_clearance": 1e6}}}
+    )
+    with_ = plan_motion(config, mode="stochastic", whole_body=True)
+    assert without.converged and with_.converged
+    assert lowest_knee(without.plan) < 0.5 * h
+    assert lowest_knee(with_.plan) > 0.85 * h
