@@ -77,3 +77,4 @@ wholebody:
     control_reg: 0.02179
     contact_impact: 16.23
     force_regularization: 0.00993
+    knee_clearance: 0.0

@@ -77,3 +77,4 @@ wholebody:
     control_reg: 0.001906
     contact_impact: 10.64
     force_regularization: 0.006729
+    knee_clearance: 0.0

@@ -77,3 +77,4 @@ wholebody:
     control_reg: 0.02113
     contact_impact: 15.24
     force_regularization: 0.01093
+    knee_clearance: 0.0

@@ -77,5 +77,6 @@ wholebody:
     control_reg: 1.318
     contact_impact: 20.0
     force_regularization: 0.3953
+    knee_clearance: 0.0
   settings:
     contact_damping: 0.001148

@@ -261,6 +261,7 @@ def _scale_wholebody_weights(out: dict[str, Any], s: RobotScale) -> None:
             "control_reg": (s.torque, -2),
             "contact_impact": (s.velocity, -2),
             "force_regularization": (s.force, -2),
+            "knee_clearance": (s.length, -2),
         },
     )
 
