@@ -37,6 +37,7 @@ from scipy import stats
 
 from robust_centroidal.reporting.data import read_trials
 from robust_centroidal.reporting.tables import Arm, paired_values
+from robust_centroidal.robot.model import GRAVITY
 from robust_centroidal.stats import compare_paired
 
 #: The arms of the robust_loop spec (planner+controller) and its robust ones.
@@ -61,7 +62,6 @@ FALL_GOALS = {"solo12_trot": 2, "solo12_bound": 5}
 OUTSIDE = "slippage_outside_push"
 #: Bin edges of the push over the floor's friction capacity (``--by-push``).
 PUSH_BINS = (0.0, 1.0, 1.5, 2.0, 3.0, np.inf)
-GRAVITY = 9.81
 
 
 def _float(value) -> float:
@@ -357,7 +357,8 @@ def _friction_risk(db: str, campaign: str | None) -> float:
 
 def push_capacity_ratio(force: Sequence[float], friction: float, mass: float) -> float:
     """|f_xy| / (mu m g): the push's horizontal force over the floor's largest friction force."""
-    return float(np.hypot(force[0], force[1]) / (friction * mass * GRAVITY))
+    g = float(np.linalg.norm(GRAVITY))
+    return float(np.hypot(force[0], force[1]) / (friction * mass * g))
 
 
 def fall_cause(series, fall_time: float, scenario: dict) -> str:
@@ -375,7 +376,7 @@ def fall_cause(series, fall_time: float, scenario: dict) -> str:
     return "base"
 
 
-def attach_pushes(rows: list[dict], base: Path) -> list[dict]:
+def attach_trial_files(rows: list[dict], base: Path) -> list[dict]:
     """Copies of the rows with ``push_ratio`` and ``push_start`` from their trial files (paths
     relative to ``base``, the database's folder), and ``fall_cause`` (:func:`fall_cause`, None
     for a completed trial); rows without a readable file are left out."""
@@ -509,7 +510,7 @@ def main() -> None:
         print()
         print("\n".join(pair_table(rows, base, comp)))
     if args.by_push or args.fall_causes:
-        with_files = attach_pushes(rows, Path(args.db).resolve().parent)
+        with_files = attach_trial_files(rows, Path(args.db).resolve().parent)
         for wanted, table in ((args.by_push, push_table), (args.fall_causes, fall_cause_table)):
             if wanted:
                 print()

@@ -163,7 +163,7 @@ def test_pushes_are_read_from_the_trial_files_with_the_robots_mass(tmp_path):
         {"status": "ok", "series_path": "trials/missing.npz"},  # left out
         {"status": "error", "series_path": "trials/t0.npz"},  # not a completed trial
     ]
-    out = arms.attach_pushes(rows, tmp_path)
+    out = arms.attach_trial_files(rows, tmp_path)
     assert len(out) == 1
     mass = load_robot("solo12").mass
     assert out[0]["push_ratio"] == pytest.approx(10.0 / (0.4 * mass * 9.81))

@@ -182,8 +182,7 @@ def test_knee_clearance_lifts_the_bounds_front_knees_off_the_floor(solo12, whole
     import pinocchio as pin
 
     from robust_centroidal.config.field_paths import apply_planner_overrides
-    from robust_centroidal.robot.model import knee_cap_radius
-    from robust_centroidal.wholebody.problem import knee_frame_ids
+    from robust_centroidal.robot.model import knee_cap_radius, knee_frame_ids
 
     h = knee_cap_radius("solo12")
     knees = knee_frame_ids(solo12)

@@ -339,8 +339,7 @@ def test_knee_clearance_is_a_barrier_on_each_knees_height(robot, plan) -> None:
     """The knee frames are the feet's parent joints; the cost term of each knee is
     0.5 w max(h - z, 0)^2 with h the knee cap's radius and z its height by Pinocchio
     (independently)."""
-    from robust_centroidal.robot.model import knee_cap_radius
-    from robust_centroidal.wholebody.problem import knee_frame_ids
+    from robust_centroidal.robot.model import knee_cap_radius, knee_frame_ids
 
     model = robot.model
     knees = knee_frame_ids(robot)

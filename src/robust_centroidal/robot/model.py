@@ -242,6 +242,15 @@ def load_robot(name: str = "solo12") -> RobotModel:
     )
 
 
+def knee_frame_ids(robot: RobotModel) -> tuple[int, ...]:
+    """The frame of each foot's knee: the joint frame of the foot frame's parent joint."""
+    import pinocchio as pin
+
+    model = robot.model
+    joints = [model.frames[fid].parentJoint for fid in robot.foot_ids]
+    return tuple(model.getFrameId(model.names[j], pin.FrameType.JOINT) for j in joints)
+
+
 @functools.lru_cache(maxsize=16)
 def knee_cap_radius(name: str) -> float:
     """The radius of the knees' rounded ends [m]: over the collision meshes fixed to each foot's
@@ -260,8 +269,8 @@ def knee_cap_radius(name: str) -> float:
     data = model.createData()
     pin.framesForwardKinematics(model, data, robot.q0)
     radius = 0.0
-    for fid in robot.foot_ids:
-        joint = model.frames[fid].parentJoint
+    for fid, knee in zip(robot.foot_ids, knee_frame_ids(robot), strict=True):
+        joint = model.frames[knee].parentJoint
         axis = _joint_axis(model, joint)
         foot = data.oMi[joint].actInv(data.oMf[fid].translation)  # the foot in the knee's frame
         for obj in geometry.geometryObjects:

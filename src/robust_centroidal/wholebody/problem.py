@@ -65,7 +65,7 @@ import pinocchio as pin
 from ..config.wholebody import WholeBodySettings, WholeBodyWeights
 from ..contact.gaits import ContactPlan
 from ..errors import ConfigError
-from ..robot.model import RobotModel, knee_cap_radius
+from ..robot.model import RobotModel, knee_cap_radius, knee_frame_ids
 
 
 @dataclass(frozen=True, eq=False)
@@ -170,13 +170,6 @@ class _Context:
             self.state, self.actuation, contacts, costs
         )
         return np.array(dam.quasiStatic(dam.createData(), self.x0))
-
-
-def knee_frame_ids(robot: RobotModel) -> tuple[int, ...]:
-    """The frame of each foot's knee: the joint frame of the foot frame's parent joint."""
-    model = robot.model
-    joints = [model.frames[fid].parentJoint for fid in robot.foot_ids]
-    return tuple(model.getFrameId(model.names[j], pin.FrameType.JOINT) for j in joints)
 
 
 def _knee_clearance(ctx: _Context, costs: Any, name: str, fid: int, weight: float) -> None:
