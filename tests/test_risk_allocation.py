@@ -217,6 +217,24 @@ def test_check_of_an_optimized_plan_against_its_allocation(pair, tmp_path, capsy
         assert foot["allocated_at_worst"] <= RISK + 1e-15
     allocated = out["per_knot"]["allocated"][optimized.plan.feet[0]]
     assert max(allocated) <= RISK + 1e-15
+    # the pooled rate of the pairs at their budget: the mean of their rates (recomputed from the
+    # per-knot series), and where the plan spends its whole risk its interval holds the risk
+    # (the linearization is exact to Monte Carlo error: the worst knot's excess is the maximum's)
+    per = out["per_knot"]
+    feet = optimized.plan.feet
+    rate, lin, alloc = (
+        np.array([[np.nan if x is None else x for x in per[key][f]] for f in feet]).T
+        for key in ("rate", "linear_bound", "allocated")
+    )
+    mask = optimized.plan.contact_active & (lin >= cb.BUDGET_SHARE * alloc)
+    pooled = out["at_budget"]
+    assert pooled["pairs"] == int(mask.sum())
+    if mask.any():
+        np.testing.assert_allclose(pooled["rate"], rate[mask].mean(), rtol=1e-12)
+        lo, hi = pooled["interval"]
+        assert lo <= pooled["linear_bound"] <= hi and lo <= RISK <= hi
+    else:
+        assert pooled["rate"] is None
     arrays = plan_to_arrays(optimized.plan)
     for key in ("risk_per_face", "mu_sigma"):
         del arrays[key]

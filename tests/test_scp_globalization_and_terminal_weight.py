@@ -72,7 +72,7 @@ def test_second_order_correction_removes_the_remainder_of_a_step(frozen_backoffs
 
     lin = linearize(ocp, z)[0]
     cand, lin_c = step(lin)
-    soc, lin_s = step(second_order_correction(lin, lin_c))
+    soc, lin_s = step(second_order_correction(lin, lin_c, z, cand))
     d_z, d_c, d_s = (np.abs(ln.defects).max() for ln in (lin, lin_c, lin_s))
     assert d_c < 0.1 * d_z  # the step removes the first-order defect
     # the corrected step its second-order remainder (measured: 45x smaller nominal, 34x with
@@ -86,6 +86,43 @@ def test_second_order_correction_removes_the_remainder_of_a_step(frozen_backoffs
         assert v_c == v_s == 0.0  # linear rows: the QP meets them exactly
     # the correction only moves the step by its remainder: small next to the step itself
     assert np.abs(soc.U - cand.U).max() < 0.05 * np.abs(cand.U - z.U).max()
+
+
+@pytest.mark.parametrize("allocate", [False, True])
+def test_second_order_correction_rows_give_the_candidate_value_at_the_rejected_step(allocate):
+    """Where the back-offs depend on the mean forces themselves (the floor's mu uncertainty, or
+    the optimized allocation's (12b')), the friction rows carry that derivative ``J``. The
+    corrected rows are the constraint at the candidate continued to first order,
+    ``c(z + d) + grad c(z) (d' - d)``: at ``d' = d`` (the rejected step) they must give the
+    candidate's value ``g R' f(z + d) + eta(z + d)`` exactly, ``J d`` not counted twice."""
+    config = _with_uncertainty(_cycles("solo12_trot", 1), mu_sigma=0.05)
+    robot = load_robot(config.robot)
+    params = config.uncertainty
+    ocp = build_ocp(
+        config, robot, make_contact_plan(config.gait, robot.feet0, robot.feet), uncertainty=params
+    )
+    linearize = StochasticLinearizer(ocp, params, exact=True, lifted=False, allocate=allocate)
+    z = simple_guess(ocp)
+    layout = QpLayout(ocp)
+    radius, weight = config.scp.trust_radius, config.scp.trust_weight
+    lin = linearize(ocp, z)[0]
+    assert lin.eta_f_force is not None and np.abs(lin.eta_f_force).max() > 0
+    res = solve_qp(layout.assemble(z, lin, radius, weight))
+    assert res.status is QpStatus.SOLVED
+    cand = layout.unpack(z, res.x)[0]
+    lin_c = linearize(ocp, cand)[0]
+    qp = layout.assemble(z, second_order_correction(lin, lin_c, z, cand), radius, weight)
+    n_fric = 5 * layout.n_act
+    rows = (qp.G @ res.x)[:n_fric] - qp.g_hi[:n_fric]  # row value at d' = d, [n_act * 5]
+    k, i = layout.act_k, layout.act_i
+    on = ocp.active[k, i]
+    GR = friction_rows(ocp.mu, ocp.orientations[k, i])
+    at_candidate = np.einsum("nfb,nb->nf", GR, cand.forces[k, i]) + lin_c.eta_f[k, i]
+    step_term = np.abs(
+        np.einsum("nfb,nb->nf", lin.eta_f_force[k, i], (cand.forces - z.forces)[k, i])
+    )
+    assert step_term[on].max() > 1e-3  # N: the double count would show
+    np.testing.assert_allclose(rows.reshape(-1, 5)[on], at_candidate[on], rtol=0, atol=1e-8)
 
 
 def _a1_behind_warm_start(n_steps: int, **uncertainty):

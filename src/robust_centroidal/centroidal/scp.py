@@ -388,7 +388,9 @@ class _ScpRun:
         """The second-order correction of the ``rejected`` step (:func:`second_order_correction`)
         if its ratio against its own model passes, else ``rejected`` (with both QPs' counts)."""
         t0 = time.perf_counter()
-        lin_soc = second_order_correction(lin, rejected.lin, self.layout.lifted)
+        lin_soc = second_order_correction(
+            lin, rejected.lin, traj, rejected.traj, self.layout.lifted
+        )
         qp = self.layout.assemble(traj, lin_soc, self.radius, self.weight, self.prox, duals)
         t_asm = rejected.t_asm + time.perf_counter() - t0
         res = solve_qp(qp, self.settings.qp, self.backend)
@@ -488,24 +490,35 @@ def _qp_failure(res: QpResult) -> tuple[ScpStatus, str]:
 
 
 def second_order_correction(
-    lin: Linearization, lin_c: Linearization, lifted: bool = False
+    lin: Linearization,
+    lin_c: Linearization,
+    traj: Trajectory,
+    candidate: Trajectory,
+    lifted: bool = False,
 ) -> Linearization:
     """The linearization of a second-order correction step (Fletcher; Nocedal-Wright 18.3):
-    the QP at the same iterate whose constraints also remove what the rejected step ``d`` left
-    at its candidate ``z + d`` (linearization ``lin_c``).
+    the QP at the same iterate ``traj`` = ``z`` whose constraints also remove what the rejected
+    step ``d`` left at its ``candidate`` ``z + d`` (linearization ``lin_c``).
 
     Dynamics: ``J d' = -defect(z) - defect(z + d)`` (the QP's step satisfied
     ``J d = -defect(z)``, so ``defect(z + d)`` is its second-order remainder). Back-offs: the
-    frozen rows take the candidate's ``eta(z + d)``, i.e. the first-order change of the
-    back-offs along ``d`` that the frozen and adjoint QPs leave out of their rows (their row
-    functions are linear in ``c`` and ``f``). Jacobians, cost and adjoint gradient stay those
-    of ``lin``. :func:`solve_scp` takes the corrected step when its ratio against the model of
-    this linearization (``phi(z) - cost(z + d')``) passes ``ratio_accept``.
+    rows become the constraint at the candidate continued to first order,
+    ``c(z + d) + grad c(z) (d' - d)``: the frozen and adjoint rows (linear in ``c`` and ``f``)
+    take the candidate's ``eta(z + d)``; where a row also carries the back-offs' derivative in
+    the mean forces (``lin.eta_f_force``: the floor's mu uncertainty, the optimized allocation)
+    its part along ``d``, already in ``eta(z + d)``, is taken out of the constant. Jacobians,
+    cost and adjoint gradient stay those of ``lin``. :func:`solve_scp` takes the corrected step
+    when its ratio against the model of this linearization (``phi(z) - cost(z + d')``) passes
+    ``ratio_accept``.
     """
     if lifted:
         return dataclasses.replace(lin, defects=lin.defects + lin_c.defects)
+    eta_f = lin_c.eta_f
+    if lin.eta_f_force is not None:
+        step = candidate.forces - traj.forces  # [N, n_f, 3]
+        eta_f = eta_f - np.einsum("kijb,kib->kij", lin.eta_f_force, step)
     return dataclasses.replace(
-        lin, defects=lin.defects + lin_c.defects, eta_f=lin_c.eta_f, eta_r=lin_c.eta_r
+        lin, defects=lin.defects + lin_c.defects, eta_f=eta_f, eta_r=lin_c.eta_r
     )
 
 

@@ -66,6 +66,17 @@ FLOOR_DEFINITION = (
 )
 #: A knot's covariance error counts as drift when it exceeds this many sampling noise floors.
 DRIFT_FLOORS = 3.0
+#: A stance (knot, foot) pair is at its budget when its linearized Boole bound is at least this
+#: share of its allocated risk: the pairs whose rate should equal the risk, pooled by ``check``.
+BUDGET_SHARE = 0.99
+#: Two-sided normal quantile of the pooled rate's interval (95 %).
+POOLED_Z = 1.959963984540054
+#: How the pooled rate is defined (printed with the results).
+POOLED_DEFINITION = (
+    "the violation rate averaged over the stance (knot, foot) pairs at their budget (linearized "
+    "Boole bound >= 99 % of the allocated risk), 95 % normal interval over the independent "
+    "samples; unbiased, unlike the worst knot's rate, which is the largest of many noisy rates"
+)
 #: How the reported rate is defined (printed with the results).
 RATE_DEFINITION = (
     "fraction of samples in which the force of a foot in contact violates ANY face of its "
@@ -304,6 +315,8 @@ class Calibration:
     ``cov_floor`` its expected value from sampling alone, ``sqrt((||Sigma_B||_F^2 +
     tr(Sigma_B)^2) / (S - 1)) / ||Sigma_B||_F`` (Gaussian samples). ``mean_shift`` is
     ``||mean_B - s_B|| / sqrt(tr Sigma_B)``, the nonlinear drift of the sample mean.
+    ``budget_mask`` [N, n_f]: the stance pairs at their budget; ``budget_rate`` the mean of their
+    rates, ``budget_se`` its standard error over the samples (a sample violates a share of them).
     """
 
     model: ClosedLoopModel
@@ -321,6 +334,31 @@ class Calibration:
     mean_shift: np.ndarray
     face_rate: np.ndarray
     face_lower: np.ndarray
+    budget_mask: np.ndarray | None = None
+    budget_rate: float = math.nan
+    budget_se: float = math.nan
+
+    @property
+    def budget_pairs(self) -> int:
+        """Stance (knot, foot) pairs at their budget (:data:`BUDGET_SHARE`)."""
+        return 0 if self.budget_mask is None else int(self.budget_mask.sum())
+
+    def budget_summary(self) -> dict[str, Any]:
+        """The pooled rate of the pairs at their budget against their mean linearized bound
+        and allocated risk (:data:`POOLED_DEFINITION`); rate None where no pair is."""
+        n = self.budget_pairs
+        if n == 0:
+            return {"pairs": 0, "rate": None, "definition": POOLED_DEFINITION}
+        mask = self.budget_mask
+        half = POOLED_Z * self.budget_se
+        return {
+            "pairs": n,
+            "rate": self.budget_rate,
+            "interval": [self.budget_rate - half, self.budget_rate + half],
+            "linear_bound": float(self.linear_bound[mask].mean()),
+            "allocated": float(np.broadcast_to(self.model.allocated, mask.shape)[mask].mean()),
+            "definition": POOLED_DEFINITION,
+        }
 
     @property
     def exceeded(self) -> np.ndarray:
@@ -440,6 +478,7 @@ class Calibration:
                 "exceeded": bool(self.exceeded.any()),
                 "exceeded_allocation": bool(self.exceeded_allocation.any()),
                 "feet": self.foot_summaries(),
+                "at_budget": self.budget_summary(),
                 "covariance": {
                     "error": "relative Frobenius error of the sample block vs the linearized (11b)",
                     "blocks": self.block_summaries(),
@@ -487,17 +526,21 @@ def _sample_moments(
     n_samples: int,
     rng: np.random.Generator,
     progress: Callable[[int], None] | None,
-) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """Violation counts per (knot, foot) [N, n_f] and per face [N, n_f, 5], and the first two
-    moments [N+1, 9], [N+1, 9, 9] of the state deviations, over ``n_samples`` samples in chunks
-    of :data:`CHUNK`. A sample's floor (``mu_sigma > 0``) is drawn after its chunk's rollouts,
-    so that the rollouts are those of the same seed without mu uncertainty."""
+    pooled: np.ndarray | None = None,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Violation counts per (knot, foot) [N, n_f] and per face [N, n_f, 5], the first two
+    moments [N+1, 9], [N+1, 9, 9] of the state deviations, and the first two moments [2] of the
+    share of the ``pooled`` pairs [N, n_f] a sample violates, over ``n_samples`` samples in
+    chunks of :data:`CHUNK`. A sample's floor (``mu_sigma > 0``) is drawn after its chunk's
+    rollouts, so that the rollouts are those of the same seed without mu uncertainty."""
     N, n_f = model.n_knots, model.n_feet
     counts = np.zeros((N, n_f))
     face_counts = np.zeros((N, n_f, N_FRICTION_FACES))
     s1 = np.zeros((N + 1, NX))
     s2 = np.zeros((N + 1, NX, NX))
     on = model.active[..., None]
+    share = np.zeros(2)
+    n_pooled = 0 if pooled is None else int(pooled.sum())
     done = 0
     while done < n_samples:
         n = min(CHUNK, n_samples - done)
@@ -507,15 +550,19 @@ def _sample_moments(
             floor = model.mu + model.mu_sigma * rng.standard_normal(n)
         forces = U.reshape(n, N, n_f, 3)
         bad = face_violations(forces, model.orientations, model.mu, FORCE_TOL, floor) & on
-        counts += bad.any(axis=-1).sum(axis=0)
+        joint = bad.any(axis=-1)  # [n, N, n_f]
+        counts += joint.sum(axis=0)
         face_counts += bad.sum(axis=0)
+        if n_pooled:
+            frac = joint[:, pooled].sum(axis=1) / n_pooled
+            share += frac.sum(), (frac**2).sum()
         D = X - model.s
         s1 += D.sum(axis=0)
         s2 += np.einsum("ski,skj->kij", D, D)
         done += n
         if progress is not None:
             progress(done)
-    return counts, face_counts, s1, s2
+    return counts, face_counts, s1, s2, share
 
 
 def calibrate(
@@ -537,16 +584,22 @@ def calibrate(
     if isinstance(n_samples, bool) or not isinstance(n_samples, int) or n_samples < 2:
         raise ConfigError(f"n_samples must be an integer >= 2, got {n_samples!r}")
     rng = np.random.default_rng(seed)
-    counts, face_counts, s1, s2 = _sample_moments(model, n_samples, rng, progress)
+    Sigma = linearized_covariance(model)
+    bound = linearized_violation_bound(model, Sigma)
+    act = model.active
+    at_budget = act & (bound >= BUDGET_SHARE * model.allocated)
+    counts, face_counts, s1, s2, share = _sample_moments(model, n_samples, rng, progress, at_budget)
     S = n_samples
     mean_dev = s1 / S
     Shat = (s2 - S * mean_dev[:, :, None] * mean_dev[:, None, :]) / (S - 1)
-    Sigma = linearized_covariance(model)
+    budget_rate = budget_se = math.nan
+    if at_budget.any():
+        budget_rate = float(share[0] / S)
+        budget_se = math.sqrt(max(share[1] / S - budget_rate**2, 0.0) * S / (S - 1) / S)
     n_tests = max(int(model.active.sum()), 1)
     lo, hi = clopper_pearson(counts, S, (1.0 - confidence) / n_tests)
     face_lo, _ = clopper_pearson(face_counts, S, (1.0 - confidence) / (N_FRICTION_FACES * n_tests))
     err, floor, shift = _block_stats(Sigma, Shat, mean_dev, S)
-    act = model.active
     return Calibration(
         model=model,
         n_samples=S,
@@ -555,7 +608,7 @@ def calibrate(
         rate=counts / S,
         lower=np.where(act, lo, 0.0),
         upper=np.where(act, hi, 0.0),
-        linear_bound=linearized_violation_bound(model, Sigma),
+        linear_bound=bound,
         cov_linear=Sigma,
         cov_sample=Shat,
         cov_error=err,
@@ -563,6 +616,9 @@ def calibrate(
         mean_shift=shift,
         face_rate=face_counts / S,
         face_lower=np.where(act[..., None], face_lo, 0.0),
+        budget_mask=at_budget,
+        budget_rate=budget_rate,
+        budget_se=budget_se,
     )
 
 
@@ -599,6 +655,19 @@ def format_calibration(cal: Calibration) -> str:
             f"{f['mean_rate']:7.4f} {f['knots_above_risk']:>4d}/{f['stance_knots']:<3d} "
             f"{f['linear_bound_worst']:7.4f} {f['allocated_at_worst']:7.4f} "
             f"{f['knots_exceeding_allocated']:6d} {f['faces_exceeding']:6d}"
+        )
+    b = cal.budget_summary()
+    if b["pairs"]:
+        lo, hi = b["interval"]
+        lines.append(
+            f"pooled over the {b['pairs']} stance pairs at their budget (linear bound >= "
+            f"{BUDGET_SHARE:.0%} of the allocated risk): rate {b['rate']:.4f} [{lo:.4f}, "
+            f"{hi:.4f}] (95 %, over the samples) against linear {b['linear_bound']:.4f}, "
+            f"allocated {b['allocated']:.4f}; the worst knot's rate is the largest of many"
+        )
+    else:
+        lines.append(
+            f"no stance pair at its budget (linear bound >= {BUDGET_SHARE:.0%} of its risk)"
         )
     lines += [
         "covariance, linearized (11b) vs sample: relative Frobenius error per block "
