@@ -15,6 +15,13 @@ Back-offs, summed over the stance (knot, foot) pairs:
   sum grows where the budget binds.
 * ``at budget``: the stance pairs whose faces use at least 99 % of the risk (linearized Boole,
   ``sum_j Phi(-m_j / sigma_j)``), and ``median use``: the median share of its risk a pair uses.
+  At such a pair the split is forced (``eps_j = Phi(-m_j / sigma_j)``, each face's back-off its
+  whole margin), so its all-face sum is that of the mean force's margins, whatever split.
+
+`check`'s worst rate is the largest of a foot's stance rates, each with Monte Carlo noise: where
+many pairs sit at their budget it lies above the risk by about two standard errors even when the
+linearization is exact. ``pooled at budget`` is the rate averaged over those pairs, with its 95 %
+interval over the samples (unbiased; `check` prints it too).
 
 ``--plans FILE ...`` prints the same back-off columns for plan files (a campaign's plans)
 instead of planning.
@@ -44,11 +51,13 @@ from robust_centroidal.config.planner import load_config  # noqa: E402
 from robust_centroidal.pipeline import plan_motion  # noqa: E402
 from robust_centroidal.plans.file_format import load_plan  # noqa: E402
 from robust_centroidal.stochastic.allocation import used_risk  # noqa: E402
-from robust_centroidal.stochastic.calibration import calibrate, closed_loop_model  # noqa: E402
+from robust_centroidal.stochastic.calibration import (  # noqa: E402
+    BUDGET_SHARE,
+    calibrate,
+    closed_loop_model,
+)
 
 ALLOCATIONS = ("uniform", "optimized")
-#: a stance pair is at its budget when its faces use this share of its risk (linearized Boole)
-BUDGET_SHARE = 0.99
 
 
 def _with_allocation(config, allocation: str):
@@ -107,6 +116,7 @@ def row(gait: str, allocation: str, sets: list[str], samples: int, seed: int) ->
         "worst_to_risk": worst["worst_rate"] / risk,
         "exceeded": bool(cal.exceeded.any()),
         "max_allocated": float(np.max(cal.model.allocated[plan.contact_active])),
+        "at_budget": cal.budget_summary(),
     }
 
 
@@ -125,6 +135,14 @@ def print_plan_files(paths: list[str]) -> None:
             f"{plan.meta['cost']:>14.2f} {b['binding']:>9.1f} {b['all_faces']:>10.1f} "
             f"{b['pairs_at_budget']:>9d} {b['median_share']:>10.4f}  {path}"
         )
+
+
+def _pooled(b: dict) -> str:
+    """The pooled rate of the pairs at their budget and its interval, or '-' where none is."""
+    if not b["pairs"]:
+        return "-"
+    lo, hi = b["interval"]
+    return f"{b['rate']:.4f} [{lo:.4f}, {hi:.4f}]"
 
 
 def main() -> None:
@@ -146,7 +164,8 @@ def main() -> None:
     head = (
         f"{'gait':<6} {'allocation':<10} {'status':<10} {'it':>3} {'cost':>14} "
         f"{'binding':>9} {'all faces':>10} {'worst':>7} {'[lower,':>8} {'upper]':>7} "
-        f"{'/risk':>6} {'max sum eps':>11} {'at budget':>9} {'median use':>10}"
+        f"{'/risk':>6} {'max sum eps':>11} {'at budget':>9} {'median use':>10} "
+        f"{'pooled at budget [95 %]':>24}"
     )
     print(head)
     print("-" * len(head))
@@ -157,7 +176,7 @@ def main() -> None:
             f"{r['cost']:>14.2f} {b['binding']:>9.1f} {b['all_faces']:>10.1f} "
             f"{r['worst_rate']:>7.4f} {r['worst_lower']:>8.4f} {r['worst_upper']:>7.4f} "
             f"{r['worst_to_risk']:>6.2f} {r['max_allocated']:>11.6f} "
-            f"{b['pairs_at_budget']:>9d} {b['median_share']:>10.4f}"
+            f"{b['pairs_at_budget']:>9d} {b['median_share']:>10.4f} {_pooled(r['at_budget']):>24}"
         )
     by = {(r["gait"], r["allocation"]): r for r in rows}
     print()
