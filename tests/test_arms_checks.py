@@ -207,3 +207,36 @@ def test_fall_cause_table_splits_falls_before_and_after_the_push():
     ]
     row = arms.fall_cause_table(rows)[3]
     assert row == "| solo12_bound | debris | stochastic+pd | 2 | 1 | 0 | 0 | 0 | 0 | 1 | 3 |"
+
+
+def test_swing_slip_splits_the_slip_outside_the_push_by_the_plans_contact_state(tmp_path):
+    """benchmarks/swing_slip.py: a trial whose feet slide 1 mm a sample; the parts of the slip
+    outside the push window (push 0.10-0.15 s plus 0.05 s recovery) counted by hand per foot
+    group and planned contact state, and their sum is that window's complement."""
+    from robust_centroidal.plans.file_format import save_trial_file
+
+    spec = importlib.util.spec_from_file_location(
+        "swing_slip_benchmark", ARMS_PY.parent / "swing_slip.py"
+    )
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    T, ratio = 300, 10
+    inc = np.full((T, 4), 1e-3)
+    push = np.zeros((T, 3))
+    push[100:150, 0] = 5.0
+    meta = {"plan_dt": 0.01, "scenario": {"sim_dt": 0.001, "push_recovery_time": 0.05}}
+    save_trial_file({"slip_increments": inc, "push_force": push}, meta, tmp_path / "t.npz")
+    stance = np.ones((T // ratio, 4), dtype=bool)
+    stance[5:10, 0] = False  # front foot 0 swings over samples 50-99 (outside the window)
+    stance[12:18, 2] = False  # hind foot 2 over 120-179: 120-199 is the window, so none
+    stance[25:28, 3] = False  # hind foot 3 over 250-279
+    front = np.array([True, True, False, False])
+    parts = module.split_slip(tmp_path / "t.npz", stance, front)
+    outside = T - 100  # samples outside [100, 200)
+    want_front_swing = 50e-3
+    want_hind_swing = 30e-3
+    np.testing.assert_allclose(parts, [
+        want_front_swing, 2 * outside * 1e-3 - want_front_swing,
+        want_hind_swing, 2 * outside * 1e-3 - want_hind_swing,
+    ], rtol=1e-12)  # fmt: skip
+    assert parts.sum() == pytest.approx(4 * outside * 1e-3)
