@@ -70,6 +70,31 @@ def test_swing_curves_are_smooth(solo12):
             np.testing.assert_allclose(plan.foot_positions[k, i], plan.positions[k, i])
 
 
+def test_a_vertical_landing_ends_the_horizontal_motion_before_the_touchdown(solo12):
+    """With ``vertical_landing`` 0.2 each swing's foot is over its landing point from 80 % of
+    the swing on (horizontal velocity 0) and only descends; the curve keeps its apex, its
+    velocities are its derivative, and 0 gives the paper's curve to the bit."""
+    params = GaitParams(type="bound", step_length=0.2, vertical_landing=0.2)
+    plan = make_contact_plan(params, solo12.feet0, solo12.feet)
+    paper = make_contact_plan(GaitParams(type="bound", step_length=0.2), solo12.feet0, solo12.feet)
+    for foot, k0, k1 in plan.swing_intervals():
+        seg = plan.foot_positions[k0 : k1 + 1, foot]
+        vel = plan.foot_velocities[k0 : k1 + 1, foot]
+        S = k1 - k0
+        late = np.arange(S + 1) >= 0.8 * S
+        np.testing.assert_allclose(seg[late, :2] - seg[-1, :2], 0.0, atol=1e-12)
+        np.testing.assert_allclose(vel[late, :2], 0.0, atol=1e-12)
+        assert np.all(np.diff(seg[late, 2]) < 0)  # descending to the touch-down
+        assert np.all(vel[~late][1:, 0] > 0)  # moving forward until then
+        np.testing.assert_allclose(seg[:, 2], paper.foot_positions[k0 : k1 + 1, foot, 2])
+        fd = (seg[2:] - seg[:-2]) / (2 * params.dt)
+        np.testing.assert_allclose(fd, vel[1:-1], atol=0.08 * np.abs(vel).max())
+    np.testing.assert_array_equal(plan.positions, paper.positions)
+    again = make_contact_plan(GaitParams(type="bound", step_length=0.2, vertical_landing=0.0),
+                              solo12.feet0, solo12.feet)  # fmt: skip
+    np.testing.assert_array_equal(again.foot_positions, paper.foot_positions)
+
+
 @pytest.mark.parametrize(
     "field,value,match",
     [

@@ -44,6 +44,11 @@ class GaitParams(Section):
     support_knots: int = setting(5, Integer(1))
     n_steps: int = setting(4, Integer(1))
     dt: float = setting(0.01, Number(1e-4, 0.1, unit="s"))
+    #: the share of every swing at its end in which the foot only descends: its horizontal
+    #: motion (minimum jerk) ends that much before the touch-down, so that a foot arriving
+    #: early (a block, a late body) meets the floor moving down, not along it; 0: the
+    #: horizontal motion lasts the whole swing (the paper's curve)
+    vertical_landing: float = setting(0.0, Number(0.0, 0.5))
 
     @property
     def n_knots(self) -> int:
@@ -109,10 +114,19 @@ class ContactPlan:
         return sorted(out, key=lambda t: (t[1], t[0]))
 
 
-def _swing_profile(s: np.ndarray, duration: float) -> tuple[np.ndarray, ...]:
-    """Horizontal phase (minimum jerk) and vertical bump, with zero velocity at both ends."""
-    h = 10 * s**3 - 15 * s**4 + 6 * s**5
-    dh = (30 * s**2 - 60 * s**3 + 30 * s**4) / duration
+def _swing_profile(
+    s: np.ndarray, duration: float, vertical_landing: float = 0.0
+) -> tuple[np.ndarray, ...]:
+    """Horizontal phase (minimum jerk over the first ``1 - vertical_landing`` of the swing) and
+    vertical bump, with zero velocity at both ends; ``s`` [n] the swing's progress in [0, 1]."""
+    if vertical_landing > 0.0:
+        span = 1.0 - vertical_landing
+        r = np.minimum(s / span, 1.0)
+        h = 10 * r**3 - 15 * r**4 + 6 * r**5
+        dh = (30 * r**2 - 60 * r**3 + 30 * r**4) / (duration * span)
+    else:
+        h = 10 * s**3 - 15 * s**4 + 6 * s**5
+        dh = (30 * s**2 - 60 * s**3 + 30 * s**4) / duration
     b = 64 * s**3 * (1 - s) ** 3
     db = 64 * (3 * s**2 * (1 - s) ** 3 - 3 * s**3 * (1 - s) ** 2) / duration
     return h, dh, b, db
@@ -135,7 +149,7 @@ def make_contact_plan(
     current = feet0.copy()
     k = D
     s = np.arange(S + 1) / S
-    h, dh, b, db = _swing_profile(s, S * params.dt)
+    h, dh, b, db = _swing_profile(s, S * params.dt, params.vertical_landing)
     for _ in range(params.n_steps):
         for group in groups:
             for i in group:
