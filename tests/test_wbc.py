@@ -398,3 +398,30 @@ def test_the_full_row_rank_certificate_never_accepts_a_rank_deficient_jacobian()
         if sv[-1] > np.sqrt(m) * tol * sv[0] * 1.01:
             assert certified
     assert not full_row_rank(np.vstack([J[:-1], J[:1]]), tol)  # two equal rows
+
+
+def test_relaxed_torque_limits_solve_the_qp_the_limits_make_infeasible(robot):
+    """Standing with a 0.01 Nm torque bound and 20 N of normal force per foot the QP has no
+    solution (the unactuated, contact and torque rows leave one point): by default the step fails
+    (the previous torques are applied); with ``relax_torque_limits`` it is solved without the
+    bound (status QP_RELAXED), and its torques are those of the QP without any torque limit."""
+    from robust_centroidal.control.wbc import QP_RELAXED
+
+    plan = standing_plan(robot, n_intervals=20)
+    ref = FeedbackReference.from_plan(plan)
+    q, v = plan.q[0], plan.v[0]
+    down = np.ones(4, dtype=bool)
+    taus = {}
+    for name, settings in {
+        "strict": WbcSettings(torque_limit=0.01, min_normal_force=20.0),
+        "relaxed": WbcSettings(torque_limit=0.01, min_normal_force=20.0, relax_torque_limits=True),
+        "unbounded": WbcSettings(torque_limit=1e6, min_normal_force=20.0),
+    }.items():
+        ctrl = Wbc(settings).setup(ref, robot, 1e-3, 2)
+        taus[name] = ctrl.torques(0, q, v, down)
+        taus[name, "status"] = int(ctrl.step_log()["qp_status"][0])
+    assert taus["strict", "status"] == QP_FAILED
+    assert taus["relaxed", "status"] == QP_RELAXED
+    assert taus["unbounded", "status"] == QP_SOLVED
+    assert np.abs(taus["relaxed"]).max() > 0.01  # the bound is not met: the motors clip
+    np.testing.assert_allclose(taus["relaxed"], taus["unbounded"], atol=1e-6)

@@ -48,7 +48,8 @@ a low-gain joint impedance on the plan's joint trajectory added (``joint_impedan
 Per step the controller records ``demanded_forces`` (``f_des`` of every foot, 0 out of the
 plan's stance), ``commanded_forces`` (the QP's forces, 0 out of the stance set), ``stance`` (the
 plan's), ``contact`` (the QP's stance set), ``qp_status`` (:data:`QP_SOLVED`, or
-:data:`QP_FAILED`: no solution, the previous torques are applied), ``qp_iterations`` and
+:data:`QP_FAILED`: no solution, the previous torques are applied; :data:`QP_RELAXED`: solved
+without the torque limits, ``relax_torque_limits``), ``qp_iterations`` and
 ``slipping`` (the stance feet whose material contact point slides faster than ``slip_speed``:
 the foot frame's velocity plus ``omega x (-r e_z)``, ``r`` the foot radius, tangential part;
 the definition of the slip metrics, :mod:`robust_centroidal.metrics`, on the measured state).
@@ -94,6 +95,8 @@ from .wbc_qp import (
 
 #: ``qp_status`` values of the step log: solved, failed (the previous torques were applied).
 QP_SOLVED, QP_FAILED = 0, 1
+#: the QP failed with the torque limits and was solved without them (``relax_torque_limits``)
+QP_RELAXED = 2
 #: What a tracked policy gives at one step (see :meth:`WbcController.track_policy`).
 PolicyAt = tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray | None, np.ndarray | None]
 #: The QP's friction pyramid (``WbcSettings.cone``) and the units of a ``margin``.
@@ -158,6 +161,9 @@ class WbcSettings(Section):
             seeds (docs/decisions/closed_loop_robustness.md).
         slip_speed: a stance foot whose material contact point slides faster than this counts
             as slipping in the step log [m/s] (the scenario's ``slip_speed`` by default).
+        relax_torque_limits: when the QP has no solution with the torque limits, solve it again
+            without them (step status :data:`QP_RELAXED`); the simulator's motors clip the
+            torques at their limits. Off: the previous torques are applied (:data:`QP_FAILED`).
         torque_limit: joint torque bound [Nm]; None: the robot model's ``torque_limits``
             (its URDF ``effort``; Solo12's says 1000 Nm, i.e. no effective bound).
         eps_abs: absolute tolerance of the QP (the unactuated rows hold to about this).
@@ -197,6 +203,7 @@ class WbcSettings(Section):
     cone_margin_unit: str = setting("fz", Choice(CONE_MARGIN_UNITS))
     slip_speed: float = setting(0.02, Number(0.0, 10.0, lo_open=True, unit="m/s"))
     torque_limit: float | None = setting(None, OrNone(Number(0.0, lo_open=True)))
+    relax_torque_limits: bool = setting(False, Choice((True, False)))
     eps_abs: float = setting(1e-9, Number(0.0, 1.0, lo_open=True))
     max_iter: int = setting(1000, Integer(1))
     qp_solver: str = setting("daqp", Choice(tuple(sorted(DENSE_BACKENDS))))
@@ -494,6 +501,11 @@ class WbcController:
         self.tau_max = limit if np.all(np.isfinite(limit)) and np.all(limit > 0) else None
         self.tasks = default_tasks(self.tracks, settings, self.mass, self.g)
         self.constraints = default_constraints(ref.mu, settings, self.tau_max)
+        self._relaxed = (
+            default_constraints(ref.mu, settings, None)
+            if settings.relax_torque_limits and self.tau_max is not None
+            else None
+        )
         self.qp_settings = QpSettings(
             eps_abs=settings.eps_abs, eps_rel=0.0, max_iter=settings.max_iter
         )
@@ -609,15 +621,19 @@ class WbcController:
 
     # ---------------------------------------------------------------- one step
 
-    def _workspace(self, stance: np.ndarray, n_rows: int | None = None) -> QpWorkspace:
+    def _workspace(
+        self, stance: np.ndarray, n_rows: int | None = None, relaxed: bool = False
+    ) -> QpWorkspace:
         """The QP workspace of the stance set ``stance`` [n_f] bool with ``n_rows``
-        stance-foot equality rows (None: ``3 |C|``)."""
+        stance-foot equality rows (None: ``3 |C|``); ``relaxed``: without the torque limits."""
         key = stance.tobytes() + (b"" if n_rows is None else b"r%d" % n_rows)
+        key += b"x" if relaxed else b""
         p = self.patterns.get(key)
         if p is None:
             feet = tuple(int(i) for i in np.flatnonzero(stance))
+            constraints = self._relaxed if relaxed else self.constraints
             p = QpWorkspace(
-                feet, self.n_f, self.nv, self.tasks, self.constraints,
+                feet, self.n_f, self.nv, self.tasks, constraints,
                 self.settings.qp_solver, self.qp_settings, n_rows,
             )  # fmt: skip
             self.patterns[key] = p
@@ -735,6 +751,12 @@ class WbcController:
         )  # fmt: skip
         p.assemble(terms, self.settings.regularization)
         res = p.solve()
+        status = QP_SOLVED
+        if res.status is not QpStatus.SOLVED and self._relaxed is not None:
+            p = self._workspace(stance, n_rows, relaxed=True)
+            p.assemble(terms, self.settings.regularization)
+            res = p.solve()
+            status = QP_RELAXED
         self.last = p
         self.iterations[s] = res.iterations
         if self.profile:
@@ -742,7 +764,7 @@ class WbcController:
         if res.status is not QpStatus.SOLVED:
             self.status[s] = QP_FAILED
             return None
-        self.status[s] = QP_SOLVED
+        self.status[s] = status
         a, f = res.x[:nv], res.x[nv:]
         self.commanded[s] = 0.0
         self.commanded[s, p.stance_index] = f.reshape(-1, 3)
