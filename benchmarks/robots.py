@@ -26,7 +26,9 @@ its ``flat`` scenario (with the push) over seeds ``0 .. seeds-1``, per controlle
 scenario's gains, the same law with the gains times 2 and 3 (a diagnostic: do stiffer joints
 help?), ``wbc`` (the plan's feedback policy), ``mpc`` (nominal centroidal MPC), and the robust
 closed loop of the robust_loop spec, ``wbc_robust`` (the plan's backed-off pyramid) and
-``smpc_robust`` (stochastic MPC, ``sigma0: plan``, backed-off tracking QP), with Wilson 95 %
+``smpc_robust`` (stochastic MPC, ``sigma0: plan``, backed-off tracking QP), ``smpc_robust_cone``
+(its QP on the inscribed pyramid) and ``wbc_relaxed`` / ``smpc_robust_cone_relaxed`` (a QP the
+torque limits make infeasible solved without them), with Wilson 95 %
 intervals, and whether seed 0 completes. ``--mu-sigma`` plans with that
 ``uncertainty.mu_sigma`` (robust_loop's stochastic planner: 0.05).
 """
@@ -140,6 +142,19 @@ FALL_ARMS = (
     ("wbc_robust", "wbc", _BACKED_OFF, 1.0),
     ("smpc_robust", "mpc", {"mode": "stochastic", "sigma0": "plan", "wbc": _BACKED_OFF}, 1.0),
     ("smpc_robust_cone", "mpc", {"mode": "stochastic", "sigma0": "plan", "wbc": _INSCRIBED}, 1.0),
+    # a QP the torque limits make infeasible solved without them (docs/decisions/
+    # relaxed_torque_limits.md)
+    ("wbc_relaxed", "wbc", {"relax_torque_limits": True}, 1.0),
+    (
+        "smpc_robust_cone_relaxed",
+        "mpc",
+        {
+            "mode": "stochastic",
+            "sigma0": "plan",
+            "wbc": {**_INSCRIBED, "relax_torque_limits": True},
+        },
+        1.0,
+    ),
 )
 
 
