@@ -164,6 +164,7 @@ class WbcSettings(Section):
         relax_torque_limits: when the QP has no solution with the torque limits, solve it again
             without them (step status :data:`QP_RELAXED`); the simulator's motors clip the
             torques at their limits. Off: the previous torques are applied (:data:`QP_FAILED`).
+            Measured on ANYmal: docs/decisions/relaxed_torque_limits.md.
         torque_limit: joint torque bound [Nm]; None: the robot model's ``torque_limits``
             (its URDF ``effort``; Solo12's says 1000 Nm, i.e. no effective bound).
         eps_abs: absolute tolerance of the QP (the unactuated rows hold to about this).
