@@ -183,13 +183,25 @@ class PlannerConfig(Section):
         out = {
             "name": self.name,
             "robot": self.robot,
-            "gait": dataclasses.asdict(self.gait),
+            "gait": _without_late_defaults(self.gait),
             "cost": dataclasses.asdict(self.cost),
             "constraints": dataclasses.asdict(self.constraints),
             "scp": dataclasses.asdict(self.scp),
         }
         out.update({k: plain(v) for k, v in self.sections.items()})
         return plain(out)
+
+
+def _without_late_defaults(section: Any) -> dict[str, Any]:
+    """``section`` as a dict without the fields of its ``LATE_FIELDS`` that hold their default:
+    fields added after plans were stored, whose default is the earlier behaviour, so that the
+    config hashes of earlier databases (and their stored plans) stay valid."""
+    out = dataclasses.asdict(section)
+    defaults = {f.name: f.default for f in dataclasses.fields(section)}
+    for name in getattr(type(section), "LATE_FIELDS", ()):
+        if out[name] == defaults[name]:
+            del out[name]
+    return out
 
 
 def plain(obj: Any) -> Any:

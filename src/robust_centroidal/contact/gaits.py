@@ -36,6 +36,8 @@ class GaitParams(Section):
     """Gait timing and geometry (config section ``gait``)."""
 
     section = "gait"
+    #: written by ``PlannerConfig.to_dict`` (and so in config hashes) only when not at default
+    LATE_FIELDS = ("vertical_landing",)
 
     type: str = setting("trot", Choice(GAIT_TYPES))
     step_length: float = setting(0.12, Number(0.0, 1.0, unit="m"))
