@@ -161,7 +161,8 @@ def mpc_table(rows: list[dict]) -> list[str]:
 # ------------------------------------------------------------------------------------------
 
 
-def _arm(name: str) -> Arm:
+def arm_of(name: str) -> Arm:
+    """The arm ``planner+controller``."""
     planner, controller = name.split("+", 1)
     return Arm(planner, controller, name)
 
@@ -192,7 +193,7 @@ def _mean_ok(rows: list[dict], arm: str, gait: str, scenario: str, metric: str) 
 
 
 def _compare(rows, base: str, comp: str, gait: str, scenario: str, metric: str = OUTSIDE):
-    pairs = paired_values(rows, gait, scenario, metric, _arm(base), _arm(comp))
+    pairs = paired_values(rows, gait, scenario, metric, arm_of(base), arm_of(comp))
     return compare_paired(pairs.baseline, pairs.compare)
 
 

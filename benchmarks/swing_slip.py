@@ -15,14 +15,16 @@ from __future__ import annotations
 
 import argparse
 import json
-import sqlite3
 from pathlib import Path
 
 import numpy as np
 
+from arms import arm_of
 from robust_centroidal.campaign.store import plans_dir
 from robust_centroidal.metrics import push_window
-from robust_centroidal.stats import paired_test
+from robust_centroidal.reporting.data import read_trials
+from robust_centroidal.reporting.tables import paired_values
+from robust_centroidal.stats import compare_paired
 
 PARTS = ("front, plan's swing", "front, plan's stance", "hind, plan's swing", "hind, plan's stance")
 
@@ -36,8 +38,7 @@ def split_slip(path: Path, stance: np.ndarray, front: np.ndarray) -> np.ndarray:
         push = np.asarray(data["push_force"], dtype=float)
     sc = meta["scenario"]
     dt = float(sc["sim_dt"])
-    ratio = int(round(float(meta["plan_dt"]) / dt))
-    planned = np.repeat(stance, ratio, axis=0)
+    planned = np.repeat(stance, int(round(float(meta["plan_dt"]) / dt)), axis=0)
     T = inc.shape[0]
     if planned.shape[0] < T:  # the trial's extra time after the plan: the final stance
         planned = np.vstack([planned, np.repeat(planned[-1:], T - planned.shape[0], axis=0)])
@@ -46,54 +47,49 @@ def split_slip(path: Path, stance: np.ndarray, front: np.ndarray) -> np.ndarray:
     out = []
     for group in (front, ~front):
         for in_stance in (False, True):
-            mask = (planned == in_stance) & group[None, :]
-            out.append(float(outside[mask].sum()))
+            out.append(float(outside[(planned == in_stance) & group[None, :]].sum()))
     return np.array(out)
+
+
+def with_parts(rows: list[dict], db: Path) -> list[dict]:
+    """Copies of the completed rows with the :data:`PARTS` of their trial files as metrics."""
+    schedules: dict[str, tuple[np.ndarray, np.ndarray]] = {}
+    out = []
+    for r in rows:
+        if r["status"] != "ok" or not r.get("series_path"):
+            continue
+        key = r["config_hash"]
+        if key not in schedules:
+            with np.load(plans_dir(db) / f"{key}.npz") as plan:
+                front = np.array([str(f).startswith("F") for f in plan["feet"]])
+                schedules[key] = (np.asarray(plan["contact_active"], dtype=bool), front)
+        parts = split_slip(db.parent / r["series_path"], *schedules[key])
+        out.append({**r, **dict(zip(PARTS, parts.tolist(), strict=True))})
+    return out
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("db", type=Path)
+    parser.add_argument("--campaign", help="campaign name (default: the database's only one)")
     parser.add_argument("--pair", nargs=2, action="append", required=True, metavar=("A", "B"))
     args = parser.parse_args()
-    con = sqlite3.connect(args.db)
-    con.row_factory = sqlite3.Row
-    rows = [dict(r) for r in con.execute("select * from trials where status = 'ok'")]
-    stances: dict[str, tuple[np.ndarray, np.ndarray]] = {}
+    rows = with_parts(read_trials(args.db, args.campaign), args.db)
+    cells = sorted({(r["gait"], r["scenario"]) for r in rows})
     for a, b in args.pair:
-        cells = sorted({(r["gait"], r["scenario"]) for r in rows})
         for gait, scenario in cells:
-            by: dict[int, dict[str, dict]] = {}
-            for r in rows:
-                if (r["gait"], r["scenario"]) == (gait, scenario):
-                    by.setdefault(r["trial"], {})[f"{r['planner']}+{r['controller']}"] = r
-            pairs = [v for _, v in sorted(by.items()) if a in v and b in v]
-            if len(pairs) < 2:
+            base, comp = arm_of(a), arm_of(b)
+            pairs = {part: paired_values(rows, gait, scenario, part, base, comp) for part in PARTS}
+            n = len(pairs[PARTS[0]].baseline)
+            if n < 2:
                 continue
-            parts = {a: [], b: []}
-            for v in pairs:
-                for arm in (a, b):
-                    r = v[arm]
-                    key = r["config_hash"]
-                    if key not in stances:
-                        with np.load(plans_dir(args.db) / f"{key}.npz") as plan:
-                            feet = [str(f) for f in plan["feet"]]
-                            stances[key] = (
-                                np.asarray(plan["contact_active"], dtype=bool),
-                                np.array([f.startswith("F") for f in feet]),
-                            )
-                    stance, front = stances[key]
-                    parts[arm].append(split_slip(args.db.parent / r["series_path"], stance, front))
-            A, B = np.array(parts[a]), np.array(parts[b])
-            print(
-                f"{gait} {scenario}: {b} against {a}, {len(pairs)} pairs, slip outside the push [m]"
-            )
-            for j, name in enumerate(PARTS):
-                p, lo, hi = paired_test(A[:, j], B[:, j])
-                diff = B[:, j].mean() - A[:, j].mean()
+            print(f"{gait} {scenario}: {b} against {a}, {n} pairs, slip outside the push [m]")
+            for part, p in pairs.items():
+                c = compare_paired(p.baseline, p.compare)
                 print(
-                    f"  {name:<22} {A[:, j].mean():.4f} -> {B[:, j].mean():.4f} "
-                    f"({diff:+.4f} m; improvement {lo:+.1f} to {hi:+.1f} %, p = {p:.3g})"
+                    f"  {part:<22} {c.baseline:.4f} -> {c.compare:.4f} "
+                    f"({-c.mean_difference:+.4f} m; improvement {c.ci_low:+.1f} to "
+                    f"{c.ci_high:+.1f} %, p = {c.p_value:.3g})"
                 )
 
 

@@ -209,12 +209,15 @@ def test_fall_cause_table_splits_falls_before_and_after_the_push():
     assert row == "| solo12_bound | debris | stochastic+pd | 2 | 1 | 0 | 0 | 0 | 0 | 1 | 3 |"
 
 
-def test_swing_slip_splits_the_slip_outside_the_push_by_the_plans_contact_state(tmp_path):
+def test_swing_slip_splits_the_slip_outside_the_push_by_the_plans_contact_state(
+    tmp_path, monkeypatch
+):
     """benchmarks/swing_slip.py: a trial whose feet slide 1 mm a sample; the parts of the slip
     outside the push window (push 0.10-0.15 s plus 0.05 s recovery) counted by hand per foot
     group and planned contact state, and their sum is that window's complement."""
     from robust_centroidal.plans.file_format import save_trial_file
 
+    monkeypatch.syspath_prepend(str(ARMS_PY.parent))  # it imports arms.py, as when run
     spec = importlib.util.spec_from_file_location(
         "swing_slip_benchmark", ARMS_PY.parent / "swing_slip.py"
     )

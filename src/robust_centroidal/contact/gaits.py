@@ -121,14 +121,10 @@ def _swing_profile(
 ) -> tuple[np.ndarray, ...]:
     """Horizontal phase (minimum jerk over the first ``1 - vertical_landing`` of the swing) and
     vertical bump, with zero velocity at both ends; ``s`` [n] the swing's progress in [0, 1]."""
-    if vertical_landing > 0.0:
-        span = 1.0 - vertical_landing
-        r = np.minimum(s / span, 1.0)
-        h = 10 * r**3 - 15 * r**4 + 6 * r**5
-        dh = (30 * r**2 - 60 * r**3 + 30 * r**4) / (duration * span)
-    else:
-        h = 10 * s**3 - 15 * s**4 + 6 * s**5
-        dh = (30 * s**2 - 60 * s**3 + 30 * s**4) / duration
+    span = 1.0 - vertical_landing
+    r = np.minimum(s / span, 1.0)  # s itself for vertical_landing 0
+    h = 10 * r**3 - 15 * r**4 + 6 * r**5
+    dh = (30 * r**2 - 60 * r**3 + 30 * r**4) / (duration * span)
     b = 64 * s**3 * (1 - s) ** 3
     db = 64 * (3 * s**2 * (1 - s) ** 3 - 3 * s**3 * (1 - s) ** 2) / duration
     return h, dh, b, db

@@ -69,13 +69,14 @@ DRIFT_FLOORS = 3.0
 #: A stance (knot, foot) pair is at its budget when its linearized Boole bound is at least this
 #: share of its allocated risk: the pairs whose rate should equal the risk, pooled by ``check``.
 BUDGET_SHARE = 0.99
-#: Two-sided normal quantile of the pooled rate's interval (95 %).
-POOLED_Z = 1.959963984540054
+#: Confidence of the pooled rate's two-sided normal interval.
+POOLED_CONFIDENCE = 0.95
 #: How the pooled rate is defined (printed with the results).
 POOLED_DEFINITION = (
     "the violation rate averaged over the stance (knot, foot) pairs at their budget (linearized "
-    "Boole bound >= 99 % of the allocated risk), 95 % normal interval over the independent "
-    "samples; unbiased, unlike the worst knot's rate, which is the largest of many noisy rates"
+    f"Boole bound >= {BUDGET_SHARE:.0%} of the allocated risk), {POOLED_CONFIDENCE:.0%} normal "
+    "interval over the independent samples; unbiased, unlike the worst knot's rate, which is "
+    "the largest of many noisy rates"
 )
 #: How the reported rate is defined (printed with the results).
 RATE_DEFINITION = (
@@ -349,8 +350,10 @@ class Calibration:
         n = self.budget_pairs
         if n == 0:
             return {"pairs": 0, "rate": None, "definition": POOLED_DEFINITION}
+        from scipy.special import ndtri
+
         mask = self.budget_mask
-        half = POOLED_Z * self.budget_se
+        half = float(ndtri(0.5 + POOLED_CONFIDENCE / 2)) * self.budget_se
         return {
             "pairs": n,
             "rate": self.budget_rate,
@@ -595,7 +598,8 @@ def calibrate(
     budget_rate = budget_se = math.nan
     if at_budget.any():
         budget_rate = float(share[0] / S)
-        budget_se = math.sqrt(max(share[1] / S - budget_rate**2, 0.0) * S / (S - 1) / S)
+        variance = max(share[1] - S * budget_rate**2, 0.0) / (S - 1)  # of a sample's share
+        budget_se = math.sqrt(variance / S)
     n_tests = max(int(model.active.sum()), 1)
     lo, hi = clopper_pearson(counts, S, (1.0 - confidence) / n_tests)
     face_lo, _ = clopper_pearson(face_counts, S, (1.0 - confidence) / (N_FRICTION_FACES * n_tests))
@@ -662,8 +666,9 @@ def format_calibration(cal: Calibration) -> str:
         lines.append(
             f"pooled over the {b['pairs']} stance pairs at their budget (linear bound >= "
             f"{BUDGET_SHARE:.0%} of the allocated risk): rate {b['rate']:.4f} [{lo:.4f}, "
-            f"{hi:.4f}] (95 %, over the samples) against linear {b['linear_bound']:.4f}, "
-            f"allocated {b['allocated']:.4f}; the worst knot's rate is the largest of many"
+            f"{hi:.4f}] ({POOLED_CONFIDENCE:.0%}, over the samples) against linear "
+            f"{b['linear_bound']:.4f}, allocated {b['allocated']:.4f}; the worst knot's rate is "
+            "the largest of many"
         )
     else:
         lines.append(
