@@ -24,16 +24,16 @@ PAGES = [ROOT / "README.md", *sorted((ROOT / "docs").rglob("*.md"))]
 COMMAND_LANGUAGES = ("bash", "sh", "shell", "console", "python", "py")
 _FENCE = re.compile(r"^(\s*)(`{3,})(\S*)[^\n]*$")
 _MARKER = re.compile(r"^\s*<!--\s*(test|no-test)\b(.*?)-->\s*$")
-#: Defined for the bash blocks: a venv with this package installed from the repository, its
-#: dependencies linked from the test environment after the install (what ``pip install .``
-#: gives, without downloading them again). The installs hold a lock: pip builds in the
-#: repository's own build/ folder, and two pages building at once (test workers) collide there.
+#: Defined for the bash blocks: a venv with this package installed from the repository's wheel,
+#: its dependencies linked from the test environment after the install (what ``pip install .``
+#: gives, without downloading them again). The wheel is built once per session
+#: (:func:`package_wheel`) and installed by the test environment's pip (``pip --python``), so a
+#: page neither builds the package again nor waits for ``ensurepip``.
 _PREAMBLE = r"""
 set -euo pipefail
 rc_test_venv() {
-  python3 -m venv "$1"
-  flock "${TMPDIR:-/tmp}/rc_test_install.lock" \
-    "$1/bin/python" -m pip install --quiet --no-deps "$RC_REPO"
+  python3 -m venv --without-pip "$1"
+  "$RC_TEST_PYTHON" -m pip --python "$1/bin/python" install --quiet --no-deps "$RC_WHEEL"
   "$1/bin/python" - "$RC_TEST_SITE" <<'PY'
 import site, sys
 with open(site.getsitepackages()[0] + "/rc_test_deps.pth", "w") as pth:
@@ -126,13 +126,36 @@ def test_every_command_block_is_marked(block):
         assert old in block.code, f"{block.where}: substitution {old!r} matches nothing"
 
 
-def _run_page(page: Path, tmp_path: Path) -> None:
+@pytest.fixture(scope="session")
+def package_wheel(tmp_path_factory, worker_id) -> Path:
+    """The package's wheel (``pip wheel --no-deps .``), built once per test session: the first
+    ``pytest -n`` worker to ask builds it under a file lock, the others read it."""
+    from filelock import FileLock
+
+    root = tmp_path_factory.getbasetemp()
+    if worker_id != "master":
+        root = root.parent  # the folder of the whole session, shared by its workers
+    folder = root / "package_wheel"
+    with FileLock(str(root / "package_wheel.lock")):
+        if not list(folder.glob("*.whl")):
+            build = [sys.executable, "-m", "pip", "wheel", "--quiet", "--no-deps", str(ROOT)]
+            run = subprocess.run(
+                [*build, "-w", str(folder)], capture_output=True, text=True, timeout=900
+            )
+            assert run.returncode == 0, run.stderr[-4000:]
+        (wheel,) = folder.glob("*.whl")
+        return wheel
+
+
+def _run_page(page: Path, tmp_path: Path, wheel: Path | None = None) -> None:
     for name in ("benchmarks", "examples"):
         (tmp_path / name).symlink_to(ROOT / name)
     env = {
         **os.environ,
         "PATH": f"{Path(sys.executable).parent}{os.pathsep}{os.environ.get('PATH', '')}",
         "RC_REPO": str(ROOT),
+        "RC_WHEEL": str(wheel or ""),
+        "RC_TEST_PYTHON": sys.executable,
         "RC_TEST_SITE": sysconfig.get_paths()["purelib"],
         "MPLBACKEND": "Agg",
     }
@@ -158,8 +181,9 @@ RUN_PAGES = [p for p in PAGES if any(b.marker == "test" for b in blocks(p))]
 
 @pytest.mark.slow
 @pytest.mark.parametrize("page", RUN_PAGES, ids=[str(p.relative_to(ROOT)) for p in RUN_PAGES])
-def test_page_commands_run(page, tmp_path):
-    _run_page(page, tmp_path)
+def test_page_commands_run(page, tmp_path, request):
+    makes_venv = any("rc_test_venv" in b.as_run() for b in blocks(page) if b.marker == "test")
+    _run_page(page, tmp_path, request.getfixturevalue("package_wheel") if makes_venv else None)
 
 
 @pytest.mark.slow

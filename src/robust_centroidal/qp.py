@@ -23,13 +23,15 @@ from __future__ import annotations
 import enum
 import time
 from dataclasses import dataclass
-from typing import Any, Protocol
+from typing import TYPE_CHECKING, Any, Protocol
 
 import numpy as np
-import scipy.sparse as sp
 
 from .errors import require_extra
 from .validation import Choice, Integer, Number, Section, check_choice, setting
+
+if TYPE_CHECKING:  # imported where a problem is built or solved: configuration reads this module
+    import scipy.sparse as sp
 
 
 class QpStatus(enum.Enum):
@@ -133,6 +135,8 @@ class DenseQpProblem:
     def as_sparse(self) -> QpProblem:
         """The same problem as a :class:`QpProblem` (no variable bounds), e.g. for a sparse
         backend or :func:`kkt_residuals`."""
+        import scipy.sparse as sp
+
         inf = np.full(self.n, np.inf)
         csc = sp.csc_matrix
         return QpProblem(
@@ -185,6 +189,7 @@ class PiqpBackend:
 
     def solve(self, problem: QpProblem, settings: QpSettings) -> QpResult:
         import piqp
+        import scipy.sparse as sp
 
         t0 = time.perf_counter()
         kkt = settings.kkt_solver
@@ -233,6 +238,7 @@ class ClarabelBackend:
 
     def solve(self, problem: QpProblem, settings: QpSettings) -> QpResult:
         import clarabel
+        import scipy.sparse as sp
 
         t0 = time.perf_counter()
         n = problem.n
@@ -319,6 +325,7 @@ class HpipmBackend:
 
     def _setup(self, p: QpProblem, settings: QpSettings) -> None:
         import casadi as ca
+        import scipy.sparse as sp
 
         if p.stage_starts is None or p.stage_states is None:
             raise ValueError("hpipm needs a stage-wise QpProblem (stage_starts, stage_states)")
@@ -385,6 +392,7 @@ class HpipmBackend:
 
     def solve(self, problem: QpProblem, settings: QpSettings) -> QpResult:
         import casadi as ca
+        import scipy.sparse as sp
 
         t0 = time.perf_counter()
         p = problem

@@ -12,7 +12,6 @@ from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
-from scipy.linalg import block_diag
 
 from ..centroidal.dynamics import NX
 from ..errors import ConfigError
@@ -225,6 +224,8 @@ class UncertaintyParams(Section):
                 f"uncertainty.sigma_theta has {blocks.shape[0]} per-foot blocks, the robot has "
                 f"{n_f} feet"
             )
+        from scipy.linalg import block_diag  # scipy.linalg is slow to import: not at startup
+
         return block_diag(*blocks)
 
     def lqr_weights(self, n_f: int) -> tuple[np.ndarray, np.ndarray]:
