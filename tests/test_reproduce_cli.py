@@ -21,8 +21,10 @@ def test_reproduce_is_resumable(tmp_path, capsys):
     assert "One trial pair in 3-D" in (out / "report" / "index.html").read_text()
     capsys.readouterr()
 
-    # running again on the same folder with more trials finishes only what is missing
-    assert main(["reproduce", "--out", str(out), "--trials", "2", *short]) == 0
+    # running again on the same folder with more trials finishes only what is missing (in this
+    # process this time: --executor serial)
+    argv = ["reproduce", "--out", str(out), "--trials", "2", "--executor", "serial", *short]
+    assert main(argv) == 0
     text = capsys.readouterr().out
     assert "campaign: 8 trials run, 8 already done" in text
     con = sqlite3.connect(db)

@@ -202,6 +202,19 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def _add_executor(p: argparse.ArgumentParser) -> None:
+    """``--workers``, ``--executor`` and ``--address``: where a campaign's trials run."""
+    p.add_argument("--workers", type=int, help="worker processes (default: CPU count)")
+    p.add_argument(
+        "--executor",
+        choices=["local", "ray", "serial"],
+        default="local",
+        help="local: a process pool (a crashed trial loses its worker, not the campaign); "
+        "serial: in this process; ray: a Ray cluster (default: local)",
+    )
+    p.add_argument("--address", help="Ray cluster address (with --executor ray)")
+
+
 def _add_campaign(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
         "campaign",
@@ -217,9 +230,7 @@ def _add_campaign(sub: argparse._SubParsersAction) -> None:
     p.add_argument("spec", nargs="?", help="campaign spec YAML, or a shipped name (paper)")
     p.add_argument("--out", type=Path, help="database to write (results.sqlite)")
     p.add_argument("--trials", type=int, help="trials per cell (default: the spec's)")
-    p.add_argument("--workers", type=int, help="worker processes (default: CPU count)")
-    p.add_argument("--executor", choices=["local", "ray", "serial"], default="local")
-    p.add_argument("--address", help="Ray cluster address (with --executor ray)")
+    _add_executor(p)
     p.add_argument("--resume", action="store_true", help="finish a campaign already in --out")
     p.add_argument("--status", type=Path, metavar="DB", help="print the state of a database")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
@@ -356,7 +367,7 @@ def _add_reproduce(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument("--out", type=Path, required=True, help="study folder")
     p.add_argument("--trials", type=int, default=100, help="trials per cell (default: 100)")
-    p.add_argument("--workers", type=int, help="worker processes (default: CPU count)")
+    _add_executor(p)
     p.add_argument("--seed", type=int, help="base seed (default: the paper spec's)")
     p.add_argument(
         "--gaits",
@@ -393,6 +404,8 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
         spec,
         db,
         workers=args.workers,
+        executor=args.executor,
+        address=args.address,
         resume=db.exists(),
         progress=not args.no_progress,
     )
