@@ -102,6 +102,13 @@ def main() -> None:
     parser.add_argument("--trials", type=int, default=100, help="trials per cell of the study")
     parser.add_argument("--simulate", type=int, default=2, help="simulated trials per cell")
     parser.add_argument("--repeat", type=int, default=2)
+    parser.add_argument(
+        "--formats",
+        nargs="+",
+        choices=("md", "html", "both"),
+        default=["md", "html", "both"],
+        help="the formats to time (the first is also the warm-up's)",
+    )
     args = parser.parse_args()
 
     with tempfile.TemporaryDirectory() as tmp:
@@ -110,14 +117,13 @@ def main() -> None:
         with CampaignStore(db, read_only=True) as store:
             n = len(store.trials())
         out = root / "report"
-        build_report(db, out, format="both")  # warm-up
-        times = {fmt: _time(db, out, fmt, args.repeat) for fmt in ("md", "html", "both")}
-        size = (out / "index.html").stat().st_size / 1e6
+        build_report(db, out, format=args.formats[0])  # warm-up
+        times = {fmt: _time(db, out, fmt, args.repeat) for fmt in args.formats}
+        timed = ", ".join(f"{fmt} {t:.2f} s" for fmt, t in times.items())
+        html = out / "index.html"
+        size = f"; index.html {html.stat().st_size / 1e6:.1f} MB" if html.exists() else ""
         print(f"{db}: {n} trial rows")
-        print(
-            f"report build (best of {args.repeat}): md {times['md']:.2f} s, html "
-            f"{times['html']:.2f} s, both {times['both']:.2f} s; index.html {size:.1f} MB"
-        )
+        print(f"report build (best of {args.repeat}): {timed}{size}")
 
 
 if __name__ == "__main__":

@@ -140,8 +140,17 @@ def browser():
 
 
 def pytest_collection_modifyitems(config, items):
-    """Run the modules that hold ``slow`` tests first, each module's tests kept together and in
-    order: the workers of ``pytest -n`` then end the session on short tests instead of one of
-    them finishing a long docs page alone (a stable sort: collection order otherwise)."""
+    """Run the docs pages first, the costliest first, then the other modules that hold ``slow``
+    tests, each module's tests kept together and in order, then the rest: the workers of
+    ``pytest -n`` (``--dist worksteal``: one runs the list from the front, the other steals
+    from its back) then meet on short tests instead of one of them finishing a long page alone
+    (a stable sort: collection order otherwise)."""
     slow_modules = {item.module.__name__ for item in items if item.get_closest_marker("slow")}
-    items.sort(key=lambda item: item.module.__name__ not in slow_modules)
+
+    def key(item):
+        page = item.callspec.params.get("page") if hasattr(item, "callspec") else None
+        if page is not None and hasattr(item.module, "page_cost"):
+            return (0, -item.module.page_cost(page))
+        return (1 if item.module.__name__ in slow_modules else 2, 0)
+
+    items.sort(key=key)

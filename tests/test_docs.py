@@ -179,6 +179,20 @@ def _run_page(page: Path, tmp_path: Path, wheel: Path | None = None) -> None:
 RUN_PAGES = [p for p in PAGES if any(b.marker == "test" for b in blocks(p))]
 
 
+def page_cost(page: Path) -> int:
+    """A rough cost of running a page, the order in which the pages start (conftest.py): its
+    command lines, a benchmark counted 3 and a campaign 2 (what they take against a plain
+    command, roughly)."""
+    lines = [ln for b in blocks(page) if b.marker == "test" for ln in b.as_run().splitlines()]
+
+    def weight(line: str) -> int:
+        if "benchmarks/" in line:
+            return 3
+        return 2 if " campaign " in line or " reproduce " in line else 1
+
+    return sum(weight(line) for line in lines if line.strip())
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("page", RUN_PAGES, ids=[str(p.relative_to(ROOT)) for p in RUN_PAGES])
 def test_page_commands_run(page, tmp_path, request):
