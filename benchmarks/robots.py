@@ -218,7 +218,7 @@ def _print_fall_rates(
         print(f"| {name} | " + " | ".join(cells) + " |", flush=True)
 
 
-def _print_push_tolerance(names: list[str]) -> None:
+def _print_push_tolerance(names: list[str], bisections: int) -> None:
     print(
         "| robot | stance half-width / CoM height | standing push withstood, % of weight "
         "(scaled gains) | (gains x 2) |"
@@ -230,7 +230,7 @@ def _print_push_tolerance(names: list[str]) -> None:
         cells = []
         for gain in (1.0, 2.0):
             with _bullet_to_stderr():
-                lo, hi = push_tolerance(name, gain)
+                lo, hi = push_tolerance(name, gain, bisections)
             cells.append(f"{100 * lo:.0f}-{100 * hi:.0f}")
         print(
             f"| {name} | {half_width / robot.com0[2]:.2f} | {cells[0]} | {cells[1]} |", flush=True
@@ -300,6 +300,9 @@ def main() -> None:
     parser.add_argument("--gaits", nargs="+", default=list(GAITS))
     parser.add_argument("--no-pictures", action="store_true")
     parser.add_argument("--push-tolerance", action="store_true")
+    parser.add_argument(
+        "--bisections", type=int, default=7, help="--push-tolerance: bisections of the push"
+    )
     parser.add_argument("--fall-rates", action="store_true")
     parser.add_argument("--seeds", type=int, default=40, help="--fall-rates: seeds per arm")
     parser.add_argument("--workers", type=int, default=2, help="--fall-rates: processes")
@@ -314,7 +317,7 @@ def main() -> None:
     )
     args = parser.parse_args()
     if args.push_tolerance:
-        _print_push_tolerance(args.robots)
+        _print_push_tolerance(args.robots, args.bisections)
         return
     if args.fall_rates:
         _print_fall_rates(args.robots, args.seeds, args.workers, args.arms, args.mu_sigma)
