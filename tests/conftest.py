@@ -69,21 +69,26 @@ def whole_body():
 
 
 @pytest.fixture(scope="session")
-def wb_plan_file(tmp_path_factory, worker_id):
+def session_dir(tmp_path_factory, worker_id):
+    """The temporary folder of the whole test session, shared by its ``pytest -n`` workers:
+    what one worker makes there under a file lock, the others read."""
+    root = tmp_path_factory.getbasetemp()
+    return root if worker_id == "master" else root.parent
+
+
+@pytest.fixture(scope="session")
+def wb_plan_file(session_dir):
     """``plan --config solo12_trot --mode stochastic --whole-body``: (exit code, plan file).
 
     Planned once per test session, not once per ``pytest -n`` worker: the first worker to ask
-    plans it into the session's shared temporary folder under a file lock, the others read it.
+    plans it into :func:`session_dir` under a file lock, the others read it.
     """
     from filelock import FileLock
 
     from robust_centroidal.cli import main
 
-    root = tmp_path_factory.getbasetemp()
-    if worker_id != "master":
-        root = root.parent  # the folder of the whole session, shared by its workers
-    path, code_file = root / "shared_wb" / "wb.npz", root / "shared_wb" / "exit_code"
-    with FileLock(str(root / "shared_wb.lock")):
+    path, code_file = session_dir / "shared_wb" / "wb.npz", session_dir / "shared_wb" / "exit_code"
+    with FileLock(str(session_dir / "shared_wb.lock")):
         if not code_file.exists():
             path.parent.mkdir(exist_ok=True)
             argv = ["plan", "--config", "solo12_trot", "--mode", "stochastic", "--whole-body"]

@@ -127,16 +127,14 @@ def test_every_command_block_is_marked(block):
 
 
 @pytest.fixture(scope="session")
-def package_wheel(tmp_path_factory, worker_id) -> Path:
+def package_wheel(session_dir) -> Path:
     """The package's wheel (``pip wheel --no-deps .``), built once per test session: the first
-    ``pytest -n`` worker to ask builds it under a file lock, the others read it."""
+    ``pytest -n`` worker to ask builds it in ``session_dir`` under a file lock, the others read
+    it."""
     from filelock import FileLock
 
-    root = tmp_path_factory.getbasetemp()
-    if worker_id != "master":
-        root = root.parent  # the folder of the whole session, shared by its workers
-    folder = root / "package_wheel"
-    with FileLock(str(root / "package_wheel.lock")):
+    folder = session_dir / "package_wheel"
+    with FileLock(str(session_dir / "package_wheel.lock")):
         if not list(folder.glob("*.whl")):
             build = [sys.executable, "-m", "pip", "wheel", "--quiet", "--no-deps", str(ROOT)]
             run = subprocess.run(
